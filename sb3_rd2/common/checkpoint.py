@@ -1,0 +1,232 @@
+"""Crash-safe checkpoints: atomic writes of models and replay buffers, loads with clear errors, resumable training.
+
+A checkpoint is written to a temporary file in the destination's directory, flushed to disk and then moved over
+the destination with :func:`os.replace`, which is atomic on POSIX and Windows. A process killed at any moment
+therefore leaves either the previous checkpoint or the new one, never a partial file.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import os
+import pathlib
+import pickle
+import tempfile
+import zipfile
+from collections.abc import Callable
+from typing import Any, TypeVar
+
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+
+AlgorithmT = TypeVar("AlgorithmT", bound=BaseAlgorithm)
+
+#: File names used by :class:`AtomicCheckpointCallback` and :func:`resume_from` inside a checkpoint directory.
+MODEL_FILE = "model.zip"
+REPLAY_BUFFER_FILE = "replay_buffer.pkl"
+
+#: Prefix of the temporary files; a process killed mid-write may leave one behind, never a partial checkpoint.
+TEMP_PREFIX = ".tmp-"
+
+
+def atomic_write(path: str | os.PathLike, write: Callable[[io.BufferedIOBase], Any]) -> pathlib.Path:
+    """Call ``write(file)`` on a temporary file next to ``path``, then move it over ``path`` atomically.
+
+    :param path: destination file; its directory is created when missing
+    :param write: writes the whole content into the binary file object it is given
+    :return: the destination path
+    """
+    path = pathlib.Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, temp_name = tempfile.mkstemp(prefix=f"{TEMP_PREFIX}{path.name}.", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as file:
+            write(file)
+            file.flush()
+            os.fsync(file.fileno())
+        os.replace(temp_name, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(temp_name)
+        raise
+    _fsync_directory(path.parent)
+    return path
+
+
+def _fsync_directory(directory: pathlib.Path) -> None:
+    # The rename itself is only durable once the directory entry is on disk (POSIX; a no-op elsewhere).
+    if os.name != "posix":
+        return
+    fd = os.open(directory, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def _with_suffix(path: str | os.PathLike, suffix: str) -> pathlib.Path:
+    # SB3 appends the suffix to a path without one; do the same so that ``Algo.load(path)`` finds the file.
+    path = pathlib.Path(path)
+    return path if path.suffix else path.with_name(f"{path.name}.{suffix}")
+
+
+def atomic_save(model: BaseAlgorithm, path: str | os.PathLike) -> pathlib.Path:
+    """Save ``model`` like ``model.save(path)``, atomically.
+
+    :param model: the model to save
+    :param path: destination; ``.zip`` is appended when it has no suffix, as SB3 does
+    :return: the path written
+    """
+    return atomic_write(_with_suffix(path, "zip"), model.save)
+
+
+def atomic_save_replay_buffer(model: OffPolicyAlgorithm, path: str | os.PathLike) -> pathlib.Path:
+    """Save the replay buffer of ``model`` like ``model.save_replay_buffer(path)``, atomically.
+
+    :param model: an off-policy model with a replay buffer
+    :param path: destination; ``.pkl`` is appended when it has no suffix, as SB3 does
+    :return: the path written
+    """
+    if not isinstance(model, OffPolicyAlgorithm) or model.replay_buffer is None:
+        raise TypeError(f"model must be an off-policy algorithm with a replay buffer, got {type(model).__name__}")
+    return atomic_write(_with_suffix(path, "pkl"), model.save_replay_buffer)
+
+
+def check_model_archive(path: str | os.PathLike) -> pathlib.Path:
+    """Check that ``path`` is a complete SB3 model archive, without loading it.
+
+    :param path: the model file (``.zip`` is tried when the path has no suffix and does not exist)
+    :return: the path of the archive
+    :raises ValueError: naming the path and what was expected, for a missing, truncated or corrupt file
+    """
+    path = pathlib.Path(path)
+    if not path.exists() and not path.suffix:
+        path = _with_suffix(path, "zip")
+    expected = "expected an SB3 model archive (a zip with a 'data' entry, as written by model.save or atomic_save)"
+    if not path.is_file():
+        raise ValueError(f"checkpoint {str(path)!r} does not exist or is not a file; {expected}")
+    if not zipfile.is_zipfile(path):
+        raise ValueError(f"checkpoint {str(path)!r} is not a zip archive (truncated or corrupt?); {expected}")
+    try:
+        with zipfile.ZipFile(path) as archive:
+            if "data" not in archive.namelist():
+                raise ValueError(
+                    f"checkpoint {str(path)!r} has no 'data' entry (truncated, corrupt or not a model); {expected}"
+                )
+            broken = archive.testzip()
+    except (zipfile.BadZipFile, OSError, EOFError) as error:
+        raise ValueError(f"checkpoint {str(path)!r} cannot be read ({error}); {expected}") from error
+    if broken is not None:
+        raise ValueError(f"checkpoint {str(path)!r} is corrupt (bad CRC in {broken!r}); {expected}")
+    return path
+
+
+def load_checkpoint(algo_class: type[AlgorithmT], path: str | os.PathLike, **kwargs: Any) -> AlgorithmT:
+    """Load a model saved by :func:`atomic_save` (or ``model.save``), with a clear error for a bad file.
+
+    :param algo_class: the algorithm class, e.g. ``RD2`` or ``DDPG``
+    :param path: the model file
+    :param kwargs: passed to ``algo_class.load`` (``env``, ``device``, ``custom_objects``, changed attributes)
+    :raises ValueError: naming the path and what was expected, for a missing, truncated or corrupt file
+    """
+    path = check_model_archive(path)
+    try:
+        return algo_class.load(path, **kwargs)
+    except (zipfile.BadZipFile, EOFError, pickle.UnpicklingError, RuntimeError, KeyError) as error:
+        raise ValueError(
+            f"checkpoint {str(path)!r} could not be loaded as {algo_class.__name__} ({type(error).__name__}: {error})"
+        ) from error
+
+
+def load_replay_buffer_checkpoint(model: OffPolicyAlgorithm, path: str | os.PathLike) -> None:
+    """Load a replay buffer saved by :func:`atomic_save_replay_buffer` into ``model``, with a clear error.
+
+    :param model: an off-policy model
+    :param path: the pickle file
+    :raises ValueError: naming the path and what was expected, for a missing, truncated or corrupt file
+    """
+    path = pathlib.Path(path)
+    if not path.exists() and not path.suffix:
+        path = _with_suffix(path, "pkl")
+    expected = "expected a replay buffer pickle written by save_replay_buffer or atomic_save_replay_buffer"
+    if not path.is_file():
+        raise ValueError(f"replay buffer {str(path)!r} does not exist or is not a file; {expected}")
+    try:
+        model.load_replay_buffer(path)
+    except (EOFError, pickle.UnpicklingError, AssertionError, AttributeError, ValueError) as error:
+        raise ValueError(
+            f"replay buffer {str(path)!r} cannot be loaded ({type(error).__name__}: {error}); {expected}"
+        ) from error
+
+
+class AtomicCheckpointCallback(BaseCallback):
+    """Save the model (and optionally its replay buffer) atomically every ``save_freq`` environment steps.
+
+    Unlike SB3's ``CheckpointCallback`` it keeps one checkpoint, ``<save_path>/model.zip`` (and
+    ``replay_buffer.pkl``), overwritten atomically, so that :func:`resume_from` always finds a complete one.
+
+    :param save_freq: save every this many environment steps (summed over the envs of a VecEnv)
+    :param save_path: the checkpoint directory
+    :param save_replay_buffer: also save the replay buffer (off-policy algorithms)
+    :param save_on_training_end: also save when ``learn`` returns
+    :param verbose: 1 prints each save
+    """
+
+    def __init__(
+        self,
+        save_freq: int,
+        save_path: str | os.PathLike,
+        save_replay_buffer: bool = False,
+        save_on_training_end: bool = True,
+        verbose: int = 0,
+    ):
+        super().__init__(verbose)
+        if save_freq < 1:
+            raise ValueError(f"save_freq must be >= 1 environment step, got {save_freq}")
+        self.save_freq = save_freq
+        self.save_path = pathlib.Path(save_path)
+        self.save_replay_buffer = save_replay_buffer
+        self.save_on_training_end = save_on_training_end
+        self._last_save_timesteps = 0
+
+    def _on_training_start(self) -> None:
+        self._last_save_timesteps = self.num_timesteps
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps - self._last_save_timesteps >= self.save_freq:
+            self.save()
+        return True
+
+    def _on_training_end(self) -> None:
+        if self.save_on_training_end and self.num_timesteps != self._last_save_timesteps:
+            self.save()
+
+    def save(self) -> None:
+        """Write the checkpoint now; the replay buffer first, so that a model file never points past its buffer."""
+        if self.save_replay_buffer and isinstance(self.model, OffPolicyAlgorithm):
+            atomic_save_replay_buffer(self.model, self.save_path / REPLAY_BUFFER_FILE)
+        atomic_save(self.model, self.save_path / MODEL_FILE)
+        self._last_save_timesteps = self.num_timesteps
+        if self.verbose >= 1:
+            print(f"Saved checkpoint at {self.num_timesteps} steps to {self.save_path}")
+
+
+def resume_from(algo_class: type[AlgorithmT], save_path: str | os.PathLike, **kwargs: Any) -> AlgorithmT:
+    """Load the checkpoint an :class:`AtomicCheckpointCallback` wrote, replay buffer included when present.
+
+    Continue with ``model.learn(remaining, reset_num_timesteps=False)``: ``num_timesteps`` goes on from the
+    checkpoint.
+
+    :param algo_class: the algorithm class
+    :param save_path: the checkpoint directory given to the callback
+    :param kwargs: passed to ``algo_class.load`` (``env`` is needed to continue training)
+    :raises ValueError: when the directory holds no loadable checkpoint
+    """
+    save_path = pathlib.Path(save_path)
+    model = load_checkpoint(algo_class, save_path / MODEL_FILE, **kwargs)
+    buffer_path = save_path / REPLAY_BUFFER_FILE
+    if isinstance(model, OffPolicyAlgorithm) and buffer_path.exists():
+        load_replay_buffer_checkpoint(model, buffer_path)
+    return model
