@@ -1,0 +1,89 @@
+"""The sum tree against a brute-force reference, and its sampling frequencies against its priorities."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from sb3_rd2.common.sum_tree import SumTree
+
+
+def brute_force_prefix(priorities: np.ndarray, value: float) -> int:
+    """First leaf (in slot order) whose cumulative sum exceeds value, skipping zero leaves."""
+    cumulative = np.cumsum(priorities)
+    return int(np.searchsorted(cumulative, value, side="right"))
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    capacity=st.integers(1, 70),
+    updates=st.lists(st.tuples(st.integers(0, 69), st.floats(0.0, 100.0)), min_size=1, max_size=60),
+    batch=st.integers(1, 4),
+)
+def test_totals_and_leaves_match_brute_force(capacity, updates, batch):
+    tree = SumTree(capacity)
+    reference = np.zeros(capacity)
+    for start in range(0, len(updates), batch):
+        chunk = [(i % capacity, p) for i, p in updates[start : start + batch]]
+        indices = np.array([i for i, _ in chunk])
+        values = np.array([p for _, p in chunk])
+        tree.update(indices, values)
+        for i, p in chunk:  # sequential semantics: the last write wins
+            reference[i] = p
+        assert tree.total == pytest.approx(reference.sum(), rel=1e-9, abs=1e-9)
+        np.testing.assert_allclose(tree.leaves(), reference)
+        # every internal node is the sum of its children
+        inner = np.arange(1, capacity)
+        np.testing.assert_allclose(tree.nodes[inner], tree.nodes[2 * inner] + tree.nodes[2 * inner + 1])
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    priorities=st.lists(st.one_of(st.just(0.0), st.floats(0.01, 10.0)), min_size=1, max_size=50),
+    fractions=st.lists(st.floats(0.0, 0.999999), min_size=1, max_size=20),
+)
+def test_prefix_search_returns_a_leaf_whose_interval_holds_the_value(priorities, fractions):
+    priorities = np.array(priorities)
+    if priorities.sum() == 0:
+        priorities[0] = 1.0
+    tree = SumTree(len(priorities))
+    tree.update(np.arange(len(priorities)), priorities)
+    values = np.array(fractions) * tree.total
+    found = tree.find_prefix_sum(values)
+    assert np.all(priorities[found] > 0), "a zero-priority leaf was returned"
+    if len(priorities) & (len(priorities) - 1) == 0:  # power of two: leaf order is slot order
+        expected = [brute_force_prefix(priorities, v) for v in values]
+        assert list(found) == expected
+
+
+def chi_square_critical(df: int, z: float = 3.09) -> float:
+    """Upper quantile of chi-square(df) by Wilson-Hilferty; z = 3.09 is the 0.999 normal quantile."""
+    return df * (1 - 2 / (9 * df) + z * np.sqrt(2 / (9 * df))) ** 3
+
+
+def test_sampling_frequencies_match_priorities_chi_square():
+    rng = np.random.default_rng(0)
+    priorities = np.array([0.0, 1.0, 2.0, 3.0, 0.0, 4.0, 10.0, 0.5, 0.5, 7.0, 1.0])
+    tree = SumTree(len(priorities))
+    tree.update(np.arange(len(priorities)), priorities)
+    draws = tree.sample(200_000, rng)
+    counts = np.bincount(draws, minlength=len(priorities))
+    assert counts[priorities == 0].sum() == 0
+    positive = priorities > 0
+    expected = priorities[positive] / priorities.sum() * draws.size
+    statistic = ((counts[positive] - expected) ** 2 / expected).sum()
+    assert statistic < chi_square_critical(positive.sum() - 1)
+
+
+def test_float32_tree_and_bad_input():
+    tree = SumTree(1000, dtype=np.float32)
+    tree.update(np.arange(1000), np.full(1000, 0.1))
+    assert tree.total == pytest.approx(100.0, rel=1e-5)
+    with pytest.raises(ValueError, match="capacity"):
+        SumTree(0)
+    with pytest.raises(ValueError, match="priorities"):
+        tree.update([0], [-1.0])
+    with pytest.raises(IndexError):
+        tree.update([1000], [1.0])
+    with pytest.raises(ValueError, match="all zero"):
+        SumTree(3).sample(2)
