@@ -1,0 +1,253 @@
+"""The held tool: F/T sensor plate + gripper + the task's piece, built as one PyBullet multibody.
+
+Every mount (robotless or arm) builds the tool with :func:`build_tool`, so the wrench means the same thing
+everywhere. Structure of the multibody::
+
+    base  (link -1): sensor plate  -- the robotless sensor frame; mounts drive or attach this link
+    link 0         : gripper       -- fixed joint with the F/T sensor enabled (the sensing face)
+    link 1         : piece         -- fixed to the gripper; its link frame is the piece centre frame
+    link 2..       : extra convex parts of the piece (e.g. a tapered tip), fixed to link 1, no mass
+
+Frames: the sensor frame is the base link frame, origin at the sensing face (the joint to the gripper), z axis
+pointing from the gripper towards the sensor (up when the tool points down at the fixture). PyBullet places a
+multibody base at its centre of mass, so the base's inertial frame is shifted up by half the plate thickness
+(:attr:`Tool.base_T_sensor` handles it).
+
+The sensor reading of PyBullet's joint F/T sensor on link 0 is the wrench the base applies to the gripper subtree,
+in link 0's inertial frame, torque about link 0's centre of mass (verified against known loads in
+``tests/test_envs_physics.py``). :meth:`Tool.read_wrench` turns it into the external load on the payload
+(gripper + piece), gravity compensated with the known payload mass and centre of mass, in the sensor frame with
+the torque about the sensor origin.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from rd2_envs.spatial import FloatArray, quat_to_matrix, wrench_transform
+
+IDENTITY_Q = np.array([0.0, 0.0, 0.0, 1.0])
+GRAVITY = np.array([0.0, 0.0, -9.81])
+
+
+@dataclass(frozen=True)
+class Box:
+    """A box collision/visual shape: half extents (m) and its pose in the owning part's frame."""
+
+    half_extents: tuple[float, float, float]
+    pos: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    quat: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0)
+
+
+@dataclass(frozen=True)
+class Hull:
+    """A convex hull of ``vertices`` (m, in the piece frame); becomes its own massless link of the tool.
+
+    ``triangles`` (vertex indices, outward winding) are only needed for the visual shape; without them the hull
+    is invisible.
+    """
+
+    vertices: tuple[tuple[float, float, float], ...]
+    triangles: tuple[int, ...] = ()
+
+
+def frustum(bottom_half: float, top_half: float, z_bottom: float, z_top: float) -> Hull:
+    """A square frustum (e.g. a chamfered peg tip): half widths at ``z_bottom`` and ``z_top`` (m)."""
+    corners = ((1, 1), (-1, 1), (-1, -1), (1, -1))
+    vertices = tuple((sx * bottom_half, sy * bottom_half, z_bottom) for sx, sy in corners) + tuple(
+        (sx * top_half, sy * top_half, z_top) for sx, sy in corners
+    )
+    faces = [(0, 2, 1), (0, 3, 2), (4, 5, 6), (4, 6, 7)]
+    for i in range(4):
+        j = (i + 1) % 4
+        faces += [(i, j, j + 4), (i, j + 4, i + 4)]
+    return Hull(vertices, tuple(k for face in faces for k in face))
+
+
+@dataclass(frozen=True)
+class PartSpec:
+    """A rigid part: boxes (one compound shape), optional convex hulls, mass (kg), COM in the part frame, colour."""
+
+    boxes: tuple[Box, ...]
+    mass: float
+    com: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    hulls: tuple[Hull, ...] = ()
+    rgba: tuple[float, float, float, float] = (0.7, 0.7, 0.7, 1.0)
+    lateral_friction: float = 0.5
+
+
+@dataclass(frozen=True)
+class GripperSpec:
+    """A gripper: its shape (frame at the sensing face, z up), and where it holds the piece centre.
+
+    :param part: geometry and mass of the gripper, frame at the sensing face.
+    :param piece_pos: position of the piece centre in the gripper frame (m), piece axes parallel to the gripper's.
+    """
+
+    part: PartSpec
+    piece_pos: tuple[float, float, float]
+
+
+#: The F/T sensor plate: about 2 kg (the paper's tool model), 40 mm thick disc approximated by a box.
+SENSOR_PLATE = PartSpec(boxes=(Box((0.04, 0.04, 0.02)),), mass=2.0, rgba=(0.2, 0.2, 0.2, 1.0))
+
+
+@dataclass
+class Tool:
+    """A built tool in one client. Read the wrench with :meth:`read_wrench`; frames are documented in the module."""
+
+    client: Any
+    body: int
+    piece_link: int
+    #: pose of the sensor frame in the base's inertial frame (what PyBullet calls the base pose)
+    base_T_sensor: tuple[FloatArray, FloatArray]
+    #: pose of the piece centre frame in the sensor frame
+    sensor_T_piece: tuple[FloatArray, FloatArray]
+    #: link 0's inertial frame (where PyBullet reports the joint wrench) in the sensor frame
+    sensor_T_gripper_com: tuple[FloatArray, FloatArray]
+    payload_mass: float
+    #: centre of mass of gripper + piece in the sensor frame
+    payload_com: FloatArray
+    total_mass: float
+    sensor_joint: int = 0
+    _X_reading: FloatArray = field(default_factory=lambda: np.eye(6))
+
+    def __post_init__(self) -> None:
+        p, q = self.sensor_T_gripper_com
+        # cached: the joint reading is expressed at the gripper's centre of mass, a fixed frame of the tool
+        self._X_reading = -wrench_transform(quat_to_matrix(q), p)
+
+    def sensor_pose(self) -> tuple[FloatArray, FloatArray]:
+        """World pose ``(p, R)`` of the sensor frame (rotation as a matrix)."""
+        pos, quat = self.client.getBasePositionAndOrientation(self.body)
+        R = quat_to_matrix(quat)
+        return np.asarray(pos) + R @ self.base_T_sensor[0], R
+
+    def gravity_wrench(self, R_world_sensor: FloatArray) -> FloatArray:
+        """Wrench of the payload's weight, sensor frame, torque about the sensor origin."""
+        f = self.payload_mass * (R_world_sensor.T @ GRAVITY)
+        return np.concatenate([f, np.cross(self.payload_com, f)])
+
+    def read_wrench(self) -> FloatArray:
+        """External wrench on gripper + piece (N, Nm), gravity compensated, sensor frame, torque about its origin.
+
+        Quasi-static: the payload's inertial forces are not removed (they are small at the commanded speeds).
+        """
+        reaction = np.asarray(self.client.getJointState(self.body, self.sensor_joint)[2])
+        _, quat = self.client.getBasePositionAndOrientation(self.body)
+        # equilibrium of the payload: reaction + weight + external = 0
+        return self._X_reading @ reaction - self.gravity_wrench(quat_to_matrix(quat))
+
+
+def _shape_ids(client: Any, part: PartSpec) -> tuple[int, int]:
+    kwargs = {
+        "shapeTypes": [client.GEOM_BOX] * len(part.boxes),
+        "halfExtents": [list(b.half_extents) for b in part.boxes],
+        "collisionFramePositions": [list(b.pos) for b in part.boxes],
+        "collisionFrameOrientations": [list(b.quat) for b in part.boxes],
+    }
+    collision = client.createCollisionShapeArray(**kwargs)
+    visual_kwargs = {k.replace("collision", "visual"): v for k, v in kwargs.items()}
+    visual = client.createVisualShapeArray(**visual_kwargs, rgbaColors=[list(part.rgba)] * len(part.boxes))
+    return collision, visual
+
+
+def _hull_visual(client: Any, hull: Hull, rgba: tuple[float, float, float, float]) -> int:
+    if not hull.triangles:
+        return -1
+    vertices = [list(v) for v in hull.vertices]
+    return client.createVisualShape(client.GEOM_MESH, vertices=vertices, indices=list(hull.triangles), rgbaColor=list(rgba))
+
+
+def box_inertia(part: PartSpec) -> FloatArray:
+    """Diagonal inertia (kg m^2) of a part, approximated by the bounding box of its boxes (COM at its centre)."""
+    corners = []
+    for b in part.boxes:
+        h = np.asarray(b.half_extents)
+        R = quat_to_matrix(b.quat)
+        for s in np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).T.reshape(-1, 3):
+            corners.append(np.asarray(b.pos) + R @ (s * h))
+    size = np.ptp(np.array(corners), axis=0)
+    return part.mass / 12.0 * np.array([size[1] ** 2 + size[2] ** 2, size[0] ** 2 + size[2] ** 2, size[0] ** 2 + size[1] ** 2])
+
+
+def make_static_body(client: Any, part: PartSpec, pos: FloatArray, quat: FloatArray) -> int:
+    """A fixed (mass 0) body from a part's boxes at world pose ``(pos, quat)``; used for task fixtures."""
+    collision, visual = _shape_ids(client, part)
+    body = client.createMultiBody(0.0, collision, visual, basePosition=list(pos), baseOrientation=list(quat))
+    client.changeDynamics(body, -1, lateralFriction=part.lateral_friction)
+    return body
+
+
+def build_tool(client: Any, gripper: GripperSpec, piece: PartSpec, sensor_pose: tuple[FloatArray, FloatArray]) -> Tool:
+    """Create the tool multibody in ``client`` with its sensor frame at ``sensor_pose`` (world ``(p, q)``).
+
+    :param client: the env's ``BulletClient``.
+    :param gripper: the gripper (frame at the sensing face) and where it holds the piece centre.
+    :param piece: the piece, frame at its centre; hulls become extra massless links.
+    :param sensor_pose: world pose of the sensor frame.
+    :return: the built :class:`Tool`, its F/T sensor enabled.
+    """
+    plate_half = SENSOR_PLATE.boxes[0].half_extents[2]
+    base_T_sensor = (np.array([0.0, 0.0, -plate_half]), IDENTITY_Q.copy())
+    plate_col, plate_vis = _shape_ids(client, SENSOR_PLATE)
+    grip_col, grip_vis = _shape_ids(client, gripper.part)
+    piece_col, piece_vis = _shape_ids(client, piece)
+    g_com = np.asarray(gripper.part.com, dtype=np.float64)
+    p_com = np.asarray(piece.com, dtype=np.float64)
+    piece_pos = np.asarray(gripper.piece_pos, dtype=np.float64)
+    # createMultiBody places each link frame relative to its parent's link frame (URDF joint origins)
+    masses = [gripper.part.mass, piece.mass]
+    cols, vis = [grip_col, piece_col], [grip_vis, piece_vis]
+    positions = [list(base_T_sensor[0]), list(piece_pos)]
+    inertial = [list(g_com), list(p_com)]
+    for hull in piece.hulls:
+        cols.append(client.createCollisionShape(client.GEOM_MESH, vertices=[list(v) for v in hull.vertices]))
+        vis.append(_hull_visual(client, hull, piece.rgba))
+        masses.append(0.0)
+        positions.append([0.0, 0.0, 0.0])
+        inertial.append([0.0, 0.0, 0.0])
+    n = len(masses)
+    p, q = sensor_pose
+    R = quat_to_matrix(q)
+    body = client.createMultiBody(
+        baseMass=SENSOR_PLATE.mass,
+        baseCollisionShapeIndex=plate_col,
+        baseVisualShapeIndex=plate_vis,
+        basePosition=list(np.asarray(p) - R @ base_T_sensor[0]),
+        baseOrientation=list(q),
+        linkMasses=masses,
+        linkCollisionShapeIndices=cols,
+        linkVisualShapeIndices=vis,
+        linkPositions=positions,
+        linkOrientations=[list(IDENTITY_Q)] * n,
+        linkInertialFramePositions=inertial,
+        linkInertialFrameOrientations=[list(IDENTITY_Q)] * n,
+        linkParentIndices=[0, 1] + [2] * (n - 2),
+        linkJointTypes=[client.JOINT_FIXED] * n,
+        linkJointAxis=[[0.0, 0.0, 1.0]] * n,
+    )
+    client.changeDynamics(body, 0, localInertiaDiagonal=list(box_inertia(gripper.part)))
+    client.changeDynamics(body, 1, localInertiaDiagonal=list(box_inertia(piece)))
+    for link in range(-1, n):
+        client.changeDynamics(body, link, lateralFriction=piece.lateral_friction if link >= 1 else 0.5)
+    client.enableJointForceTorqueSensor(body, 0, True)
+    payload_mass = gripper.part.mass + piece.mass
+    payload_com = (gripper.part.mass * g_com + piece.mass * (piece_pos + p_com)) / payload_mass
+    return Tool(
+        client=client,
+        body=body,
+        piece_link=1,
+        base_T_sensor=base_T_sensor,
+        sensor_T_piece=(piece_pos, IDENTITY_Q.copy()),
+        sensor_T_gripper_com=(g_com, IDENTITY_Q.copy()),
+        payload_mass=payload_mass,
+        payload_com=payload_com,
+        total_mass=payload_mass + SENSOR_PLATE.mass,
+    )
+
+
+__all__ = ["SENSOR_PLATE", "Box", "GripperSpec", "Hull", "PartSpec", "Tool", "build_tool", "frustum", "make_static_body"]
