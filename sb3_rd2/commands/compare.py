@@ -1,18 +1,46 @@
-"""``rd2 compare``: placeholder until its feature lands."""
+"""``rd2 compare``: learning curves of several algorithms and seeds on one environment, with 95 % bands."""
 
 from __future__ import annotations
 
 import argparse
 import sys
 
-HELP = "compare (not available yet in this version)"
+HELP = "compare algorithms over seeds on one env: CSV, plot with 95 % bands, table of final success rates"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Register the arguments of ``rd2 compare``."""
+    parser.add_argument("--env", required=True, help="environment id")
+    parser.add_argument(
+        "--algos", nargs="+", default=["rd2", "apex_ddpg", "ppo_lstm"],
+        help="algorithms (rd2 apex_ddpg ppo_lstm ddpg) and/or scripted (the env's scripted controller)",
+    )  # fmt: skip
+    parser.add_argument("--seeds", type=int, default=3)
+    parser.add_argument("--timesteps", type=int, required=True, help="training budget per run (the same for all)")
+    parser.add_argument("--out", default=None, help="output folder (default: runs/compare/<env>)")
+    parser.add_argument("--config-dir", default=None, help="folder of <algo>.yml zoo configs (default: zoo_configs/)")
+    parser.add_argument("--eval-freq", type=int, default=None, help="timesteps between evaluations (default: budget/10)")
+    parser.add_argument("--eval-episodes", type=int, default=10)
+    parser.add_argument("--n-envs", type=int, default=None, help="override the configs' number of actors")
+    parser.add_argument("--vec-env", choices=["dummy", "subproc"], default="dummy")
+    parser.add_argument("--jobs", type=int, default=None, help="parallel runs (default: CPU cores)")
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run ``rd2 compare``."""
-    print("rd2 compare: not available yet in this version", file=sys.stderr)
-    return 1
+    """Run ``rd2 compare``: check every run first, then train the unfinished ones and write the outputs."""
+    from sb3_rd2.compare import compare
+
+    try:
+        result = compare(
+            args.env, args.algos, seeds=args.seeds, timesteps=args.timesteps, out_dir=args.out, jobs=args.jobs,
+            config_dir=args.config_dir, eval_freq=args.eval_freq, n_eval_episodes=args.eval_episodes,
+            n_envs=args.n_envs, vec_env=args.vec_env,
+        )  # fmt: skip
+    except ValueError as error:
+        print(f"rd2 compare: error: {error}", file=sys.stderr)
+        return 2
+    print(result["markdown"])
+    print(f"rd2 compare: wrote {result['csv']}, {result['plot']}, {result['table']}")
+    for run_dir, message in result["failures"]:
+        print(f"rd2 compare: run {run_dir} failed: {message}", file=sys.stderr)
+    return 1 if result["failures"] else 0

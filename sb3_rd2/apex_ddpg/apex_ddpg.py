@@ -1,0 +1,223 @@
+"""Ape-X DDPG: DDPG with prioritised n-step replay and per-actor exploration (Horgan et al., 2018).
+
+The paper's baseline: RD2 without the LSTM and without sequence replay. The actors are the envs of a VecEnv
+(``SubprocVecEnv`` for parallel ones), each exploring with its own Gaussian noise scale
+(:func:`~sb3_rd2.common.exploration.actor_noise_scales`); the learner samples transitions in proportion to
+``|delta| ** priority_alpha``, corrects with importance weights and writes the new ``|delta|`` back. Sum tree,
+n-step returns and the exploration schedule are the ones RD2 uses (:mod:`sb3_rd2.common`).
+"""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar, TypeVar
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.noise import ActionNoise
+from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
+from stable_baselines3.common.utils import polyak_update
+from stable_baselines3.td3.policies import CnnPolicy, MlpPolicy, TD3Policy
+from stable_baselines3.td3.td3 import TD3
+
+from sb3_rd2.apex_ddpg.buffers import PrioritizedNStepReplayBuffer
+from sb3_rd2.common.exploration import PerActorGaussianNoise, actor_noise_scales
+
+SelfApeXDDPG = TypeVar("SelfApeXDDPG", bound="ApeXDDPG")
+
+
+class ApeXDDPG(TD3):
+    """Ape-X DDPG: distributed-actor DDPG with transition-level prioritised replay and n-step returns.
+
+    :param policy: the policy model (``MlpPolicy``: an actor and one critic, SB3's TD3 policy)
+    :param env: the environment (a VecEnv with several envs gives several actors)
+    :param learning_rate: learning rate of actor and critic (Adam), or a schedule
+    :param buffer_size: replay capacity in transitions (all actors together)
+    :param learning_starts: transitions collected (uniformly random actions) before learning starts
+    :param batch_size: transitions per gradient step
+    :param tau: Polyak coefficient of the target update (1.0 with ``target_update_interval`` > 1: hard copies)
+    :param gamma: discount factor
+    :param train_freq: update the model every ``train_freq`` steps (or ``(n, "episode")``)
+    :param gradient_steps: gradient steps per update (-1: as many as environment steps collected)
+    :param target_update_interval: update the target networks every this many gradient steps
+    :param n_step: rewards per TD target (n-step return; the paper's PBT range is 3..8)
+    :param priority_alpha: priority exponent of the sampling probabilities (0: uniform; Ape-X: 0.6)
+    :param is_beta: importance-sampling exponent (the paper: 0.4)
+    :param priority_epsilon: added to ``|delta|`` so that no transition gets probability zero
+    :param exploration_sigma: noise scale of the most exploring actor, in the normalised action space
+    :param exploration_alpha: how fast the scale falls across actors (Ape-X: 7; 0: all actors get sigma)
+    :param action_noise: explicit action noise; replaces the per-actor schedule when given
+    :param replay_buffer_kwargs: more keyword arguments of :class:`PrioritizedNStepReplayBuffer`
+    :param policy_kwargs: keyword arguments of the policy (``net_arch``, ...)
+    :param tensorboard_log: TensorBoard log folder
+    :param verbose: 0 no output, 1 info, 2 debug
+    :param seed: seed of the random generators
+    :param device: torch device
+    :param _init_setup_model: build the networks at construction
+    """
+
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
+        "MlpPolicy": MlpPolicy,
+        "CnnPolicy": CnnPolicy,
+    }
+    replay_buffer: PrioritizedNStepReplayBuffer  # type: ignore[assignment]
+
+    def __init__(
+        self,
+        policy: str | type[TD3Policy],
+        env: GymEnv | str,
+        learning_rate: float | Schedule = 1e-3,
+        buffer_size: int = 1_000_000,
+        learning_starts: int = 100,
+        batch_size: int = 256,
+        tau: float = 0.005,
+        gamma: float = 0.99,
+        train_freq: int | tuple[int, str] = 1,
+        gradient_steps: int = 1,
+        target_update_interval: int = 1,
+        n_step: int = 5,
+        priority_alpha: float = 0.6,
+        is_beta: float = 0.4,
+        priority_epsilon: float = 1e-6,
+        exploration_sigma: float = 0.4,
+        exploration_alpha: float = 7.0,
+        action_noise: ActionNoise | None = None,
+        replay_buffer_kwargs: dict[str, Any] | None = None,
+        policy_kwargs: dict[str, Any] | None = None,
+        tensorboard_log: str | None = None,
+        verbose: int = 0,
+        seed: int | None = None,
+        device: th.device | str = "auto",
+        _init_setup_model: bool = True,
+    ) -> None:
+        check_apex_parameters(n_step, priority_alpha, is_beta, batch_size, target_update_interval, exploration_sigma)
+        check_spaces(env)
+        buffer_kwargs = {"n_step": n_step, "gamma": gamma, "priority_alpha": priority_alpha}
+        buffer_kwargs["priority_epsilon"] = priority_epsilon
+        super().__init__(
+            policy=policy,
+            env=env,
+            learning_rate=learning_rate,
+            buffer_size=buffer_size,
+            learning_starts=learning_starts,
+            batch_size=batch_size,
+            tau=tau,
+            gamma=gamma,
+            train_freq=train_freq,
+            gradient_steps=gradient_steps,
+            action_noise=action_noise,
+            replay_buffer_class=PrioritizedNStepReplayBuffer,
+            replay_buffer_kwargs={**buffer_kwargs, **(replay_buffer_kwargs or {})},
+            policy_kwargs=policy_kwargs,
+            tensorboard_log=tensorboard_log,
+            verbose=verbose,
+            device=device,
+            seed=seed,
+            policy_delay=1,
+            target_policy_noise=0.0,  # DDPG: no target smoothing and a single critic
+            target_noise_clip=0.0,
+            _init_setup_model=False,
+        )
+        self.policy_kwargs.setdefault("n_critics", 1)
+        self.target_update_interval = target_update_interval
+        self.n_step = n_step
+        self.priority_alpha = priority_alpha
+        self.is_beta = is_beta
+        self.priority_epsilon = priority_epsilon
+        self.exploration_sigma = exploration_sigma
+        self.exploration_alpha = exploration_alpha
+        if _init_setup_model:
+            self._setup_model()
+
+    def _setup_model(self) -> None:
+        super()._setup_model()
+        if self.action_noise is None and self.exploration_sigma > 0:
+            scales = actor_noise_scales(self.n_envs, self.exploration_sigma, self.exploration_alpha)
+            self.action_noise = PerActorGaussianNoise(scales, int(np.prod(self.action_space.shape or ())))
+
+    def train(self, gradient_steps: int, batch_size: int = 100) -> None:
+        """Sample by priority, take IS-weighted critic and policy-gradient steps, write priorities back."""
+        self.policy.set_training_mode(True)
+        self._update_learning_rate([self.actor.optimizer, self.critic.optimizer])
+        actor_losses, critic_losses, td_means, weight_mins = [], [], [], []
+        for _ in range(gradient_steps):
+            self._n_updates += 1
+            data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env, beta=self.is_beta)
+
+            with th.no_grad():
+                next_q = self.critic_target(data.next_observations, self.actor_target(data.next_observations))[0]
+                target_q = data.returns + data.discounts * next_q
+            td_errors = target_q - self.critic(data.observations, data.actions)[0]
+            critic_loss = (data.weights * td_errors.pow(2)).mean()
+            self.critic.optimizer.zero_grad()
+            critic_loss.backward()
+            self.critic.optimizer.step()
+
+            actor_loss = -self.critic.q1_forward(data.observations, self.actor(data.observations)).mean()
+            self.actor.optimizer.zero_grad()
+            actor_loss.backward()
+            self.actor.optimizer.step()
+
+            if self._n_updates % self.target_update_interval == 0:
+                self._update_targets()
+            errors = td_errors.detach().abs().cpu().numpy().reshape(-1)
+            self.replay_buffer.update_priorities(data.indices, errors)
+            critic_losses.append(critic_loss.item())
+            actor_losses.append(actor_loss.item())
+            td_means.append(float(errors.mean()))
+            weight_mins.append(float(data.weights.min()))
+
+        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+        self.logger.record("train/critic_loss", np.mean(critic_losses))
+        self.logger.record("train/actor_loss", np.mean(actor_losses))
+        self.logger.record("train/priority_mean", np.mean(td_means))
+        self.logger.record("train/is_weight_min", np.min(weight_mins))
+
+    def _update_targets(self) -> None:
+        polyak_update(self.critic.parameters(), self.critic_target.parameters(), self.tau)
+        polyak_update(self.actor.parameters(), self.actor_target.parameters(), self.tau)
+        # Running statistics (batch norm) are copied, as in SB3's TD3 (GH issue #996).
+        polyak_update(self.critic_batch_norm_stats, self.critic_batch_norm_stats_target, 1.0)
+        polyak_update(self.actor_batch_norm_stats, self.actor_batch_norm_stats_target, 1.0)
+
+    def learn(
+        self: SelfApeXDDPG,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        log_interval: int = 4,
+        tb_log_name: str = "ApeXDDPG",
+        reset_num_timesteps: bool = True,
+        progress_bar: bool = False,
+    ) -> SelfApeXDDPG:
+        return super().learn(
+            total_timesteps=total_timesteps,
+            callback=callback,
+            log_interval=log_interval,
+            tb_log_name=tb_log_name,
+            reset_num_timesteps=reset_num_timesteps,
+            progress_bar=progress_bar,
+        )
+
+
+def check_apex_parameters(
+    n_step: int, priority_alpha: float, is_beta: float, batch_size: int, target_update_interval: int, sigma: float
+) -> None:
+    """Raise a ``ValueError`` naming the first parameter outside its allowed values."""
+    for name, value in (("n_step", n_step), ("batch_size", batch_size), ("target_update_interval", target_update_interval)):
+        if not isinstance(value, (int, np.integer)) or value < 1:
+            raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+    for name, fraction in (("priority_alpha", priority_alpha), ("is_beta", is_beta)):
+        if not 0.0 <= fraction <= 1.0:
+            raise ValueError(f"{name} must be in [0, 1], got {fraction!r}")
+    if sigma < 0:
+        raise ValueError(f"exploration_sigma must be >= 0, got {sigma!r}")
+
+
+def check_spaces(env: Any) -> None:
+    """Raise a ``TypeError`` unless ``env`` (when already built) has a Box action and a non-Dict observation space."""
+    action_space = getattr(env, "action_space", None)
+    if action_space is not None and not isinstance(action_space, spaces.Box):
+        raise TypeError(f"ApeXDDPG needs a Box (continuous) action space, got {type(action_space).__name__}")
+    if isinstance(getattr(env, "observation_space", None), spaces.Dict):
+        raise TypeError("ApeXDDPG needs a flat observation space, got Dict (flatten it with FlattenObservation)")

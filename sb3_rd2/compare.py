@@ -1,0 +1,338 @@
+"""Learning-curve comparisons of several algorithms over several seeds on one environment (``rd2 compare``).
+
+Every (algorithm, seed) is one run of :func:`sb3_rd2.training.train` in ``out_dir/<algo>/seed_<k>/``; runs are
+independent processes when ``jobs > 1``. ``scripted`` is the env's scripted force-guided controller, evaluated
+(not trained) once per seed and drawn as a flat line. After the runs the comparison writes, into ``out_dir``:
+
+- ``curves.csv``: algo, seed, timesteps, mean_return, success_rate, n_episodes (one row per evaluation),
+- ``curves.png``: mean return and success rate against timesteps, mean over seeds with a 95 % confidence band
+  (Student t over seeds, the paper's figures 5 and 6),
+- ``summary.md``: the final evaluation per algorithm: success rate with a Wilson 95 % interval over all final
+  evaluation episodes of all seeds, and the mean return with a t interval over seeds.
+
+Rerunning the same command skips finished runs and resumes interrupted ones from their checkpoints.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import math
+import os
+from collections import defaultdict
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from sb3_rd2.training import RunSpec, is_finished, prepare_run, read_evaluations, write_evaluations
+
+SCRIPTED = "scripted"
+CURVE_COLUMNS = ("algo", "seed", "timesteps", "mean_return", "success_rate", "n_episodes")
+
+# Two-sided 95 % quantiles of Student's t for 1..30 degrees of freedom; beyond that the normal 1.96 is within 2 %.
+_T_975 = (12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160, 2.145, 2.131,
+          2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056, 2.052, 2.048, 2.045, 2.042)  # fmt: skip
+
+
+# --- statistics -------------------------------------------------------------------------------------------------
+
+
+def t_interval(values: Sequence[float]) -> tuple[float, float, float]:
+    """Mean and 95 % Student-t confidence interval of the mean of ``values`` (NaN values ignored).
+
+    :return: ``(mean, low, high)``; a single value gives a zero-width interval, no value gives NaNs
+    """
+    finite = [value for value in values if not math.isnan(value)]
+    if not finite:
+        return math.nan, math.nan, math.nan
+    mean = sum(finite) / len(finite)
+    if len(finite) == 1:
+        return mean, mean, mean
+    variance = sum((value - mean) ** 2 for value in finite) / (len(finite) - 1)
+    dof = len(finite) - 1
+    half = (_T_975[dof - 1] if dof <= len(_T_975) else 1.96) * math.sqrt(variance / len(finite))
+    return mean, mean - half, mean + half
+
+
+def wilson_interval(successes: float, trials: int, z: float = 1.96) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion (95 % for the default ``z``).
+
+    :param successes: number of successes (a float is accepted for rates times episode counts)
+    :param trials: number of trials; 0 gives ``(nan, nan)``
+    """
+    if trials <= 0:
+        return math.nan, math.nan
+    p = successes / trials
+    denominator = 1 + z**2 / trials
+    centre = (p + z**2 / (2 * trials)) / denominator
+    half = z * math.sqrt(p * (1 - p) / trials + z**2 / (4 * trials**2)) / denominator
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+# --- planning and running ---------------------------------------------------------------------------------------
+
+
+@dataclasses.dataclass
+class ScriptedSpec:
+    """One seed of the scripted controller's evaluation."""
+
+    env_id: str
+    run_dir: Path
+    seed: int
+    n_episodes: int
+    timesteps: int
+
+
+def plan(
+    env_id: str,
+    algos: Sequence[str],
+    seeds: int,
+    timesteps: int,
+    out_dir: str | Path,
+    config_dir: str | Path | None = None,
+    eval_freq: int | None = None,
+    n_eval_episodes: int = 10,
+    n_envs: int | None = None,
+    vec_env: str = "dummy",
+) -> list[RunSpec | ScriptedSpec]:
+    """Check every run of the comparison and return them; raises before any training on bad input.
+
+    :param env_id: the environment id
+    :param algos: registered algorithm names, and/or ``"scripted"``
+    :param seeds: number of seeds (0 .. seeds-1)
+    :param timesteps: training budget of every learner
+    :param out_dir: the comparison's directory
+    :param config_dir: folder with ``<algo>.yml`` zoo configs; default the shipped ``zoo_configs/``
+    :param eval_freq: timesteps between evaluations; default ``timesteps // 10``
+    :param n_eval_episodes: episodes per evaluation (the scripted controller gets ``max(n_eval_episodes, 20)``)
+    :param n_envs: override of the configs' number of actors
+    :param vec_env: ``"dummy"`` or ``"subproc"``
+    :raises ValueError: for an unknown algorithm or env id, an unreadable config, unknown config keys, bad counts
+    """
+    if not algos:
+        raise ValueError("algos must name at least one algorithm")
+    if len(set(algos)) != len(algos):
+        raise ValueError(f"algos must not repeat a name, got {list(algos)}")
+    if not isinstance(seeds, int) or seeds < 1:
+        raise ValueError(f"seeds must be a positive int, got {seeds!r}")
+    if not isinstance(timesteps, int) or timesteps < 1:
+        raise ValueError(f"timesteps must be a positive int, got {timesteps!r}")
+    out_dir = Path(out_dir)
+    eval_freq = eval_freq or max(1, timesteps // 10)
+    runs: list[RunSpec | ScriptedSpec] = []
+    for algo in algos:
+        for seed in range(seeds):
+            run_dir = out_dir / algo / f"seed_{seed}"
+            if algo == SCRIPTED:
+                check_scripted(env_id)
+                runs.append(ScriptedSpec(env_id, run_dir, seed, max(n_eval_episodes, 20), timesteps))
+                continue
+            config = Path(config_dir) / f"{algo}.yml" if config_dir is not None else None
+            runs.append(
+                prepare_run(
+                    algo, env_id, run_dir, config=config, seed=seed, total_timesteps=timesteps, n_envs=n_envs,
+                    eval_freq=eval_freq, n_eval_episodes=n_eval_episodes, vec_env=vec_env,
+                )
+            )  # fmt: skip
+    return runs
+
+
+def check_scripted(env_id: str) -> None:
+    """The scripted controller drives only the assembly environments."""
+    from sb3_rd2.training import check_env_id
+
+    check_env_id(env_id)
+    if not env_id.startswith("rd2_envs/"):
+        raise ValueError(f"'scripted' needs an assembly env (an rd2_envs/... id), got {env_id!r}")
+
+
+def run_scripted(spec: ScriptedSpec) -> None:
+    """Evaluate the scripted controller for one seed; two rows (start and end of the budget) draw a flat line."""
+    from rd2_envs.scripted import ScriptedController
+    from stable_baselines3.common.env_util import make_vec_env
+
+    from sb3_rd2.training import evaluate, make_env_factory
+
+    spec.run_dir.mkdir(parents=True, exist_ok=True)
+    env = make_vec_env(make_env_factory(spec.env_id, {}, None), n_envs=1, seed=spec.seed + 10_000)
+    try:
+        row = evaluate(ScriptedController(env.action_space), env, spec.n_episodes, timesteps=0)
+    finally:
+        env.close()
+    write_evaluations(spec.run_dir / "evaluations.csv", [row, {**row, "timesteps": spec.timesteps}])
+    (spec.run_dir / "done.json").write_text("{}")
+
+
+def run_one(spec: RunSpec | ScriptedSpec) -> str:
+    """Run one (algorithm, seed); the entry point of each worker process.
+
+    :return: the run directory
+    """
+    import torch
+
+    torch.set_num_threads(1)  # one core per run: runs, not threads, are the parallel unit
+    if isinstance(spec, ScriptedSpec):
+        run_scripted(spec)
+    else:
+        from sb3_rd2.training import train
+
+        train(spec)
+    return str(spec.run_dir)
+
+
+def run_all(runs: Sequence[RunSpec | ScriptedSpec], jobs: int = 1) -> list[tuple[Path, str]]:
+    """Run the unfinished runs, ``jobs`` at a time (separate processes when ``jobs > 1``).
+
+    :return: ``(run_dir, error message)`` for each run that failed (the others go on)
+    """
+    pending = [spec for spec in runs if not is_finished(spec.run_dir)]
+    failures: list[tuple[Path, str]] = []
+    if jobs <= 1 or len(pending) <= 1:
+        for spec in pending:
+            try:
+                run_one(spec)
+            except Exception as error:  # one failed run must not lose the others
+                failures.append((spec.run_dir, f"{type(error).__name__}: {error}"))
+        return failures
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    # spawn, not fork: pybullet clients and torch thread pools do not survive a fork
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
+        futures = {pool.submit(run_one, spec): spec for spec in pending}
+        for future, spec in futures.items():
+            try:
+                future.result()
+            except Exception as error:
+                failures.append((spec.run_dir, f"{type(error).__name__}: {error}"))
+    return failures
+
+
+# --- outputs ----------------------------------------------------------------------------------------------------
+
+
+def collect(runs: Sequence[RunSpec | ScriptedSpec]) -> list[dict[str, Any]]:
+    """All evaluation rows of the runs, labelled with algorithm and seed."""
+    rows = []
+    for spec in runs:
+        algo = SCRIPTED if isinstance(spec, ScriptedSpec) else spec.algo
+        for row in read_evaluations(spec.run_dir / "evaluations.csv"):
+            rows.append({"algo": algo, "seed": spec.seed, **{key: row[key] for key in CURVE_COLUMNS[2:]}})
+    return rows
+
+
+def write_curves(rows: Sequence[dict[str, Any]], path: Path) -> None:
+    """Write the evaluation rows as ``curves.csv``."""
+    with path.open("w", newline="") as file:
+        writer = csv.DictWriter(file, fieldnames=CURVE_COLUMNS, extrasaction="ignore")
+        writer.writeheader()
+        writer.writerows(rows)
+
+
+def band(rows: Sequence[dict[str, Any]], metric: str) -> dict[str, list[tuple[float, float, float, float]]]:
+    """Per algorithm: ``(timesteps, mean, low, high)`` over seeds at each evaluated timestep."""
+    grouped: dict[str, dict[float, list[float]]] = defaultdict(lambda: defaultdict(list))
+    for row in rows:
+        grouped[row["algo"]][row["timesteps"]].append(row[metric])
+    return {
+        algo: [(steps, *t_interval(values)) for steps, values in sorted(by_steps.items())]
+        for algo, by_steps in grouped.items()
+    }
+
+
+def plot_curves(rows: Sequence[dict[str, Any]], path: Path, title: str) -> None:
+    """Mean return and success rate against timesteps with 95 % bands; headless (Agg)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    metrics = [("mean_return", "mean evaluation return"), ("success_rate", "evaluation success rate")]
+    figure, axes = plt.subplots(1, 2, figsize=(12, 4.5))
+    for axis, (metric, label) in zip(axes, metrics, strict=True):
+        for algo, points in band(rows, metric).items():
+            steps, mean, low, high = (list(column) for column in zip(*points, strict=True))
+            (line,) = axis.plot(steps, mean, label=algo, linestyle="--" if algo == SCRIPTED else "-")
+            axis.fill_between(steps, low, high, color=line.get_color(), alpha=0.2)
+        axis.set_xlabel("timesteps")
+        axis.set_ylabel(label)
+        axis.grid(alpha=0.3)
+    axes[1].set_ylim(-0.05, 1.05)
+    axes[0].legend()
+    figure.suptitle(f"{title} (mean over seeds, 95 % confidence band)")
+    figure.tight_layout()
+    figure.savefig(path, dpi=120)
+    plt.close(figure)
+
+
+def final_rows(rows: Sequence[dict[str, Any]]) -> dict[str, list[dict[str, Any]]]:
+    """Per algorithm, the last evaluation row of each seed."""
+    last: dict[tuple[str, int], dict[str, Any]] = {}
+    for row in rows:
+        key = (row["algo"], row["seed"])
+        if key not in last or row["timesteps"] >= last[key]["timesteps"]:
+            last[key] = row
+    finals: dict[str, list[dict[str, Any]]] = defaultdict(list)
+    for (algo, _seed), row in sorted(last.items()):
+        finals[algo].append(row)
+    return finals
+
+
+def summary_table(rows: Sequence[dict[str, Any]], env_id: str) -> str:
+    """Markdown table of the final evaluations: success rate (Wilson 95 %) and mean return (t 95 % over seeds)."""
+    lines = [
+        f"Final evaluation on `{env_id}`",
+        "",
+        "| algorithm | seeds | timesteps | success rate [95 % CI] | episodes | mean return [95 % CI] |",
+        "|---|---|---|---|---|---|",
+    ]
+    for algo, finals in final_rows(rows).items():
+        episodes = int(sum(row["n_episodes"] for row in finals))
+        rates = [row["success_rate"] for row in finals]
+        if any(math.isnan(rate) for rate in rates):
+            success = "n/a (no is_success)"
+        else:
+            successes = sum(row["success_rate"] * row["n_episodes"] for row in finals)
+            low, high = wilson_interval(round(successes), episodes)
+            success = f"{successes / episodes:.2f} [{low:.2f}, {high:.2f}]"
+        mean, low_r, high_r = t_interval([row["mean_return"] for row in finals])
+        steps = int(max(row["timesteps"] for row in finals))
+        lines.append(f"| {algo} | {len(finals)} | {steps} | {success} | {episodes} | {mean:.1f} [{low_r:.1f}, {high_r:.1f}] |")
+    return "\n".join(lines) + "\n"
+
+
+def compare(
+    env_id: str,
+    algos: Sequence[str],
+    seeds: int = 3,
+    timesteps: int = 100_000,
+    out_dir: str | Path | None = None,
+    jobs: int | None = None,
+    **plan_kwargs: Any,
+) -> dict[str, Any]:
+    """Check, run (resuming), and summarise a comparison; see the module docstring for the outputs.
+
+    :param env_id: the environment id
+    :param algos: algorithm names and/or ``"scripted"``
+    :param seeds: seeds per algorithm
+    :param timesteps: training budget per run
+    :param out_dir: default ``runs/compare/<env id with / replaced>``
+    :param jobs: parallel runs; default the number of CPU cores, at most the number of runs
+    :param plan_kwargs: passed to :func:`plan` (config_dir, eval_freq, n_eval_episodes, n_envs, vec_env)
+    :return: paths of the outputs, the markdown table and the failed runs
+    """
+    out_dir = Path(out_dir) if out_dir is not None else Path("runs") / "compare" / env_id.replace("/", "_")
+    runs = plan(env_id, algos, seeds, timesteps, out_dir, **plan_kwargs)
+    if jobs is not None and jobs < 1:
+        raise ValueError(f"jobs must be >= 1, got {jobs}")
+    jobs = jobs or min(len(runs), os.cpu_count() or 1)
+    failures = run_all(runs, jobs=jobs)
+    rows = collect(runs)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = {"csv": out_dir / "curves.csv", "plot": out_dir / "curves.png", "table": out_dir / "summary.md"}
+    write_curves(rows, paths["csv"])
+    table = summary_table(rows, env_id)
+    paths["table"].write_text(table)
+    if rows:
+        plot_curves(rows, paths["plot"], env_id)
+    return {**paths, "markdown": table, "failures": failures}

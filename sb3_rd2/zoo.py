@@ -1,0 +1,131 @@
+"""rl-baselines3-zoo with this package's algorithms: ``python -m sb3_rd2.zoo train|enjoy|plot_train|... ARGS``.
+
+rl_zoo3 has no plugin hook; its maintainers point users to registering new algorithms into ``rl_zoo3.utils.ALGOS``
+and the Optuna samplers of ``rl_zoo3.hyperparams_opt``. :func:`register` does that for ``rd2`` and ``apex_ddpg``
+(the names of :mod:`sb3_rd2.algorithms`) and imports this package's environments, then the zoo's own scripts run
+unchanged, ``--optimize --storage URL`` included::
+
+    python -m sb3_rd2.zoo train --algo rd2 --env rd2_envs/PegInHole-L1-v0 -conf zoo_configs/rd2.yml -f logs
+    python -m sb3_rd2.zoo enjoy --algo rd2 --env rd2_envs/PegInHole-L1-v0 -f logs --no-render
+    python -m sb3_rd2.zoo plot_train --algo rd2 --env rd2_envs/PegInHole-L1-v0 -f logs -y success
+
+``rd2 zoo ...`` is the same command.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING, Any
+
+from sb3_rd2.algorithms import get_algorithm
+from sb3_rd2.training import import_env_modules
+
+if TYPE_CHECKING:
+    import optuna
+
+#: The algorithms this package adds to the zoo (RecurrentPPO and DDPG are in rl_zoo3 already).
+ZOO_ALGOS = ("rd2", "apex_ddpg")
+#: The zoo's scripts, run by name.
+SCRIPTS = ("train", "enjoy", "plot_train", "plot_from_file", "all_plots")
+
+
+def convert_params(params: dict[str, Any]) -> dict[str, Any]:
+    """Turn sampled values (a trial's ``params``) into constructor keyword arguments.
+
+    ``gamma`` is searched as ``one_minus_gamma`` on a log scale (as in rl_zoo3); one gradient step per collected
+    transition (``gradient_steps = train_freq``) keeps the replay ratio of the defaults.
+    """
+    hyperparams = dict(params)
+    if "one_minus_gamma" in hyperparams:
+        hyperparams["gamma"] = 1.0 - hyperparams.pop("one_minus_gamma")
+    if "train_freq" in hyperparams:
+        hyperparams["gradient_steps"] = hyperparams["train_freq"]
+    return hyperparams
+
+
+def _sample_off_policy(trial: optuna.Trial) -> dict[str, Any]:
+    """The part of the search space RD2 and Ape-X DDPG share (n-step range from the paper's appendix)."""
+    return {
+        "learning_rate": trial.suggest_float("learning_rate", 1e-5, 1e-3, log=True),
+        "one_minus_gamma": trial.suggest_float("one_minus_gamma", 1e-3, 0.05, log=True),
+        "train_freq": trial.suggest_int("train_freq", 1, 8),
+        "tau": trial.suggest_float("tau", 1e-3, 0.05, log=True),
+        "n_step": trial.suggest_int("n_step", 3, 8),
+    }
+
+
+def sample_rd2_params(trial: optuna.Trial, n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
+    """Sampler for RD2: the shared space plus the paper's sequence lengths and batch sizes in sequences.
+
+    :param trial: the Optuna trial
+    :param n_actions: size of the action space (unused: exploration is per actor)
+    :param n_envs: number of actors (unused)
+    :param additional_args: rl_zoo3's extra arguments (unused)
+    """
+    params = _sample_off_policy(trial)
+    params["sequence_length"] = trial.suggest_categorical("sequence_length", [16, 32, 64, 128])
+    params["batch_size"] = trial.suggest_categorical("batch_size", [16, 32, 64, 128])
+    return convert_params(params)
+
+
+def sample_apex_ddpg_params(trial: optuna.Trial, n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
+    """Sampler for Ape-X DDPG: the shared space plus the batch size in transitions.
+
+    :param trial: the Optuna trial
+    :param n_actions: size of the action space (unused: exploration is per actor)
+    :param n_envs: number of actors (unused)
+    :param additional_args: rl_zoo3's extra arguments (unused)
+    """
+    params = _sample_off_policy(trial)
+    params["batch_size"] = trial.suggest_categorical("batch_size", [64, 128, 256, 512])
+    return convert_params(params)
+
+
+SAMPLERS: dict[str, Callable[..., dict[str, Any]]] = {"rd2": sample_rd2_params, "apex_ddpg": sample_apex_ddpg_params}
+
+
+def register() -> list[str]:
+    """Register this package's algorithms, samplers and environments with rl_zoo3 (idempotent).
+
+    rl_zoo3's own environments (its ``*NoVel`` ids) are imported first, so that ids both define are rl_zoo3's.
+
+    :return: the algorithm names added
+    """
+    import rl_zoo3.hyperparams_opt as zoo_opt
+    import rl_zoo3.import_envs  # noqa: F401
+    import rl_zoo3.utils as zoo_utils
+
+    import_env_modules()
+    for name in ZOO_ALGOS:
+        zoo_utils.ALGOS[name] = get_algorithm(name)
+        zoo_opt.HYPERPARAMS_SAMPLER[name] = SAMPLERS[name]
+        zoo_opt.HYPERPARAMS_CONVERTER[name] = convert_params  # type: ignore[assignment]
+    return list(ZOO_ALGOS)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run one of rl_zoo3's scripts with this package registered.
+
+    :param argv: ``[script, *arguments]``; default ``sys.argv[1:]``
+    """
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or argv[0] not in SCRIPTS:
+        given = repr(argv[0]) if argv else "nothing"
+        print(f"sb3_rd2.zoo: error: expected a script name, one of {', '.join(SCRIPTS)}; got {given}", file=sys.stderr)
+        return 2
+    register()
+    script, arguments = argv[0], argv[1:]
+    module = f"rl_zoo3.plots.{script}" if script.endswith("plots") or script.startswith("plot_") else f"rl_zoo3.{script}"
+    function = getattr(__import__(module, fromlist=[script]), script)
+    saved_argv = sys.argv
+    sys.argv = [f"sb3_rd2.zoo {script}", *arguments]
+    try:
+        function()
+    finally:
+        sys.argv = saved_argv
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
