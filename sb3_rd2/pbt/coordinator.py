@@ -1,0 +1,190 @@
+"""``rd2 pbt``: check the input, create (or resume) the population's study, run workers, write the outputs."""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import pathlib
+import subprocess
+import sys
+import tempfile
+from collections.abc import Mapping
+from typing import Any
+
+import optuna
+from optuna.trial import TrialState
+
+from sb3_rd2.pbt.population import (
+    CONFIG_ATTR,
+    PBTConfig,
+    first_segment_attrs,
+    is_finished,
+    is_member_done,
+    latest_per_member,
+)
+from sb3_rd2.pbt.space import PBT_KEYS, get_space, sample
+from sb3_rd2.pbt.storage import open_storage
+from sb3_rd2.pbt.worker import fail_stale_trials, open_population, queue_next_segment
+
+
+def check_checkpoint_dir(path: str | os.PathLike) -> pathlib.Path:
+    """Create the directory if needed and prove it is writable.
+
+    :raises ValueError: naming the directory when it cannot be created or written
+    """
+    directory = pathlib.Path(path).resolve()
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=directory, prefix=".write-test-"):
+            pass
+    except OSError as error:
+        raise ValueError(f"checkpoint directory {str(directory)!r} is not writable: {error}") from error
+    return directory
+
+
+def check_config(config: PBTConfig) -> None:
+    """Fail before any training on an unknown algorithm, env id or a space the algorithm does not accept."""
+    from sb3_rd2.algorithms import get_algorithm
+    from sb3_rd2.training import check_env_id, constructor_parameters
+
+    algo_class = get_algorithm(config.algo)
+    check_env_id(config.env_id)
+    accepted = constructor_parameters(algo_class)
+    mutable = set(get_space(config.space_name)) - PBT_KEYS
+    unknown = sorted((mutable | set(config.algo_kwargs)) - accepted)
+    if unknown:
+        raise ValueError(
+            f"{algo_class.__name__} does not accept {', '.join(unknown)} (from the space {config.space_name!r} or "
+            f"algo_kwargs); it accepts {', '.join(sorted(accepted))}"
+        )
+    fixed_and_mutable = sorted(mutable & set(config.algo_kwargs))
+    if fixed_and_mutable:
+        raise ValueError(f"algo_kwargs fix {', '.join(fixed_and_mutable)}, which the space {config.space_name!r} mutates")
+
+
+def create_population(study: optuna.Study, config: PBTConfig) -> None:
+    """Store the configuration and queue generation 0 of every member, hyperparameters drawn from the space."""
+    import numpy as np
+
+    study.set_user_attr(CONFIG_ATTR, config.to_dict())
+    space = get_space(config.space_name)
+    for member in range(config.population):
+        params = sample(space, np.random.default_rng([config.seed, member]))
+        study.enqueue_trial(params, user_attrs=first_segment_attrs(member))
+
+
+def repair(study: optuna.Study, config: PBTConfig) -> list[int]:
+    """Queue a segment for every unfinished member that has none queued or running.
+
+    That happens when a worker died between finishing a segment and queueing the next, or when a segment failed
+    more often than ``max_retry`` allows. Run it only while no worker is deciding for the same study.
+
+    :return: the members that got a segment
+    """
+    fail_stale_trials(study)
+    trials = study.get_trials(deepcopy=False)
+    latest = latest_per_member(trials)
+    repaired = []
+    for member in range(config.population):
+        mine = [trial for trial in trials if trial.user_attrs.get("member") == member]
+        if any(trial.state in (TrialState.WAITING, TrialState.RUNNING) for trial in mine):
+            continue
+        done = latest.get(member)
+        if is_member_done(config, done):
+            continue
+        generation = -1 if done is None else done.user_attrs["generation"]
+        lost = [t for t in mine if t.state == TrialState.FAIL and t.user_attrs["generation"] > generation]
+        if lost:
+            last = max(lost, key=lambda trial: trial.number)
+            fixed = {**last.system_attrs.get("fixed_params", {}), **last.params}
+            study.enqueue_trial(fixed, user_attrs={key: last.user_attrs[key] for key in first_segment_attrs(member)})
+        elif done is None:
+            import numpy as np
+
+            study.enqueue_trial(sample(get_space(config.space_name), np.random.default_rng([config.seed, member])),
+                                user_attrs=first_segment_attrs(member))  # fmt: skip
+        else:
+            queue_next_segment(study, config, done)
+        repaired.append(member)
+    return repaired
+
+
+def _differences(stored: Mapping[str, Any], given: Mapping[str, Any]) -> list[str]:
+    return [f"{key}: stored {stored.get(key)!r}, given {value!r}" for key, value in given.items() if stored.get(key) != value]
+
+
+def prepare_study(storage_url: str, study_name: str, options: Mapping[str, Any]) -> tuple[PBTConfig, bool]:
+    """Create the study from ``options``, or check ``options`` against an existing one (resume).
+
+    :param storage_url: the storage
+    :param study_name: the study
+    :param options: :class:`PBTConfig` fields given by the user; for a new study ``algo``, ``env_id``,
+        ``population``, ``budget`` and ``checkpoint_dir`` are required
+    :return: the configuration and whether the study was created now
+    :raises ValueError: for bad options, an unreachable storage, an unwritable directory, or options that
+        contradict the existing study
+    """
+    options = {key: value for key, value in options.items() if value is not None}
+    storage = open_storage(storage_url)
+    existing = {summary.study_name for summary in optuna.get_all_study_summaries(storage)}
+    if study_name in existing:
+        study = optuna.load_study(study_name=study_name, storage=storage)
+        if CONFIG_ATTR not in study.user_attrs:
+            raise ValueError(f"study {study_name!r} exists but is not a PBT study (no {CONFIG_ATTR!r} user attribute)")
+        stored = study.user_attrs[CONFIG_ATTR]
+        if "checkpoint_dir" in options:
+            options["checkpoint_dir"] = str(pathlib.Path(options["checkpoint_dir"]).resolve())
+        conflicts = _differences(stored, options)
+        if conflicts:
+            raise ValueError(f"study {study_name!r} exists with another configuration ({'; '.join(conflicts)})")
+        config = PBTConfig.from_dict(stored)
+        check_checkpoint_dir(config.checkpoint_dir)
+        return config, False
+    missing = [key for key in ("algo", "env_id", "population", "budget", "checkpoint_dir") if key not in options]
+    if missing:
+        raise ValueError(f"a new study needs {', '.join(missing)} (study {study_name!r} is not in {storage_url})")
+    options["checkpoint_dir"] = str(check_checkpoint_dir(options["checkpoint_dir"]))
+    known = {field.name for field in dataclasses.fields(PBTConfig)}
+    config = PBTConfig(**{key: value for key, value in options.items() if key in known})
+    check_config(config)
+    study = optuna.create_study(study_name=study_name, storage=storage, direction="maximize")
+    create_population(study, config)
+    return config, True
+
+
+def run_pbt(storage_url: str, study_name: str, options: Mapping[str, Any], workers: int = 2, verbose: int = 1) -> int:
+    """Create or resume a population, train it with ``workers`` worker processes, write the outputs.
+
+    :param storage_url: the storage
+    :param study_name: the study
+    :param options: :class:`PBTConfig` fields (see :func:`prepare_study`)
+    :param workers: worker processes to start here (0: only prepare, repair and report; workers run elsewhere)
+    :param verbose: 1 prints progress
+    :return: 0 when every member spent its budget, 1 otherwise
+    """
+    if workers < 0:
+        raise ValueError(f"workers must be >= 0, got {workers}")
+    config, created = prepare_study(storage_url, study_name, options)
+    study, _storage, config = open_population(storage_url, study_name)
+    if not created:
+        repaired = repair(study, config)
+        if verbose:
+            print(f"rd2 pbt: resuming study {study_name!r}" + (f"; re-queued members {repaired}" if repaired else ""))
+    command = [sys.executable, "-m", "sb3_rd2.cli", "pbt", "worker", "--storage", storage_url, "--study", study_name]
+    processes = [subprocess.Popen(command) for _ in range(workers) if not is_finished(config, study.get_trials())]
+    codes = [process.wait() for process in processes]
+    if any(code != 0 for code in codes) and verbose:
+        print(f"rd2 pbt: worker exit codes {codes} (a killed worker loses at most its segment)", file=sys.stderr)
+    trials = study.get_trials()
+    if not is_finished(config, trials):
+        print(f"rd2 pbt: study {study_name!r} is unfinished; run the same command again to resume it", file=sys.stderr)
+        return 1
+    from sb3_rd2.pbt.report import write_outputs
+
+    paths = write_outputs(config, trials)
+    if verbose:
+        print(f"rd2 pbt: study {study_name!r} finished ({len(trials)} trials); outputs:")
+        for name, path in paths.items():
+            print(f"  {name}: {path}")
+        print(f"  dashboard: optuna-dashboard {storage_url}")
+    return 0

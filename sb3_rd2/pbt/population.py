@@ -1,0 +1,283 @@
+"""The population as the trials of an Optuna study: configuration, ranking, exploit decisions and lineage.
+
+Every trial is one *segment*: one member trained for ``ready_every`` iterations with fixed hyperparameters
+(the trial's params). Its user attributes record where it stands in the population:
+
+``member``, ``generation``
+    which member and which of its segments (0, 1, ...)
+``member_steps_start``, ``member_steps_end``
+    the member's own environment steps before and after the segment (the budget is counted in these)
+``parent_trial``
+    the trial number whose checkpoint the segment starts from (its own previous segment, or after an exploit the
+    better member's latest), ``None`` for generation 0
+``load_model``, ``load_replay_buffer``
+    the files it starts from
+``exploited_from``
+    the member copied at the ready point before it, or ``None``
+``checkpoint``, ``replay_buffer``, ``num_timesteps``, ``mean_return``, ``success_rate``
+    written when it completes
+
+These functions only read lists of :class:`optuna.trial.FrozenTrial`, so they are tested without a storage.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+from optuna.trial import FrozenTrial, TrialState
+
+from sb3_rd2.pbt.space import PBT_KEYS, explore, get_space
+
+#: The study user attribute that holds :class:`PBTConfig` as a dict.
+CONFIG_ATTR = "pbt_config"
+
+
+@dataclasses.dataclass(frozen=True)
+class PBTConfig:
+    """Everything a worker needs to train a population; stored in the study so that any worker can join.
+
+    :param algo: a name of :data:`sb3_rd2.algorithms.ALGORITHMS`
+    :param env_id: the gymnasium id
+    :param population: number of members (>= 2)
+    :param budget: environment steps per member
+    :param ready_every: iterations per segment; each segment ends at a ready point
+    :param iteration_steps: environment steps per iteration when the space does not mutate ``iteration_steps``
+    :param quantile: fraction of the population in the bottom (and top) quantile, in (0, 0.5]
+    :param resample_probability: probability to resample a hyperparameter instead of perturbing it
+    :param copy_replay_buffer: an exploiting member also copies the better member's replay buffer (otherwise it
+        keeps its own experience)
+    :param space: a name of :data:`sb3_rd2.pbt.space.SPACES` (default: the algorithm's)
+    :param policy: the policy alias
+    :param algo_kwargs: fixed keyword arguments of the algorithm
+    :param n_envs: environments per member
+    :param eval_episodes: evaluation episodes at each ready point
+    :param checkpoint_dir: absolute directory shared by all workers
+    :param seed: base seed
+    :param device: torch device
+    :param heartbeat_interval: seconds between heartbeats of a running segment
+    :param grace_period: seconds without heartbeat after which a segment counts as lost and is re-queued
+    :param max_retry: how often one segment is re-queued after its worker died
+    """
+
+    algo: str
+    env_id: str
+    population: int
+    budget: int
+    checkpoint_dir: str
+    ready_every: int = 5
+    iteration_steps: int = 500
+    quantile: float = 0.25
+    resample_probability: float = 0.25
+    copy_replay_buffer: bool = False
+    space: str | None = None
+    policy: str | None = None
+    algo_kwargs: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+    n_envs: int = 1
+    eval_episodes: int = 5
+    seed: int = 0
+    device: str = "auto"
+    heartbeat_interval: int = 30
+    grace_period: int | None = None
+    max_retry: int = 3
+
+    def __post_init__(self) -> None:
+        _check_int("population", self.population, 2)
+        _check_int("budget", self.budget, 1)
+        _check_int("ready_every", self.ready_every, 1)
+        _check_int("iteration_steps", self.iteration_steps, 1)
+        _check_int("n_envs", self.n_envs, 1)
+        _check_int("eval_episodes", self.eval_episodes, 1)
+        _check_int("heartbeat_interval", self.heartbeat_interval, 1)
+        _check_int("max_retry", self.max_retry, 0)
+        if not 0.0 < self.quantile <= 0.5:
+            raise ValueError(f"quantile must be in (0, 0.5], got {self.quantile}")
+        if not 0.0 <= self.resample_probability <= 1.0:
+            raise ValueError(f"resample_probability must be in [0, 1], got {self.resample_probability}")
+        if self.grace_period is not None and self.grace_period <= self.heartbeat_interval:
+            raise ValueError(
+                f"grace_period must exceed heartbeat_interval ({self.heartbeat_interval} s), got {self.grace_period}"
+            )
+        get_space(self.space_name)
+
+    @property
+    def space_name(self) -> str:
+        return self.space or self.algo
+
+    def to_dict(self) -> dict[str, Any]:
+        data = dataclasses.asdict(self)
+        data["algo_kwargs"] = dict(self.algo_kwargs)
+        return data
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> PBTConfig:
+        known = {field.name for field in dataclasses.fields(cls)}
+        return cls(**{key: value for key, value in data.items() if key in known})
+
+    def segment_steps(self, params: Mapping[str, Any], member_steps_start: int) -> int:
+        """Environment steps of a segment with ``params`` that starts at ``member_steps_start``."""
+        iteration_steps = int(params.get("iteration_steps", self.iteration_steps))
+        return min(self.ready_every * iteration_steps, self.budget - member_steps_start)
+
+
+def _check_int(name: str, value: Any, minimum: int) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
+        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
+
+
+def algorithm_kwargs(params: Mapping[str, Any]) -> dict[str, Any]:
+    """The trial params that go to the algorithm (PBT's own keys removed)."""
+    return {name: value for name, value in params.items() if name not in PBT_KEYS}
+
+
+def score(trial: FrozenTrial) -> tuple[float, float]:
+    """Rank key of a completed segment: evaluation success rate first, then mean return.
+
+    Environments without ``is_success`` rank by return alone.
+    """
+    success = trial.user_attrs.get("success_rate")
+    success = 0.0 if success is None or math.isnan(success) else float(success)
+    return (success, float(trial.user_attrs["mean_return"]))
+
+
+def completed(trials: Sequence[FrozenTrial]) -> list[FrozenTrial]:
+    return [trial for trial in trials if trial.state == TrialState.COMPLETE]
+
+
+def latest_per_member(trials: Sequence[FrozenTrial]) -> dict[int, FrozenTrial]:
+    """Each member's most recent completed segment (highest generation)."""
+    latest: dict[int, FrozenTrial] = {}
+    for trial in completed(trials):
+        member = trial.user_attrs["member"]
+        if member not in latest or trial.user_attrs["generation"] > latest[member].user_attrs["generation"]:
+            latest[member] = trial
+    return latest
+
+
+def quantile_size(population: int, quantile: float) -> int:
+    """Members in the bottom (and in the top) quantile: at least one, at most half."""
+    return min(population // 2, max(1, int(quantile * population)))
+
+
+@dataclasses.dataclass(frozen=True)
+class Decision:
+    """What a member does at a ready point.
+
+    :param parent: the completed trial whose checkpoint the next segment loads
+    :param params: the next segment's hyperparameters
+    :param exploited_from: the better member copied, or ``None`` to continue
+    """
+
+    parent: FrozenTrial
+    params: dict[str, Any]
+    exploited_from: int | None
+
+
+def decide(config: PBTConfig, trials: Sequence[FrozenTrial], finished: FrozenTrial, rng: np.random.Generator) -> Decision:
+    """Jaderberg et al.'s asynchronous *exploit*: a bottom-quantile member copies a top-quantile member.
+
+    The ranking uses every member's latest completed segment (``finished`` included), once every member has
+    one (before that, comparing a few freshly initialised members would be noise). A member in the bottom
+    quantile copies the checkpoint of a member drawn uniformly from the top quantile and explores its
+    hyperparameters; any other member continues unchanged.
+
+    :param config: the population's configuration
+    :param trials: all trials of the study
+    :param finished: the segment that just reached its ready point
+    :param rng: random generator for the choice of the better member and the exploration
+    """
+    latest = latest_per_member(trials)
+    latest[finished.user_attrs["member"]] = finished
+    if len(latest) < config.population:  # rank only once every member has been evaluated
+        return Decision(parent=finished, params=dict(finished.params), exploited_from=None)
+    ranked = sorted(latest.values(), key=lambda trial: (score(trial), -trial.user_attrs["member"]))
+    size = quantile_size(len(ranked), config.quantile)
+    bottom = {trial.user_attrs["member"] for trial in ranked[:size]}
+    if finished.user_attrs["member"] not in bottom:
+        return Decision(parent=finished, params=dict(finished.params), exploited_from=None)
+    top = ranked[len(ranked) - size :]
+    parent = top[int(rng.integers(len(top)))]
+    params = explore(parent.params, get_space(config.space_name), rng, config.resample_probability)
+    return Decision(parent=parent, params=params, exploited_from=parent.user_attrs["member"])
+
+
+def next_segment_attrs(config: PBTConfig, finished: FrozenTrial, decision: Decision) -> dict[str, Any]:
+    """User attributes of the segment that follows ``finished`` under ``decision``."""
+    own_buffer = finished.user_attrs.get("replay_buffer")
+    buffer = decision.parent.user_attrs.get("replay_buffer") if config.copy_replay_buffer else own_buffer
+    return {
+        "member": finished.user_attrs["member"],
+        "generation": finished.user_attrs["generation"] + 1,
+        "member_steps_start": finished.user_attrs["member_steps_end"],
+        "parent_trial": decision.parent.number,
+        "load_model": decision.parent.user_attrs["checkpoint"],
+        "load_replay_buffer": buffer,
+        "exploited_from": decision.exploited_from,
+    }
+
+
+def first_segment_attrs(member: int) -> dict[str, Any]:
+    """User attributes of a member's generation-0 segment (trained from scratch)."""
+    return {
+        "member": member,
+        "generation": 0,
+        "member_steps_start": 0,
+        "parent_trial": None,
+        "load_model": None,
+        "load_replay_buffer": None,
+        "exploited_from": None,
+    }
+
+
+def decision_rng(config: PBTConfig, member: int, generation: int) -> np.random.Generator:
+    """A generator fixed by the seed, the member and the generation: the same decision on a rerun."""
+    return np.random.default_rng([config.seed, member, generation])
+
+
+def is_member_done(config: PBTConfig, trial: FrozenTrial | None) -> bool:
+    return trial is not None and trial.user_attrs["member_steps_end"] >= config.budget
+
+
+def is_finished(config: PBTConfig, trials: Sequence[FrozenTrial]) -> bool:
+    """True when every member has spent its budget."""
+    latest = latest_per_member(trials)
+    return all(is_member_done(config, latest.get(member)) for member in range(config.population))
+
+
+def best_trial(trials: Sequence[FrozenTrial]) -> FrozenTrial:
+    """The member with the best latest score: its latest completed segment."""
+    latest = latest_per_member(trials)
+    if not latest:
+        raise ValueError("no segment has completed yet")
+    return max(latest.values(), key=lambda trial: (score(trial), trial.user_attrs["member_steps_end"]))
+
+
+def lineage(trials: Sequence[FrozenTrial], last: FrozenTrial) -> list[FrozenTrial]:
+    """The chain of segments whose training produced ``last``'s weights, oldest first (via ``parent_trial``)."""
+    by_number = {trial.number: trial for trial in trials}
+    chain = [last]
+    while chain[-1].user_attrs.get("parent_trial") is not None:
+        chain.append(by_number[chain[-1].user_attrs["parent_trial"]])
+    return chain[::-1]
+
+
+def lineage_record(chain: Sequence[FrozenTrial]) -> list[dict[str, Any]]:
+    """The hyperparameter schedule of a lineage as JSON-ready rows."""
+    return [
+        {
+            "trial": trial.number,
+            "member": trial.user_attrs["member"],
+            "generation": trial.user_attrs["generation"],
+            "exploited_from": trial.user_attrs.get("exploited_from"),
+            "num_timesteps_start": trial.user_attrs.get("num_timesteps_start"),
+            "num_timesteps_end": trial.user_attrs.get("num_timesteps"),
+            "params": dict(trial.params),
+            "mean_return": trial.user_attrs.get("mean_return"),
+            "success_rate": trial.user_attrs.get("success_rate"),
+            "checkpoint": trial.user_attrs.get("checkpoint"),
+        }
+        for trial in chain
+    ]

@@ -1,0 +1,116 @@
+"""The Optuna storage as PBT's shared state: opening it, leasing a segment to one worker, heartbeats.
+
+Any SQLAlchemy URL works (SQLite for one machine, PostgreSQL for several); the study is a plain Optuna study, so
+``optuna-dashboard <url>`` shows the population while it trains.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import datetime
+import pathlib
+import threading
+from collections.abc import Iterator
+from typing import Any
+
+import optuna
+from optuna.storages import RDBStorage, RetryFailedTrialCallback
+from optuna.trial import TrialState
+
+
+def _engine_kwargs(url: str) -> dict[str, Any]:
+    if url.startswith("sqlite"):
+        # Several workers and their heartbeat threads write to one file: wait for the lock instead of failing.
+        return {"connect_args": {"timeout": 60}}
+    if url.startswith("postgresql"):
+        return {"pool_pre_ping": True, "connect_args": {"connect_timeout": 10}}
+    return {"pool_pre_ping": True}
+
+
+def _make_sqlite_directory(url: str) -> None:
+    # SQLite creates the file but not its folder; ``sqlite:///runs/pbt.db`` should just work.
+    prefix = "sqlite:///"
+    if url.startswith(prefix) and url != prefix and ":memory:" not in url:
+        pathlib.Path(url[len(prefix) :]).parent.mkdir(parents=True, exist_ok=True)
+
+
+def open_storage(
+    url: str, heartbeat_interval: int | None = None, grace_period: int | None = None, max_retry: int | None = None
+) -> RDBStorage:
+    """Open (and create the tables of) an RDB storage, with heartbeats and re-queueing of lost segments.
+
+    :param url: SQLAlchemy URL, e.g. ``sqlite:///runs/pbt.db`` or ``postgresql://user:pw@host/db``
+    :param heartbeat_interval: seconds between heartbeats; ``None`` disables failure detection
+    :param grace_period: seconds without heartbeat before a running segment is failed (default 2 intervals)
+    :param max_retry: re-queue a failed segment at most this often
+    :raises ValueError: when the storage cannot be reached or created
+    """
+    if not isinstance(url, str) or "://" not in url:
+        raise ValueError(f"storage must be a database URL such as sqlite:///runs/pbt.db, got {url!r}")
+    callback = RetryFailedTrialCallback(max_retry=max_retry) if heartbeat_interval is not None else None
+    try:
+        _make_sqlite_directory(url)
+        return RDBStorage(
+            url,
+            engine_kwargs=_engine_kwargs(url),
+            heartbeat_interval=heartbeat_interval,
+            grace_period=grace_period,
+            failed_trial_callback=callback,
+        )
+    except Exception as error:  # SQLAlchemy, driver and OS errors all mean the same here
+        raise ValueError(f"cannot open the storage {url!r}: {type(error).__name__}: {error}") from error
+
+
+def claim(storage: RDBStorage, trial_id: int) -> bool:
+    """Move a WAITING trial to RUNNING if nobody else did: the lease that keeps two workers off one member.
+
+    ``RDBStorage.set_trial_state_values`` reads the state and then writes it, which SQLite does not isolate;
+    a single conditional UPDATE is atomic on every database, and exactly one caller sees one changed row.
+    """
+    from optuna.storages._rdb import models
+    from sqlalchemy import update
+
+    table = models.TrialModel.__table__
+    statement = (
+        update(table)
+        .where(table.c.trial_id == trial_id, table.c.state == TrialState.WAITING)
+        .values(state=TrialState.RUNNING, datetime_start=datetime.datetime.now(datetime.timezone.utc).replace(tzinfo=None))
+    )
+    with storage.engine.begin() as connection:
+        changed = connection.execute(statement).rowcount
+    if changed == 1 and storage.get_heartbeat_interval() is not None:
+        # The first beat at once: a RUNNING trial without any heartbeat is never detected as stale.
+        storage.record_heartbeat(trial_id)
+    return changed == 1
+
+
+@contextlib.contextmanager
+def heartbeat(storage: RDBStorage, trial_id: int) -> Iterator[None]:
+    """Record a heartbeat for ``trial_id`` every interval while the block runs (a daemon thread)."""
+    interval = storage.get_heartbeat_interval()
+    if interval is None:
+        yield
+        return
+    stop = threading.Event()
+
+    def beat() -> None:
+        while not stop.wait(interval):
+            with contextlib.suppress(Exception):  # a missed beat is retried; the grace period covers a few
+                storage.record_heartbeat(trial_id)
+
+    thread = threading.Thread(target=beat, name=f"pbt-heartbeat-{trial_id}", daemon=True)
+    thread.start()
+    try:
+        yield
+    finally:
+        stop.set()
+        thread.join()
+
+
+def load_study(storage: RDBStorage, study_name: str) -> optuna.Study:
+    """Load an existing study, with a clear error when there is none of that name."""
+    try:
+        return optuna.load_study(study_name=study_name, storage=storage)
+    except KeyError:
+        names = [summary.study_name for summary in optuna.get_all_study_summaries(storage)]
+        raise ValueError(f"no study {study_name!r} in the storage; studies there: {names or 'none'}") from None

@@ -1,0 +1,222 @@
+"""A PBT worker: lease a queued segment, train it, evaluate it, decide the member's next segment, repeat.
+
+Run as many as the machine allows, on any machine that reaches the storage and the checkpoint directory
+(``rd2 pbt worker --storage URL --study NAME``). A worker that dies mid-segment stops sending heartbeats; after
+the grace period another worker fails that trial and Optuna's ``RetryFailedTrialCallback`` queues it again, so
+at most that segment is lost.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import pathlib
+import socket
+import sys
+import time
+import warnings
+from collections.abc import Mapping
+from typing import Any
+
+import optuna
+from optuna.storages import RDBStorage
+from optuna.trial import FrozenTrial, TrialState
+
+from sb3_rd2.pbt.population import (
+    CONFIG_ATTR,
+    PBTConfig,
+    algorithm_kwargs,
+    decide,
+    decision_rng,
+    is_finished,
+    is_member_done,
+    next_segment_attrs,
+)
+from sb3_rd2.pbt.space import get_space
+from sb3_rd2.pbt.storage import claim, heartbeat, load_study, open_storage
+
+#: Default policy alias per algorithm name, when the configuration gives none.
+DEFAULT_POLICIES = {"rd2": "LSTMPolicy", "apex_ddpg": "MlpPolicy", "ppo_lstm": "MlpLstmPolicy", "ddpg": "MlpPolicy"}
+
+
+def open_population(storage_url: str, study_name: str) -> tuple[optuna.Study, RDBStorage, PBTConfig]:
+    """Open a PBT study with the heartbeat settings stored in it.
+
+    :raises ValueError: when the storage is unreachable or the study is missing or not a PBT study
+    """
+    study = load_study(open_storage(storage_url), study_name)
+    if CONFIG_ATTR not in study.user_attrs:
+        raise ValueError(f"study {study_name!r} exists but is not a PBT study (no {CONFIG_ATTR!r} user attribute)")
+    config = PBTConfig.from_dict(study.user_attrs[CONFIG_ATTR])
+    storage = open_storage(storage_url, config.heartbeat_interval, config.grace_period, config.max_retry)
+    return load_study(storage, study_name), storage, config
+
+
+def fail_stale_trials(study: optuna.Study) -> None:
+    """Fail the segments whose worker stopped beating; the retry callback queues them again."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        optuna.storages.fail_stale_trials(study)
+
+
+def _log(message: str) -> None:
+    print(f"[pbt worker {os.getpid()}] {message}", flush=True)
+
+
+def run_worker(storage_url: str, study_name: str, poll_interval: float = 0.5, verbose: int = 1) -> int:
+    """Train queued segments until every member has spent its budget.
+
+    :param storage_url: the study's storage
+    :param study_name: the study
+    :param poll_interval: seconds between looks at the queue while other workers hold every member
+    :param verbose: 1 prints one line per segment
+    :return: the number of segments this worker trained
+    :raises RuntimeError: when the population is unfinished but nothing is queued or running for longer than the
+        grace period (a member whose segment failed more than ``max_retry`` times; ``rd2 pbt`` repairs it)
+    """
+    study, storage, config = open_population(storage_url, study_name)
+    trained = 0
+    stuck_since: float | None = None
+    grace = config.grace_period or 2 * config.heartbeat_interval
+    while True:
+        fail_stale_trials(study)
+        trials = study.get_trials(deepcopy=False)
+        if is_finished(config, trials):
+            return trained
+        waiting = sorted(
+            (trial for trial in trials if trial.state == TrialState.WAITING),
+            key=lambda trial: (trial.user_attrs.get("member_steps_start", 0), trial.number),
+        )
+        leased = next((trial for trial in waiting if claim(storage, trial._trial_id)), None)
+        if leased is not None:
+            run_segment(study, storage, config, leased._trial_id, verbose=verbose)
+            trained += 1
+            stuck_since = None
+            continue
+        if not waiting and not any(trial.state == TrialState.RUNNING for trial in trials):
+            stuck_since = stuck_since or time.monotonic()
+            if time.monotonic() - stuck_since > grace:
+                raise RuntimeError(
+                    f"study {study_name!r}: the population is unfinished but no segment is queued or running; "
+                    f"run `rd2 pbt --storage {storage_url} --study {study_name}` to repair and resume it"
+                )
+        time.sleep(poll_interval)
+
+
+def run_segment(study: optuna.Study, storage: RDBStorage, config: PBTConfig, trial_id: int, verbose: int = 1) -> FrozenTrial:
+    """Train one leased segment, record its result, queue the member's next segment; return the finished trial."""
+    trial = optuna.trial.Trial(study, trial_id)
+    params = {name: dimension.suggest(trial, name) for name, dimension in get_space(config.space_name).items()}
+    attrs = trial.user_attrs
+    trial.set_user_attr("worker", f"{socket.gethostname()}:{os.getpid()}")
+    with heartbeat(storage, trial_id):
+        try:
+            result = train_segment(config, trial.number, attrs, params)
+        except BaseException as error:
+            trial.set_user_attr("error", f"{type(error).__name__}: {error}")
+            study.tell(trial, state=TrialState.FAIL)
+            raise
+        for key, value in result.items():
+            trial.set_user_attr(key, value)
+        study.tell(trial, result["mean_return"])
+    finished = storage.get_trial(trial_id)
+    if verbose:
+        _log(
+            f"member {attrs['member']} generation {attrs['generation']} (trial {trial.number}): "
+            f"{result['member_steps_end']} steps, return {result['mean_return']:.1f}, success {result['success_rate']}"
+        )
+    queue_next_segment(study, config, finished, verbose=verbose)
+    return finished
+
+
+def queue_next_segment(study: optuna.Study, config: PBTConfig, finished: FrozenTrial, verbose: int = 0) -> None:
+    """The ready point: exploit/explore or continue, then queue the member's next segment (unless it is done)."""
+    if is_member_done(config, finished):
+        return
+    rng = decision_rng(config, finished.user_attrs["member"], finished.user_attrs["generation"])
+    decision = decide(config, study.get_trials(deepcopy=False), finished, rng)
+    study.enqueue_trial(decision.params, user_attrs=next_segment_attrs(config, finished, decision))
+    if verbose and decision.exploited_from is not None:
+        _log(f"member {finished.user_attrs['member']} copies member {decision.exploited_from}: {decision.params}")
+
+
+def _segment_seed(config: PBTConfig, member: int, generation: int) -> int:
+    return config.seed + 10_000 * member + generation
+
+
+def train_segment(config: PBTConfig, trial_number: int, attrs: Mapping[str, Any], params: Mapping[str, Any]) -> dict[str, Any]:
+    """Build or load the member's model, train it for the segment, checkpoint it atomically and evaluate it.
+
+    :param config: the population's configuration
+    :param trial_number: names the checkpoint files
+    :param attrs: the segment's user attributes (see :mod:`sb3_rd2.pbt.population`)
+    :param params: the segment's hyperparameters
+    :return: the user attributes to record (checkpoint paths, step counts, evaluation)
+    """
+    import torch
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+
+    from sb3_rd2.algorithms import get_algorithm
+    from sb3_rd2.common.checkpoint import (
+        atomic_save,
+        atomic_save_replay_buffer,
+        load_checkpoint,
+        load_replay_buffer_checkpoint,
+    )
+    from sb3_rd2.training import evaluate, import_env_modules
+
+    torch.set_num_threads(1)
+    import_env_modules()
+    algo_class = get_algorithm(config.algo)
+    member, generation = attrs["member"], attrs["generation"]
+    seed = _segment_seed(config, member, generation)
+    steps = config.segment_steps(params, attrs["member_steps_start"])
+    env = make_vec_env(config.env_id, n_envs=config.n_envs, seed=seed)
+    eval_env = make_vec_env(config.env_id, n_envs=1, seed=seed + 5_000)
+    kwargs = algorithm_kwargs(params)
+    try:
+        if attrs.get("load_model"):
+            model = load_checkpoint(algo_class, attrs["load_model"], env=env, device=config.device, **kwargs)
+            model.set_random_seed(seed)
+            if attrs.get("load_replay_buffer") and isinstance(model, OffPolicyAlgorithm):
+                load_replay_buffer_checkpoint(model, attrs["load_replay_buffer"])
+        else:
+            policy = config.policy or DEFAULT_POLICIES.get(config.algo, "MlpPolicy")
+            model = algo_class(policy, env, seed=seed, device=config.device, verbose=0, **dict(config.algo_kwargs), **kwargs)
+        start = model.num_timesteps
+        model.learn(steps, reset_num_timesteps=False)
+        stem = pathlib.Path(config.checkpoint_dir) / f"member_{member:02d}" / f"trial_{trial_number:05d}"
+        buffer_path = None
+        if isinstance(model, OffPolicyAlgorithm) and model.replay_buffer is not None:
+            buffer_path = str(atomic_save_replay_buffer(model, stem.with_name(stem.name + "_replay_buffer.pkl")))
+        model_path = atomic_save(model, stem.with_suffix(".zip"))
+        evaluation = evaluate(model, eval_env, config.eval_episodes)
+    finally:
+        env.close()
+        eval_env.close()
+    success = evaluation["success_rate"]
+    return {
+        "checkpoint": str(model_path),
+        "replay_buffer": buffer_path,
+        "segment_steps": steps,
+        "member_steps_end": attrs["member_steps_start"] + steps,
+        "num_timesteps_start": int(start),
+        "num_timesteps": int(model.num_timesteps),
+        "mean_return": float(evaluation["mean_return"]),
+        "success_rate": None if math.isnan(success) else float(success),
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m sb3_rd2.pbt.worker URL STUDY``: the same as ``rd2 pbt worker``."""
+    argv = sys.argv[1:] if argv is None else argv
+    if len(argv) != 2:
+        print("usage: python -m sb3_rd2.pbt.worker STORAGE_URL STUDY_NAME", file=sys.stderr)
+        return 2
+    run_worker(argv[0], argv[1])
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
