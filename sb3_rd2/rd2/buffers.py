@@ -1,0 +1,313 @@
+"""Recurrent prioritised sequence replay: transitions stored once, windows as index ranges, two sum trees.
+
+Layout (SB3's): every array is ``(buffer_size // n_envs, n_envs, ...)``, one column per actor, so consecutive
+rows of a column are consecutive steps of that actor. A transition's flat index is ``row * n_envs + env``.
+
+- **Transitions** are stored once: observation, action, reward, done, time-out. The next observation is the
+  next row's observation, except at the end of an episode, where the terminal observation (needed to bootstrap
+  past a time-limit truncation) is kept aside, one per episode.
+- **Windows** are ranges of ``m = sequence_length`` rows of one column, cut by :class:`OnlineSegmenter` (the
+  paper's segmentation with the dynamic last overlap); a window is identified by the flat index of its first
+  transition, so overlapping windows cost no memory. It is released once ``n_step`` transitions follow it (its
+  targets need them) or its episode has ended, and it dies when its first transition is overwritten.
+- **Priorities**: one sum tree over windows (sampling, ``P(w) ∝ p_w^alpha``), one over transitions
+  (importance weights ``w_i = (N P(i))^-beta`` normalised by the batch maximum). New windows and transitions get
+  the largest priority seen so far; after each update the learner writes back
+  ``p_w = eta * max|delta| + (1 - eta) * mean|delta|`` per window and ``|delta|`` per transition.
+"""
+
+from __future__ import annotations
+
+from typing import Any, NamedTuple
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.vec_env import VecNormalize
+
+from sb3_rd2.common.n_step import n_step_returns
+from sb3_rd2.common.segmentation import OnlineSegmenter, check_sequence_length
+from sb3_rd2.common.sum_tree import SumTree
+
+
+class RecurrentReplaySamples(NamedTuple):
+    """A batch of ``B`` windows of ``m`` transitions with their ``n``-step look-ahead (``L = m + n``)."""
+
+    #: (B, L + 1, obs_dim): o_s .. o_{s+L}; zero after the episode's terminal observation
+    observations: th.Tensor
+    #: (B, m, action_dim): the actions taken in the window (normalised), zero on padding
+    actions: th.Tensor
+    #: (B, m): 1 for transitions of the window, 0 for the padding of a window longer than its episode
+    mask: th.Tensor
+    #: (B, m): n-step discounted reward sums
+    returns: th.Tensor
+    #: (B, m): gamma**n_t, 0 after a termination
+    discounts: th.Tensor
+    #: (B, m): index into ``observations`` of the state to bootstrap from
+    bootstrap_index: th.Tensor
+    #: (B, m): importance weights normalised by the batch maximum, 0 on padding
+    weights: th.Tensor
+    #: (B,): window ids (flat index of the first transition), for :meth:`update_priorities`
+    window_indices: np.ndarray
+    #: (B, m): flat transition indices (only meaningful where ``mask`` is 1)
+    transition_indices: np.ndarray
+
+
+class RecurrentPrioritizedReplayBuffer(ReplayBuffer):
+    """Prioritised replay of fixed-length windows that never cross an episode boundary.
+
+    :param buffer_size: capacity in transitions (all actors together)
+    :param observation_space: observation space (a flat ``Box``)
+    :param action_space: action space (a ``Box``)
+    :param device: torch device of the sampled tensors
+    :param n_envs: number of actors (columns)
+    :param optimize_memory_usage: accepted for SB3's signature; this buffer always stores each observation once
+    :param handle_timeout_termination: bootstrap past time-limit truncations (SB3's meaning); when False a
+        truncation is treated as a termination
+    :param sequence_length: m, transitions per window (even, >= 2)
+    :param n_step: n, rewards per target (1 <= n < m); also the look-ahead sampled after each window
+    :param gamma: discount of the n-step returns
+    :param priority_alpha: exponent of the priorities in the sampling probabilities, in [0, 1]
+    :param priority_eta: the mix of max and mean TD error in a window's priority, in [0, 1]
+    :param priority_epsilon: added to every |TD error| so that no stored transition gets probability zero
+    """
+
+    def __init__(
+        self,
+        buffer_size: int,
+        observation_space: spaces.Space,
+        action_space: spaces.Space,
+        device: th.device | str = "auto",
+        n_envs: int = 1,
+        optimize_memory_usage: bool = False,
+        handle_timeout_termination: bool = True,
+        sequence_length: int = 16,
+        n_step: int = 5,
+        gamma: float = 0.99,
+        priority_alpha: float = 0.9,
+        priority_eta: float = 0.9,
+        priority_epsilon: float = 1e-6,
+    ) -> None:
+        check_replay_parameters(sequence_length, n_step, priority_alpha, priority_eta)
+        if not isinstance(observation_space, spaces.Box) or not isinstance(action_space, spaces.Box):
+            raise TypeError(
+                "RecurrentPrioritizedReplayBuffer needs Box observation and action spaces, got "
+                f"{type(observation_space).__name__} and {type(action_space).__name__}"
+            )
+        # SB3 keeps next observations in the next row when optimize_memory_usage is set; time-outs are handled
+        # here, so the parent must not reject the combination.
+        super().__init__(
+            buffer_size,
+            observation_space,
+            action_space,
+            device=device,
+            n_envs=n_envs,
+            optimize_memory_usage=True,
+            handle_timeout_termination=False,
+        )
+        self.handle_timeout_termination = handle_timeout_termination
+        if self.buffer_size < 2 * (sequence_length + n_step):
+            raise ValueError(
+                f"buffer_size must hold at least 2 * (sequence_length + n_step) = {2 * (sequence_length + n_step)} "
+                f"transitions per env, got {self.buffer_size} per env"
+            )
+        # One byte per flag instead of SB3's float32.
+        self.dones = np.zeros((self.buffer_size, self.n_envs), dtype=bool)
+        self.timeouts = np.zeros((self.buffer_size, self.n_envs), dtype=bool)
+        self.sequence_length = sequence_length
+        self.n_step = n_step
+        self.gamma = gamma
+        self.priority_alpha = priority_alpha
+        self.priority_eta = priority_eta
+        self.priority_epsilon = priority_epsilon
+
+        capacity = self.buffer_size * self.n_envs
+        self.window_tree = SumTree(capacity)
+        # Transition priorities only feed totals and leaf values (importance weights): float32 is enough.
+        self.transition_tree = SumTree(capacity, dtype=np.float32)
+        self.window_lengths = np.zeros((self.buffer_size, self.n_envs), dtype=np.int16)
+        self.n_windows = 0
+        self.max_priority = 1.0
+        self.terminal_observations: dict[int, np.ndarray] = {}
+        self.segmenters = [OnlineSegmenter(sequence_length, lookahead=n_step) for _ in range(self.n_envs)]
+        self.episode_start_rows = np.zeros(self.n_envs, dtype=np.int64)
+        self.last_next_observations = np.zeros((self.n_envs, *self.obs_shape), dtype=observation_space.dtype)
+
+    # ------------------------------------------------------------------ storing
+    def add(
+        self,
+        obs: np.ndarray,
+        next_obs: np.ndarray,
+        action: np.ndarray,
+        reward: np.ndarray,
+        done: np.ndarray,
+        infos: list[dict[str, Any]],
+    ) -> None:
+        """Store one step of every actor; release the windows it completes."""
+        row = self.pos
+        self._forget_row(row)
+        self.observations[row] = np.array(obs).reshape((self.n_envs, *self.obs_shape))
+        self.actions[row] = np.array(action).reshape((self.n_envs, self.action_dim))
+        self.rewards[row] = np.array(reward)
+        self.dones[row] = np.array(done, dtype=bool)
+        if self.handle_timeout_termination:
+            self.timeouts[row] = [info.get("TimeLimit.truncated", False) for info in infos]
+        else:
+            self.timeouts[row] = False
+        flat = row * self.n_envs + np.arange(self.n_envs)
+        self.transition_tree.update(flat, self.max_priority**self.priority_alpha)
+        next_obs = np.array(next_obs).reshape((self.n_envs, *self.obs_shape))
+        self.last_next_observations[:] = next_obs
+
+        self.pos += 1
+        if self.pos == self.buffer_size:
+            self.full = True
+            self.pos = 0
+
+        for env in range(self.n_envs):
+            for start in self.segmenters[env].step():
+                self._add_window(env, start, self.sequence_length)
+            if self.dones[row, env]:
+                self.terminal_observations[int(flat[env])] = next_obs[env].copy()
+                self._end_episode(env)
+
+    def truncate_open_episodes(self) -> None:
+        """End every running episode here as a time-limit truncation (the env is about to be reset).
+
+        The last stored step of each actor becomes the episode's end, its next observation the terminal one, so
+        the episode's windows are released and its targets bootstrap from that observation.
+        """
+        last_row = (self.pos - 1) % self.buffer_size
+        for env in range(self.n_envs):
+            if self.segmenters[env].length == 0:
+                continue
+            self.dones[last_row, env] = True
+            self.timeouts[last_row, env] = self.handle_timeout_termination
+            flat = last_row * self.n_envs + env
+            self.terminal_observations[flat] = self.last_next_observations[env].copy()
+            self._end_episode(env)
+
+    def _end_episode(self, env: int) -> None:
+        for start, length in self.segmenters[env].end_episode():
+            self._add_window(env, start, length)
+        self.episode_start_rows[env] = self.pos
+
+    def _add_window(self, env: int, offset: int, length: int) -> None:
+        row = (self.episode_start_rows[env] + offset) % self.buffer_size
+        if self.window_lengths[row, env] == 0:
+            self.n_windows += 1
+        self.window_lengths[row, env] = length
+        self.window_tree.update(row * self.n_envs + env, self.max_priority**self.priority_alpha)
+
+    def _forget_row(self, row: int) -> None:
+        # The windows starting here die with their first transition; later rows of a window are newer.
+        flat = row * self.n_envs + np.arange(self.n_envs)
+        alive = self.window_lengths[row] > 0
+        if alive.any():
+            self.window_tree.update(flat[alive], 0.0)
+            self.n_windows -= int(alive.sum())
+            self.window_lengths[row] = 0
+        for index in flat:
+            self.terminal_observations.pop(int(index), None)
+
+    # ----------------------------------------------------------------- sampling
+    def sample(self, batch_size: int, env: VecNormalize | None = None, beta: float = 0.4) -> RecurrentReplaySamples:  # type: ignore[override]
+        """Sample ``batch_size`` windows by priority, with their look-ahead, n-step returns and weights.
+
+        :param batch_size: number of windows B
+        :param env: a ``VecNormalize`` to normalise observations and rewards with, as in SB3
+        :param beta: importance-sampling exponent in [0, 1]
+        :raises ValueError: when no window has been released yet
+        """
+        if self.n_windows == 0:
+            raise ValueError("no complete window in the replay buffer yet; collect more steps before sampling")
+        window_indices = self.window_tree.sample(batch_size)
+        rows, envs = np.divmod(window_indices, self.n_envs)
+        return self._get_windows(window_indices, rows, envs, beta, env)
+
+    def _get_windows(
+        self,
+        window_indices: np.ndarray,
+        rows: np.ndarray,
+        envs: np.ndarray,
+        beta: float,
+        vec_env: VecNormalize | None,
+    ) -> RecurrentReplaySamples:
+        m, horizon = self.sequence_length, self.sequence_length + self.n_step
+        grid_rows = (rows[:, None] + np.arange(horizon)) % self.buffer_size
+        grid_envs = np.broadcast_to(envs[:, None], grid_rows.shape)
+        dones = self.dones[grid_rows, grid_envs]
+        # A step belongs to the window's episode while no episode end came before it.
+        in_episode = (np.cumsum(dones, axis=1) - dones) == 0
+        episode_ends = dones & in_episode
+        terminations = episode_ends & ~self.timeouts[grid_rows, grid_envs]
+
+        observations = np.zeros((len(rows), horizon + 1, *self.obs_shape), dtype=np.float32)
+        observations[:, :horizon] = np.asarray(self._normalize_obs(self.observations[grid_rows, grid_envs], vec_env))
+        observations[:, :horizon][~in_episode] = 0.0
+        for b, j in zip(*np.nonzero(episode_ends), strict=True):
+            terminal = self.terminal_observations[int(grid_rows[b, j] * self.n_envs + envs[b])]
+            observations[b, j + 1] = np.asarray(self._normalize_obs(terminal, vec_env))
+
+        rewards = self._normalize_reward(self.rewards[grid_rows, grid_envs], vec_env) * in_episode
+        targets = n_step_returns(rewards, episode_ends, terminations, self.gamma, self.n_step, starts=m)
+        mask = in_episode[:, :m]
+        actions = self.actions[grid_rows[:, :m], grid_envs[:, :m]] * mask[..., None]
+        transition_indices = grid_rows[:, :m] * self.n_envs + envs[:, None]
+        weights = self._importance_weights(transition_indices, mask, beta)
+
+        def to_tensor(array: np.ndarray, dtype: th.dtype = th.float32) -> th.Tensor:
+            return th.as_tensor(array, device=self.device).to(dtype)
+
+        return RecurrentReplaySamples(
+            observations=to_tensor(observations),
+            actions=to_tensor(actions),
+            mask=to_tensor(mask),
+            returns=to_tensor(targets.returns),
+            discounts=to_tensor(targets.discounts),
+            bootstrap_index=to_tensor(targets.bootstrap_index, th.long),
+            weights=to_tensor(weights),
+            window_indices=window_indices,
+            transition_indices=transition_indices,
+        )
+
+    def stored_transitions(self) -> int:
+        """N: transitions currently stored, all actors together."""
+        return (self.buffer_size if self.full else self.pos) * self.n_envs
+
+    def _importance_weights(self, transition_indices: np.ndarray, mask: np.ndarray, beta: float) -> np.ndarray:
+        # w_i = (N P(i))^-beta with P(i) from the transition tree; normalised by the batch maximum (Schaul et al.).
+        probabilities = self.transition_tree[transition_indices].astype(np.float64) / self.transition_tree.total
+        weights = np.where(mask, (self.stored_transitions() * np.maximum(probabilities, 1e-12)) ** -beta, 0.0)
+        return weights / weights.max()
+
+    # ------------------------------------------------------------ write-back
+    def update_priorities(self, samples: RecurrentReplaySamples, td_errors: np.ndarray) -> float:
+        """Write back the priorities of a sampled batch from its TD errors.
+
+        :param samples: the batch as returned by :meth:`sample`
+        :param td_errors: (B, m) TD errors of the window's transitions (padding ignored)
+        :return: mean of the new window priorities (for logging)
+        """
+        mask = samples.mask.cpu().numpy() > 0
+        errors = np.abs(np.asarray(td_errors, dtype=np.float64)) + self.priority_epsilon
+        masked = np.where(mask, errors, 0.0)
+        window_priorities = self.priority_eta * masked.max(axis=1) + (1 - self.priority_eta) * masked.sum(axis=1) / np.maximum(
+            mask.sum(axis=1), 1
+        )
+        alive = self.window_lengths.reshape(-1)[samples.window_indices] > 0
+        self.window_tree.update(samples.window_indices[alive], window_priorities[alive] ** self.priority_alpha)
+        self.transition_tree.update(samples.transition_indices[mask], errors[mask] ** self.priority_alpha)
+        self.max_priority = max(self.max_priority, float(errors[mask].max()))
+        return float(window_priorities.mean())
+
+
+def check_replay_parameters(sequence_length: int, n_step: int, priority_alpha: float, priority_eta: float) -> None:
+    """Raise a ``ValueError`` naming the first parameter outside its allowed values."""
+    check_sequence_length(sequence_length)
+    if not isinstance(n_step, (int, np.integer)) or not 1 <= n_step < sequence_length:
+        raise ValueError(f"n_step must be an integer with 1 <= n_step < sequence_length ({sequence_length}), got {n_step!r}")
+    for name, value in (("priority_alpha", priority_alpha), ("priority_eta", priority_eta)):
+        if not 0.0 <= value <= 1.0:
+            raise ValueError(f"{name} must be in [0, 1], got {value!r}")

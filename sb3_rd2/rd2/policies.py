@@ -1,0 +1,191 @@
+"""RD2's networks (Table I of the paper) and the policy that holds them with their targets.
+
+Actor: FC(obs -> 256, ReLU) -> LSTM(256) -> ReLU -> FC(256 -> actions, tanh).
+Critic: the same trunk on ``concat(observation, action)`` -> FC(256 -> 1).
+Both consume whole sequences ``(batch, time, features)`` and return their final LSTM state, so the same module
+steps one observation at a time while acting and unrolls a sampled window from a zero state while learning.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.torch_layers import create_mlp
+from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
+from torch import nn
+
+#: (h, c), each of shape (num_layers = 1, batch, lstm_hidden_size)
+LSTMState = tuple[th.Tensor, th.Tensor]
+
+
+class RecurrentNetwork(nn.Module):
+    """FC layers -> LSTM -> ReLU -> linear head (optionally squashed), applied to sequences.
+
+    :param input_dim: features per time step
+    :param output_dim: outputs per time step
+    :param net_arch: sizes of the fully-connected layers before the LSTM (the paper: ``[256]``)
+    :param lstm_hidden_size: LSTM units (the paper: 256)
+    :param activation_fn: activation after each fully-connected layer and after the LSTM
+    :param squash_output: a tanh on the output (the actor)
+    """
+
+    optimizer: th.optim.Optimizer  # set on the trained networks by LSTMPolicy
+
+    def __init__(
+        self,
+        input_dim: int,
+        output_dim: int,
+        net_arch: list[int],
+        lstm_hidden_size: int,
+        activation_fn: type[nn.Module] = nn.ReLU,
+        squash_output: bool = False,
+    ) -> None:
+        super().__init__()
+        self.encoder = nn.Sequential(*create_mlp(input_dim, -1, net_arch, activation_fn))
+        self.lstm = nn.LSTM(net_arch[-1] if net_arch else input_dim, lstm_hidden_size, batch_first=True)
+        head: list[nn.Module] = [activation_fn(), nn.Linear(lstm_hidden_size, output_dim)]
+        if squash_output:
+            head.append(nn.Tanh())
+        self.head = nn.Sequential(*head)
+
+    def forward(self, inputs: th.Tensor, state: LSTMState | None = None) -> tuple[th.Tensor, LSTMState]:
+        """Unroll over ``inputs`` of shape (batch, time, input_dim) from ``state`` (zeros when ``None``)."""
+        latent, state = self.lstm(self.encoder(inputs), state)
+        return self.head(latent), state
+
+
+class RecurrentActor(RecurrentNetwork):
+    """The deterministic policy mu(h_t): observations -> actions in [-1, 1]."""
+
+    def __init__(self, obs_dim: int, action_dim: int, net_arch: list[int], lstm_hidden_size: int, **kwargs: Any) -> None:
+        super().__init__(obs_dim, action_dim, net_arch, lstm_hidden_size, squash_output=True, **kwargs)
+
+
+class RecurrentCritic(RecurrentNetwork):
+    """Q(h_t, a_t): the action joins the observation at the input of every step."""
+
+    def __init__(self, obs_dim: int, action_dim: int, net_arch: list[int], lstm_hidden_size: int, **kwargs: Any) -> None:
+        super().__init__(obs_dim + action_dim, 1, net_arch, lstm_hidden_size, **kwargs)
+
+    def forward(  # type: ignore[override]
+        self, observations: th.Tensor, actions: th.Tensor, state: LSTMState | None = None
+    ) -> tuple[th.Tensor, LSTMState]:
+        """Q-values of shape (batch, time, 1) for the (observation, action) sequence."""
+        return super().forward(th.cat([observations, actions], dim=-1), state)
+
+
+class LSTMPolicy(BasePolicy):
+    """Actor and critic of RD2 with their target networks and optimisers.
+
+    :param observation_space: a flat ``Box``
+    :param action_space: a ``Box``
+    :param lr_schedule: learning rate schedule (actor and critic)
+    :param net_arch: fully-connected layers before the LSTM, for actor and critic (default ``[256]``)
+    :param lstm_hidden_size: LSTM units (default 256)
+    :param activation_fn: activation function
+    :param optimizer_class: optimiser (Adam)
+    :param optimizer_kwargs: extra optimiser arguments
+    """
+
+    def __init__(
+        self,
+        observation_space: spaces.Space,
+        action_space: spaces.Space,
+        lr_schedule: Schedule,
+        net_arch: list[int] | None = None,
+        lstm_hidden_size: int = 256,
+        activation_fn: type[nn.Module] = nn.ReLU,
+        optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
+        optimizer_kwargs: dict[str, Any] | None = None,
+    ) -> None:
+        super().__init__(
+            observation_space,
+            action_space,
+            optimizer_class=optimizer_class,
+            optimizer_kwargs=optimizer_kwargs,
+            squash_output=True,
+            normalize_images=False,
+        )
+        self.net_arch = [256] if net_arch is None else list(net_arch)
+        self.actor: RecurrentActor
+        self.critic: RecurrentCritic
+        self.lstm_hidden_size = lstm_hidden_size
+        self.activation_fn = activation_fn
+        obs_dim = int(np.prod(observation_space.shape or ()))
+        action_dim = int(np.prod(action_space.shape or ()))
+        sizes = (obs_dim, action_dim, self.net_arch, lstm_hidden_size)
+        self.actor = RecurrentActor(*sizes, activation_fn=activation_fn)
+        self.actor_target = RecurrentActor(*sizes, activation_fn=activation_fn)
+        self.critic = RecurrentCritic(*sizes, activation_fn=activation_fn)
+        self.critic_target = RecurrentCritic(*sizes, activation_fn=activation_fn)
+        self.actor_target.load_state_dict(self.actor.state_dict())
+        self.critic_target.load_state_dict(self.critic.state_dict())
+        self.actor_target.requires_grad_(False)
+        self.critic_target.requires_grad_(False)
+        self.actor.optimizer = optimizer_class(self.actor.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)  # type: ignore[call-arg]
+        self.critic.optimizer = optimizer_class(self.critic.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)  # type: ignore[call-arg]
+
+    def _get_constructor_parameters(self) -> dict[str, Any]:
+        data = super()._get_constructor_parameters()
+        data.update(
+            net_arch=self.net_arch,
+            lstm_hidden_size=self.lstm_hidden_size,
+            activation_fn=self.activation_fn,
+            optimizer_class=self.optimizer_class,
+            optimizer_kwargs=self.optimizer_kwargs,
+            lr_schedule=self._dummy_schedule,  # SB3's placeholder; the algorithm sets the real rate
+        )
+        return data
+
+    def set_training_mode(self, mode: bool) -> None:
+        self.actor.train(mode)
+        self.critic.train(mode)
+        self.training = mode
+
+    def initial_state(self, n_envs: int) -> tuple[np.ndarray, np.ndarray]:
+        """Zero LSTM state (h, c) for ``n_envs`` actors, each (1, n_envs, lstm_hidden_size)."""
+        zeros = np.zeros((1, n_envs, self.lstm_hidden_size), dtype=np.float32)
+        return zeros, zeros.copy()
+
+    def _predict(self, observation: PyTorchObs, deterministic: bool = False) -> th.Tensor:
+        # One step from a zero state: what a memoryless caller of BasePolicy.predict gets.
+        actions, _ = self.actor(observation.float().reshape(observation.shape[0], 1, -1))  # type: ignore[union-attr]
+        return actions[:, 0]
+
+    def predict(  # type: ignore[override]
+        self,
+        observation: np.ndarray,
+        state: tuple[np.ndarray, ...] | None = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = False,
+    ) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
+        """Action for the observation(s) and the LSTM state after it (sb3-contrib's recurrent convention).
+
+        :param observation: one observation or a batch (one per env)
+        :param state: (h, c) returned by the previous call; zeros when ``None``
+        :param episode_start: per env, True where a new episode starts (its state is reset to zero first)
+        :param deterministic: ignored: the policy is deterministic; exploration noise is added by the algorithm
+        :return: actions in the env's action space, and the new state (h, c)
+        """
+        self.set_training_mode(False)
+        obs_tensor, vectorized_env = self.obs_to_tensor(observation)
+        n_envs = obs_tensor.shape[0]  # type: ignore[union-attr]
+        if state is None:
+            state = self.initial_state(n_envs)
+        if episode_start is None:
+            episode_start = np.zeros(n_envs, dtype=bool)
+        keep = th.as_tensor(1.0 - np.asarray(episode_start, dtype=np.float32), device=self.device).view(1, -1, 1)
+        with th.no_grad():
+            hidden = (
+                th.as_tensor(state[0], dtype=th.float32, device=self.device) * keep,
+                th.as_tensor(state[1], dtype=th.float32, device=self.device) * keep,
+            )
+            actions, new_state = self.actor(obs_tensor.float().reshape(n_envs, 1, -1), hidden)  # type: ignore[union-attr]
+        actions_np = self.unscale_action(actions[:, 0].cpu().numpy().reshape((-1, *(self.action_space.shape or ()))))
+        if not vectorized_env:
+            actions_np = actions_np.squeeze(axis=0)
+        return actions_np, (new_state[0].cpu().numpy(), new_state[1].cpu().numpy())

@@ -1,0 +1,368 @@
+"""RD2: Recurrent Distributed DDPG (the paper, section III-B), as an SB3 off-policy algorithm.
+
+Ape-X DDPG with an LSTM in actor, critic and their targets. Parallel actors (any VecEnv; SubprocVecEnv runs them
+in processes) each carry their own LSTM state and their own exploration scale. Their episodes are cut into
+windows that never cross an episode boundary and replayed by priority; the learner unrolls each window from a
+zero LSTM state, fits the critic to n-step targets of the target networks with importance weights, improves the
+actor through the critic, and writes the new priorities back.
+"""
+
+from __future__ import annotations
+
+import os
+import pickle
+import zipfile
+from typing import Any, ClassVar, TypeVar
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.noise import ActionNoise
+from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
+from stable_baselines3.common.utils import polyak_update
+
+from sb3_rd2.common.exploration import PerActorGaussianNoise, actor_noise_scales, add_exploration_noise
+from sb3_rd2.rd2.buffers import RecurrentPrioritizedReplayBuffer, RecurrentReplaySamples, check_replay_parameters
+from sb3_rd2.rd2.policies import LSTMPolicy, RecurrentActor, RecurrentCritic
+
+SelfRD2 = TypeVar("SelfRD2", bound="RD2")
+
+
+class RD2(OffPolicyAlgorithm):
+    """Recurrent Distributed DDPG.
+
+    Paper: "A Learning Approach to Robot-Agnostic Force-Guided High Precision Assembly" (Hou et al., IROS 2021),
+    built on Ape-X DDPG (Horgan et al., 2018) and R2D2's sequence replay (Kapturowski et al., 2019).
+
+    :param policy: ``"LSTMPolicy"`` or a policy class
+    :param env: the environment (a VecEnv for parallel actors); a flat ``Box`` observation and ``Box`` action space
+    :param learning_rate: Adam learning rate of actor and critic (a constant or a schedule)
+    :param buffer_size: replay capacity in transitions (all actors together)
+    :param learning_starts: steps of uniformly random actions before learning starts
+    :param batch_size: windows per gradient step (B)
+    :param tau: soft target update coefficient; 1 with ``target_update_interval`` > 1 gives hard copies
+    :param gamma: discount factor
+    :param train_freq: collect this many steps (per env) between training phases, or ``(n, "episode")``
+    :param gradient_steps: gradient steps per training phase (-1: as many as steps collected)
+    :param action_noise: replaces the per-actor Gaussian exploration noise when given
+    :param replay_buffer_class: a subclass of :class:`RecurrentPrioritizedReplayBuffer` (the default)
+    :param replay_buffer_kwargs: extra keyword arguments for the buffer
+    :param sequence_length: m, transitions per replayed window (even, >= 2; the paper tunes 16..128)
+    :param n_step: n of the n-step targets, 1 <= n < m (the paper tunes 3..8)
+    :param priority_eta: eta in ``p = eta max|delta| + (1 - eta) mean|delta|``, in [0, 1] (the paper: 0.9)
+    :param priority_alpha: exponent of the priorities in the sampling probabilities, in [0, 1]
+        (not given by the paper; R2D2 uses 0.9)
+    :param is_beta: importance-sampling exponent beta, in [0, 1] (the paper: 0.4)
+    :param is_beta_final: when set, beta is annealed linearly from ``is_beta`` to this value over training
+    :param exploration_sigma: largest std of the Gaussian action noise (normalised actions), given to actor 0
+    :param exploration_alpha: Ape-X exponent: actor i of N gets ``sigma ** (1 + alpha * i / (N - 1))``
+    :param target_update_interval: update the targets (by ``tau``) every this many gradient steps
+    :param policy_kwargs: ``net_arch`` (FC sizes before the LSTM, default ``[256]``), ``lstm_hidden_size`` (256),
+        ``activation_fn``, ``optimizer_class``, ``optimizer_kwargs``
+    :param stats_window_size: episodes averaged in the rollout logs
+    :param tensorboard_log: TensorBoard log directory
+    :param verbose: 0 silent, 1 info, 2 debug
+    :param seed: random seed
+    :param device: torch device
+    :param _init_setup_model: build the networks and buffer now (False when loading)
+    """
+
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {"LSTMPolicy": LSTMPolicy}
+    policy: LSTMPolicy
+    actor: RecurrentActor
+    actor_target: RecurrentActor
+    critic: RecurrentCritic
+    critic_target: RecurrentCritic
+    replay_buffer: RecurrentPrioritizedReplayBuffer  # type: ignore[assignment]
+
+    def __init__(
+        self,
+        policy: str | type[LSTMPolicy],
+        env: GymEnv | str,
+        learning_rate: float | Schedule = 3e-4,
+        buffer_size: int = 1_000_000,
+        learning_starts: int = 1000,
+        batch_size: int = 32,
+        tau: float = 0.005,
+        gamma: float = 0.99,
+        train_freq: int | tuple[int, str] = 8,
+        gradient_steps: int = 1,
+        action_noise: ActionNoise | None = None,
+        replay_buffer_class: type[ReplayBuffer] | None = None,
+        replay_buffer_kwargs: dict[str, Any] | None = None,
+        sequence_length: int = 16,
+        n_step: int = 5,
+        priority_eta: float = 0.9,
+        priority_alpha: float = 0.9,
+        is_beta: float = 0.4,
+        is_beta_final: float | None = None,
+        exploration_sigma: float = 0.3,
+        exploration_alpha: float = 7.0,
+        target_update_interval: int = 1,
+        policy_kwargs: dict[str, Any] | None = None,
+        stats_window_size: int = 100,
+        tensorboard_log: str | None = None,
+        verbose: int = 0,
+        seed: int | None = None,
+        device: th.device | str = "auto",
+        _init_setup_model: bool = True,
+    ) -> None:
+        check_replay_parameters(sequence_length, n_step, priority_alpha, priority_eta)
+        _check_parameters(batch_size, is_beta, is_beta_final, exploration_sigma, exploration_alpha, target_update_interval)
+        super().__init__(
+            policy,
+            env,
+            learning_rate,
+            buffer_size=buffer_size,
+            learning_starts=learning_starts,
+            batch_size=batch_size,
+            tau=tau,
+            gamma=gamma,
+            train_freq=train_freq,
+            gradient_steps=gradient_steps,
+            action_noise=action_noise,
+            replay_buffer_class=replay_buffer_class,
+            replay_buffer_kwargs=replay_buffer_kwargs,
+            policy_kwargs=policy_kwargs,
+            stats_window_size=stats_window_size,
+            tensorboard_log=tensorboard_log,
+            verbose=verbose,
+            device=device,
+            seed=seed,
+            sde_support=False,
+            support_multi_env=True,
+        )
+        self.sequence_length = sequence_length
+        self.n_step = n_step
+        self.priority_eta = priority_eta
+        self.priority_alpha = priority_alpha
+        self.is_beta = is_beta
+        self.is_beta_final = is_beta_final
+        self.exploration_sigma = exploration_sigma
+        self.exploration_alpha = exploration_alpha
+        self.target_update_interval = target_update_interval
+        self._last_lstm_states: tuple[np.ndarray, ...] | None = None
+        if self.env is not None:
+            _check_spaces(self.observation_space, self.action_space)
+        if _init_setup_model:
+            self._setup_model()
+
+    # ------------------------------------------------------------------ setup
+    def _setup_model(self) -> None:
+        if self.replay_buffer_class is None:
+            self.replay_buffer_class = RecurrentPrioritizedReplayBuffer
+        if issubclass(self.replay_buffer_class, RecurrentPrioritizedReplayBuffer):
+            for key, value in self._replay_settings().items():
+                self.replay_buffer_kwargs.setdefault(key, value)
+        super()._setup_model()
+        self.actor, self.actor_target = self.policy.actor, self.policy.actor_target
+        self.critic, self.critic_target = self.policy.critic, self.policy.critic_target
+        self._setup_exploration()
+
+    def _replay_settings(self) -> dict[str, Any]:
+        return dict(
+            sequence_length=self.sequence_length,
+            n_step=self.n_step,
+            gamma=self.gamma,
+            priority_alpha=self.priority_alpha,
+            priority_eta=self.priority_eta,
+        )
+
+    def _setup_exploration(self) -> None:
+        # Ape-X: one fixed noise scale per actor; rebuilt when the number of envs changes (set_env, load).
+        if self.action_noise is not None and not isinstance(self.action_noise, PerActorGaussianNoise):
+            return
+        if self.action_noise is not None and self.action_noise.n_envs == self.n_envs:
+            return
+        action_dim = int(np.prod(self.action_space.shape or ()))
+        scales = actor_noise_scales(self.n_envs, self.exploration_sigma, self.exploration_alpha)
+        self.action_noise = PerActorGaussianNoise(scales, action_dim) if self.exploration_sigma > 0 else None
+
+    def _setup_learn(
+        self,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        reset_num_timesteps: bool = True,
+        tb_log_name: str = "run",
+        progress_bar: bool = False,
+    ) -> tuple[int, BaseCallback]:
+        envs_reset = reset_num_timesteps or self._last_obs is None
+        self._setup_exploration()
+        result = super()._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar)
+        if envs_reset:
+            # Fresh episodes: zero LSTM states, and the episodes left open in the replay end here.
+            self._last_lstm_states = None
+            if self.replay_buffer is not None:
+                self.replay_buffer.truncate_open_episodes()
+        return result
+
+    # ------------------------------------------------------------- collection
+    def _sample_action(
+        self,
+        learning_starts: int,
+        action_noise: ActionNoise | None = None,
+        n_envs: int = 1,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        # The actor runs on every step, also during the random warm-up, so that each env's LSTM state follows
+        # its episode (reset at episode starts) whatever chose the action.
+        policy_action, self._last_lstm_states = self.policy.predict(
+            self._last_obs,  # type: ignore[arg-type]
+            state=self._last_lstm_states,
+            episode_start=self._last_episode_starts,
+        )
+        if self.num_timesteps < learning_starts:
+            scaled_action = self.policy.scale_action(np.array([self.action_space.sample() for _ in range(n_envs)]))
+        else:
+            scaled_action = self.policy.scale_action(policy_action)
+            if action_noise is not None:
+                scaled_action = add_exploration_noise(scaled_action, action_noise())
+        return self.policy.unscale_action(scaled_action), scaled_action
+
+    def _store_transition(
+        self,
+        replay_buffer: ReplayBuffer,
+        buffer_action: np.ndarray,
+        new_obs: np.ndarray | dict[str, np.ndarray],
+        reward: np.ndarray,
+        dones: np.ndarray,
+        infos: list[dict[str, Any]],
+    ) -> None:
+        super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)
+        self._last_episode_starts = dones
+
+    # ---------------------------------------------------------------- learner
+    def train(self, gradient_steps: int, batch_size: int) -> None:
+        self.policy.set_training_mode(True)
+        self._update_learning_rate([self.actor.optimizer, self.critic.optimizer])
+        beta = self._current_is_beta()
+        critic_losses, actor_losses, priorities, min_weights = [], [], [], []
+        for _ in range(gradient_steps):
+            if self.replay_buffer.n_windows == 0:
+                break  # no window has its look-ahead yet
+            batch = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env, beta=beta)
+            critic_loss, actor_loss, td_errors = self._update(batch)
+            priorities.append(self.replay_buffer.update_priorities(batch, td_errors))
+            critic_losses.append(critic_loss)
+            actor_losses.append(actor_loss)
+            min_weights.append(batch.weights[batch.mask > 0].min().item())
+
+        if not critic_losses:
+            return
+        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+        self.logger.record("train/critic_loss", np.mean(critic_losses))
+        self.logger.record("train/actor_loss", np.mean(actor_losses))
+        self.logger.record("train/priority_mean", np.mean(priorities))
+        self.logger.record("train/is_weight_min", np.min(min_weights))
+        self.logger.record("train/is_beta", beta)
+
+    def _update(self, batch: RecurrentReplaySamples) -> tuple[float, float, np.ndarray]:
+        """One gradient step on a batch of windows; returns the losses and the TD errors (B, m)."""
+        m = batch.mask.shape[1]
+        observations = batch.observations[:, :m]
+        n_valid = batch.mask.sum()
+
+        # n-step targets: the target nets unroll the window and its look-ahead from a zero state
+        with th.no_grad():
+            next_actions, _ = self.actor_target(batch.observations)
+            next_q, _ = self.critic_target(batch.observations, next_actions)
+            bootstrap_q = next_q.squeeze(-1).gather(1, batch.bootstrap_index)
+            target_q = batch.returns + batch.discounts * bootstrap_q
+
+        # critic: importance-weighted squared TD error over the window (BPTT from a zero state)
+        q, _ = self.critic(observations, batch.actions)
+        td_errors = target_q - q.squeeze(-1)
+        critic_loss = (batch.weights * td_errors.pow(2)).sum() / n_valid
+        self.critic.optimizer.zero_grad()
+        critic_loss.backward()
+        self.critic.optimizer.step()
+
+        # actor: deterministic policy gradient through the critic
+        actions_pi, _ = self.actor(observations)
+        q_pi, _ = self.critic(observations, actions_pi)
+        actor_loss = -(q_pi.squeeze(-1) * batch.mask).sum() / n_valid
+        self.actor.optimizer.zero_grad()
+        actor_loss.backward()
+        self.actor.optimizer.step()
+
+        self._n_updates += 1
+        if self._n_updates % self.target_update_interval == 0:
+            polyak_update(self.critic.parameters(), self.critic_target.parameters(), self.tau)
+            polyak_update(self.actor.parameters(), self.actor_target.parameters(), self.tau)
+        return critic_loss.item(), actor_loss.item(), td_errors.detach().cpu().numpy()
+
+    def _current_is_beta(self) -> float:
+        if self.is_beta_final is None:
+            return self.is_beta
+        progress = 1.0 - self._current_progress_remaining
+        return self.is_beta + progress * (self.is_beta_final - self.is_beta)
+
+    # ------------------------------------------------------------ persistence
+    def learn(
+        self: SelfRD2,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        log_interval: int = 4,
+        tb_log_name: str = "RD2",
+        reset_num_timesteps: bool = True,
+        progress_bar: bool = False,
+    ) -> SelfRD2:
+        return super().learn(total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps, progress_bar)
+
+    def _excluded_save_params(self) -> list[str]:
+        return [*super()._excluded_save_params(), "actor", "critic", "actor_target", "critic_target"]
+
+    def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
+        return ["policy", "actor.optimizer", "critic.optimizer"], []
+
+    @classmethod
+    def load(  # type: ignore[override]
+        cls: type[SelfRD2],
+        path: str | os.PathLike,
+        env: GymEnv | None = None,
+        device: th.device | str = "auto",
+        custom_objects: dict[str, Any] | None = None,
+        print_system_info: bool = False,
+        force_reset: bool = True,
+        **kwargs: Any,
+    ) -> SelfRD2:
+        """Load a saved RD2 model; a missing, truncated or corrupt file gives a ``ValueError`` naming it."""
+        from sb3_rd2.common.checkpoint import check_model_archive
+
+        if isinstance(path, (str, os.PathLike)):
+            path = check_model_archive(path)
+        try:
+            return super().load(path, env, device, custom_objects, print_system_info, force_reset, **kwargs)
+        except (zipfile.BadZipFile, EOFError, pickle.UnpicklingError, RuntimeError, KeyError) as error:
+            raise ValueError(f"{str(path)!r} is not a loadable RD2 model ({type(error).__name__}: {error})") from error
+
+
+def _check_parameters(
+    batch_size: int,
+    is_beta: float,
+    is_beta_final: float | None,
+    exploration_sigma: float,
+    exploration_alpha: float,
+    target_update_interval: int,
+) -> None:
+    if not isinstance(batch_size, (int, np.integer)) or batch_size < 1:
+        raise ValueError(f"batch_size must be an integer >= 1 (windows per gradient step), got {batch_size!r}")
+    for name, value in (("is_beta", is_beta), ("is_beta_final", is_beta_final)):
+        if value is not None and not 0.0 <= value <= 1.0:
+            raise ValueError(f"{name} must be in [0, 1], got {value!r}")
+    if exploration_sigma < 0:
+        raise ValueError(f"exploration_sigma must be >= 0, got {exploration_sigma!r}")
+    if exploration_alpha < 0:
+        raise ValueError(f"exploration_alpha must be >= 0, got {exploration_alpha!r}")
+    if not isinstance(target_update_interval, (int, np.integer)) or target_update_interval < 1:
+        raise ValueError(f"target_update_interval must be an integer >= 1 (gradient steps), got {target_update_interval!r}")
+
+
+def _check_spaces(observation_space: spaces.Space, action_space: spaces.Space) -> None:
+    if not isinstance(observation_space, spaces.Box) or len(observation_space.shape) != 1:
+        raise TypeError(f"RD2 needs a flat Box observation space (no Dict, Discrete or images), got {observation_space}")
+    if not isinstance(action_space, spaces.Box):
+        raise TypeError(f"RD2 needs a continuous Box action space, got {action_space}")
