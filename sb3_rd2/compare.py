@@ -254,6 +254,8 @@ def plot_curves(rows: Sequence[dict[str, Any]], path: Path, title: str) -> None:
             steps, mean, low, high = (list(column) for column in zip(*points, strict=True))
             (line,) = axis.plot(steps, mean, label=algo, linestyle="--" if algo == SCRIPTED else "-")
             axis.fill_between(steps, low, high, color=line.get_color(), alpha=0.2)
+        if all(math.isnan(row[metric]) for row in rows):
+            axis.text(0.5, 0.5, f"the env reports no {metric.split('_')[0]}", ha="center", transform=axis.transAxes)
         axis.set_xlabel("timesteps")
         axis.set_ylabel(label)
         axis.grid(alpha=0.3)

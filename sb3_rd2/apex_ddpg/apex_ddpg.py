@@ -80,7 +80,7 @@ class ApeXDDPG(TD3):
         priority_alpha: float = 0.6,
         is_beta: float = 0.4,
         priority_epsilon: float = 1e-6,
-        exploration_sigma: float = 0.4,
+        exploration_sigma: float = 0.3,
         exploration_alpha: float = 7.0,
         action_noise: ActionNoise | None = None,
         replay_buffer_kwargs: dict[str, Any] | None = None,

@@ -1,0 +1,114 @@
+"""``rd2 compare``: statistics, input checks, and a two-seed tiny-budget comparison end to end (resumable)."""
+
+from __future__ import annotations
+
+import csv
+import math
+
+import pytest
+import yaml
+
+from sb3_rd2.cli import main
+from sb3_rd2.compare import band, plan, summary_table, t_interval, wilson_interval
+
+TINY = {
+    "ddpg": {"policy": "MlpPolicy", "learning_starts": 50, "batch_size": 16, "policy_kwargs": "dict(net_arch=[16])"},
+    "apex_ddpg": {
+        "policy": "MlpPolicy",
+        "n_envs": 2,
+        "learning_starts": 50,
+        "batch_size": 16,
+        "n_step": 3,
+        "policy_kwargs": "dict(net_arch=[16])",
+    },
+}
+
+
+@pytest.fixture
+def config_dir(tmp_path):
+    folder = tmp_path / "configs"
+    folder.mkdir()
+    for algo, entry in TINY.items():
+        (folder / f"{algo}.yml").write_text(yaml.safe_dump({"Pendulum-v1": entry}))
+    return folder
+
+
+def test_t_interval():
+    mean, low, high = t_interval([1.0, 2.0, 3.0])
+    half = 4.303 * 1.0 / math.sqrt(3)  # t(0.975, 2 dof) * sd / sqrt(n)
+    assert (mean, low, high) == pytest.approx((2.0, 2.0 - half, 2.0 + half), abs=1e-3)
+    assert t_interval([5.0]) == (5.0, 5.0, 5.0)
+    assert all(math.isnan(value) for value in t_interval([float("nan")]))
+
+
+def test_wilson_interval():
+    assert wilson_interval(0, 10) == pytest.approx((0.0, 0.2775), abs=1e-4)
+    assert wilson_interval(10, 10) == pytest.approx((0.7225, 1.0), abs=1e-4)
+    low, high = wilson_interval(50, 100)
+    assert low == pytest.approx(0.4038, abs=1e-4) and high == pytest.approx(0.5962, abs=1e-4)
+    assert all(math.isnan(value) for value in wilson_interval(0, 0))
+
+
+def test_band_and_table_from_rows():
+    rows = [
+        {"algo": "a", "seed": seed, "timesteps": steps, "mean_return": float(seed + steps), "success_rate": rate,
+         "n_episodes": 10}
+        for seed, rate in ((0, 0.2), (1, 0.4))
+        for steps in (10, 20)
+    ]  # fmt: skip
+    points = band(rows, "mean_return")["a"]
+    assert [point[0] for point in points] == [10, 20]
+    assert points[1][1] == pytest.approx(20.5)
+    table = summary_table(rows, "X-v0")
+    low, high = wilson_interval(6, 20)
+    assert f"| a | 2 | 20 | 0.30 [{low:.2f}, {high:.2f}] | 20 |" in table
+
+
+@pytest.mark.parametrize(
+    "algos, message",
+    [
+        (["ddpg", "sac9"], "unknown algorithm 'sac9'"),
+        (["ddpg", "ddpg"], "must not repeat"),
+        (["scripted"], "'scripted' needs an assembly env"),
+        ([], "at least one"),
+    ],
+)
+def test_bad_input_fails_before_training(tmp_path, config_dir, algos, message):
+    with pytest.raises(ValueError, match=message):
+        plan("Pendulum-v1", algos, 2, 100, tmp_path / "out", config_dir=config_dir)
+    assert not (tmp_path / "out").exists()
+
+
+def test_unknown_key_in_one_config_stops_all_runs(tmp_path, config_dir, capsys):
+    (config_dir / "apex_ddpg.yml").write_text(yaml.safe_dump({"Pendulum-v1": {**TINY["apex_ddpg"], "nstep": 3}}))
+    argv = ["compare", "--env", "Pendulum-v1", "--algos", "ddpg", "apex_ddpg", "--seeds", "2", "--timesteps", "100"]
+    assert main([*argv, "--config-dir", str(config_dir), "--out", str(tmp_path / "out")]) == 2
+    assert "unknown hyperparameter(s) for apex_ddpg: 'nstep'" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.slow
+def test_two_seed_comparison_end_to_end_and_resume(tmp_path, config_dir, capsys):
+    out = tmp_path / "out"
+    argv = ["compare", "--env", "Pendulum-v1", "--algos", "ddpg", "apex_ddpg", "--seeds", "2", "--timesteps", "200"]
+    argv += ["--eval-freq", "100", "--eval-episodes", "1", "--jobs", "2", "--config-dir", str(config_dir), "--out", str(out)]
+    assert main(argv) == 0
+    printed = capsys.readouterr().out
+    assert "| ddpg | 2 | 200 |" in printed and "| apex_ddpg | 2 | 200 |" in printed
+
+    with (out / "curves.csv").open() as file:
+        rows = list(csv.DictReader(file))
+    assert {(row["algo"], row["seed"]) for row in rows} == {(a, s) for a in TINY for s in ("0", "1")}
+    assert sorted({int(float(row["timesteps"])) for row in rows}) == [100, 200]
+    assert len(rows) == 2 * 2 * 2
+    assert (out / "curves.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    table = (out / "summary.md").read_text()
+    assert "n/a (no is_success)" in table  # Pendulum reports no success; the table says so instead of inventing one
+
+    # Rerun: every run is finished, nothing is trained again and the outputs are the same.
+    models = sorted(out.glob("*/seed_*/model.zip"))
+    assert len(models) == 4
+    mtimes = [path.stat().st_mtime_ns for path in models]
+    assert main(argv) == 0
+    assert [path.stat().st_mtime_ns for path in models] == mtimes
+    assert (out / "summary.md").read_text() == table

@@ -1,0 +1,88 @@
+"""The rl-zoo bridge: registration, samplers, and rl_zoo3's own train / enjoy / --optimize with tiny budgets."""
+
+from __future__ import annotations
+
+import optuna
+import pytest
+import yaml
+
+from sb3_rd2.algorithms import get_algorithm
+from sb3_rd2.training import constructor_parameters
+from sb3_rd2.zoo import SAMPLERS, ZOO_ALGOS, convert_params, main, register
+
+TINY_APEX = {
+    "n_timesteps": 200,
+    "policy": "MlpPolicy",
+    "n_envs": 2,
+    "learning_starts": 50,
+    "batch_size": 16,
+    "n_step": 3,
+    "policy_kwargs": "dict(net_arch=[16])",
+}
+
+
+def test_register_adds_algorithms_and_samplers():
+    import rl_zoo3
+    import rl_zoo3.hyperparams_opt as zoo_opt
+
+    assert register() == list(ZOO_ALGOS)
+    for name in ZOO_ALGOS:
+        assert rl_zoo3.ALGOS[name] is get_algorithm(name)  # the dict rl_zoo3's scripts read
+        assert zoo_opt.HYPERPARAMS_SAMPLER[name] is SAMPLERS[name]
+        assert zoo_opt.HYPERPARAMS_CONVERTER[name] is convert_params
+
+
+@pytest.mark.parametrize("algo", ZOO_ALGOS)
+def test_samplers_give_constructor_arguments(algo):
+    study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0))
+    accepted = constructor_parameters(get_algorithm(algo))
+    for _ in range(5):
+        trial = study.ask()
+        params = SAMPLERS[algo](trial, n_actions=1, n_envs=2, additional_args={})
+        assert set(params) <= accepted, set(params) - accepted
+        assert 0.95 <= params["gamma"] < 1.0 and params["gradient_steps"] == params["train_freq"]
+        assert convert_params(trial.params) == params  # what --trial-id reloads from the storage
+        study.tell(trial, 0.0)
+
+
+def test_unknown_script_is_an_error(capsys):
+    assert main(["bogus"]) == 2
+    assert "expected a script name" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_zoo_train_then_enjoy(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "apex_ddpg.yml").write_text(yaml.safe_dump({"Pendulum-v1": TINY_APEX}))
+    common = ["--algo", "apex_ddpg", "--env", "Pendulum-v1", "-f", "logs"]
+    assert main(["train", *common, "-conf", "apex_ddpg.yml", "--eval-freq", "100", "--eval-episodes", "1", "--seed", "1"]) == 0
+    run = tmp_path / "logs" / "apex_ddpg" / "Pendulum-v1_1"
+    assert (run / "Pendulum-v1.zip").exists() and (run / "evaluations.npz").exists()
+    model = get_algorithm("apex_ddpg").load(run / "Pendulum-v1.zip")
+    assert model.n_step == 3 and model.num_timesteps == 200
+    assert main(["enjoy", *common, "--no-render", "-n", "20", "--exp-id", "1"]) == 0
+
+
+@pytest.mark.slow
+def test_zoo_optimize_with_storage(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "apex_ddpg.yml").write_text(yaml.safe_dump({"Pendulum-v1": TINY_APEX}))
+    storage = f"sqlite:///{tmp_path / 'optuna.db'}"
+    argv = ["train", "--algo", "apex_ddpg", "--env", "Pendulum-v1", "-conf", "apex_ddpg.yml", "-f", "logs", "-optimize"]
+    argv += [
+        "--n-trials",
+        "2",
+        "--n-startup-trials",
+        "2",
+        "--n-evaluations",
+        "1",
+        "--eval-episodes",
+        "1",
+        "--storage",
+        storage,
+    ]
+    argv += ["--study-name", "apex", "--no-optim-plots", "--sampler", "random", "--pruner", "none", "--seed", "0"]
+    assert main(argv) == 0
+    study = optuna.load_study(study_name="apex", storage=storage)
+    complete = [trial for trial in study.trials if trial.state == optuna.trial.TrialState.COMPLETE]
+    assert len(complete) == 2 and {"n_step", "learning_rate"} <= set(complete[0].params)
