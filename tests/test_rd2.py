@@ -1,0 +1,166 @@
+"""RD2 in sb3-contrib's test style: run, multi-env, determinism, save/load, logging, bad input."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.evaluation import evaluate_policy
+from stable_baselines3.common.logger import configure
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+
+from sb3_rd2 import RD2, RecurrentPrioritizedReplayBuffer
+from sb3_rd2.envs import CueMemoryEnv
+
+SMALL = dict(net_arch=[16], lstm_hidden_size=16)
+
+
+def small_rd2(env, **kwargs):
+    settings = dict(
+        learning_starts=60,
+        batch_size=4,
+        sequence_length=8,
+        n_step=3,
+        train_freq=4,
+        buffer_size=2000,
+        policy_kwargs=SMALL,
+        seed=0,
+    )
+    settings.update(kwargs)
+    return RD2("LSTMPolicy", env, **settings)
+
+
+@pytest.mark.parametrize("vec_env_cls", [DummyVecEnv, SubprocVecEnv])
+@pytest.mark.parametrize("n_envs", [1, 2])
+def test_run(vec_env_cls, n_envs):
+    env = make_vec_env("Pendulum-v1", n_envs=n_envs, seed=0, vec_env_cls=vec_env_cls)
+    model = small_rd2(env)
+    model.learn(300)
+    assert model.num_timesteps >= 300
+    assert model.replay_buffer.n_windows > 0
+    assert model._n_updates > 0
+    assert model.action_noise.scales.shape == (n_envs,)
+    env.close()
+
+
+def test_run_from_env_id_with_time_limit_truncation():
+    # Pendulum episodes only end by the time limit: every stored episode end must be a time-out
+    model = small_rd2("Pendulum-v1", learning_starts=10)
+    model.learn(450)
+    buffer = model.replay_buffer
+    ends = buffer.dones[: buffer.pos, 0]
+    assert ends.sum() == 2 and np.all(buffer.timeouts[: buffer.pos, 0][ends])
+
+
+def test_same_seed_gives_same_actions():
+    def run():
+        model = small_rd2(make_vec_env("Pendulum-v1", n_envs=2, seed=3), seed=3)
+        model.learn(200)
+        obs = np.random.default_rng(0).uniform(-1, 1, (5, 2, 3)).astype(np.float32)
+        state, actions = None, []
+        for step in range(5):
+            action, state = model.predict(obs[step], state=state, episode_start=np.array([step == 0] * 2))
+            actions.append(action)
+        return np.array(actions), model.replay_buffer.actions.copy()
+
+    actions_a, stored_a = run()
+    actions_b, stored_b = run()
+    np.testing.assert_array_equal(actions_a, actions_b)
+    np.testing.assert_array_equal(stored_a, stored_b)
+
+
+def test_predict_threads_the_lstm_state():
+    model = small_rd2("Pendulum-v1")
+    obs = np.array([1.0, 0.0, 0.5], dtype=np.float32)
+    first, state = model.predict(obs)  # a single observation: no batch axis in the action
+    assert first.shape == (1,) and state[0].shape == (1, 1, 16)
+    _, state2 = model.predict(obs, state=state, episode_start=np.array([False]))
+    restart, _ = model.predict(obs, state=state2, episode_start=np.array([True]))
+    assert not np.allclose(state[0], state2[0])  # the state moves on
+    np.testing.assert_allclose(restart, first, rtol=1e-6)  # an episode start resets it
+    mean, _ = evaluate_policy(model, model.get_env(), n_eval_episodes=1)
+    assert np.isfinite(mean)
+
+
+def test_save_load_same_actions_and_continue_training(tmp_path):
+    model = small_rd2(make_vec_env("Pendulum-v1", n_envs=2, seed=0))
+    model.learn(200)
+    model.save(tmp_path / "rd2.zip")
+    model.save_replay_buffer(tmp_path / "buffer.pkl")
+    loaded = RD2.load(tmp_path / "rd2.zip", env=make_vec_env("Pendulum-v1", n_envs=2, seed=1))
+    obs = np.random.default_rng(1).uniform(-1, 1, (6, 2, 3)).astype(np.float32)
+    state_a = state_b = None
+    for step in range(6):
+        start = np.array([step == 0] * 2)
+        action_a, state_a = model.predict(obs[step], state=state_a, episode_start=start)
+        action_b, state_b = loaded.predict(obs[step], state=state_b, episode_start=start)
+        np.testing.assert_allclose(action_a, action_b, rtol=1e-6)
+    loaded.load_replay_buffer(tmp_path / "buffer.pkl")
+    assert isinstance(loaded.replay_buffer, RecurrentPrioritizedReplayBuffer)
+    np.testing.assert_array_equal(loaded.replay_buffer.window_tree.nodes, model.replay_buffer.window_tree.nodes)
+    updates = loaded._n_updates
+    loaded.learn(100, reset_num_timesteps=False)
+    assert loaded._n_updates > updates and loaded.num_timesteps >= 300
+
+
+def test_corrupt_checkpoint_is_a_clear_error(tmp_path):
+    path = tmp_path / "broken.zip"
+    path.write_bytes(b"PK\x03\x04 this is not a model")
+    with pytest.raises(ValueError, match=r"broken\.zip"):
+        RD2.load(path)
+
+
+def test_logger_keys_success_rate_and_progress_bar(tmp_path):
+    env = make_vec_env(CueMemoryEnv, n_envs=2, seed=0)
+    model = small_rd2(env, learning_starts=20)
+    model.set_logger(configure(str(tmp_path), ["csv"]))
+    model.learn(200, log_interval=2, progress_bar=True)
+    header = (tmp_path / "progress.csv").read_text().splitlines()[0].split(",")
+    for key in ("train/critic_loss", "train/actor_loss", "train/priority_mean", "train/is_weight_min", "rollout/success_rate"):
+        assert key in header
+
+
+def test_target_update_interval_copies_by_tau():
+    model = small_rd2("Pendulum-v1", tau=1.0, target_update_interval=1000, learning_starts=60)
+    model.learn(200)
+    actor = np.concatenate([p.detach().numpy().ravel() for p in model.actor.parameters()])
+    target = np.concatenate([p.detach().numpy().ravel() for p in model.actor_target.parameters()])
+    assert model._n_updates < 1000 and not np.allclose(actor, target)  # no copy yet
+    model.target_update_interval = 1
+    model.train(1, model.batch_size)
+    target = np.concatenate([p.detach().numpy().ravel() for p in model.actor_target.parameters()])
+    actor = np.concatenate([p.detach().numpy().ravel() for p in model.actor.parameters()])
+    np.testing.assert_allclose(actor, target)  # tau = 1: a hard copy
+
+
+@pytest.mark.parametrize(
+    "kwargs,match",
+    [
+        ({"sequence_length": 7}, "sequence_length"),
+        ({"sequence_length": 0}, "sequence_length"),
+        ({"n_step": 0}, "n_step"),
+        ({"n_step": 8, "sequence_length": 8}, "n_step"),
+        ({"priority_eta": 1.1}, "priority_eta"),
+        ({"priority_alpha": -0.5}, "priority_alpha"),
+        ({"is_beta": 2.0}, "is_beta"),
+        ({"batch_size": 0}, "batch_size"),
+        ({"target_update_interval": 0}, "target_update_interval"),
+    ],
+)
+def test_bad_parameters_fail_in_the_constructor(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        RD2("LSTMPolicy", "Pendulum-v1", **kwargs)
+
+
+@pytest.mark.parametrize("env_id", ["CartPole-v1", "FrozenLake-v1"])
+def test_discrete_spaces_are_rejected(env_id):
+    with pytest.raises(TypeError, match="Box"):
+        RD2("LSTMPolicy", env_id)
+
+
+def test_dict_observations_are_rejected():
+    class DictObs(gym.Env):
+        observation_space = gym.spaces.Dict({"a": gym.spaces.Box(-1, 1, (2,))})
+        action_space = gym.spaces.Box(-1, 1, (1,))
+
+    with pytest.raises(TypeError, match="Box observation"):
+        RD2("LSTMPolicy", DictObs())

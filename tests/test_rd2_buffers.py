@@ -1,0 +1,208 @@
+"""RecurrentPrioritizedReplayBuffer: windows inside episodes, look-ahead, overwrite, priorities, IS weights."""
+
+import numpy as np
+import pytest
+from gymnasium import spaces
+from stable_baselines3.common.save_util import load_from_pkl, save_to_pkl
+
+from sb3_rd2.common.segmentation import window_starts
+from sb3_rd2.rd2.buffers import RecurrentPrioritizedReplayBuffer
+
+OBS_SPACE = spaces.Box(-np.inf, np.inf, (3,), dtype=np.float32)
+ACTION_SPACE = spaces.Box(-1, 1, (2,), dtype=np.float32)
+
+
+def make_buffer(buffer_size=4000, n_envs=2, m=8, n=3, **kwargs):
+    return RecurrentPrioritizedReplayBuffer(
+        buffer_size, OBS_SPACE, ACTION_SPACE, device="cpu", n_envs=n_envs, sequence_length=m, n_step=n, **kwargs
+    )
+
+
+def fill(buffer, steps, seed=0, p_end=0.08):
+    """Feed synthetic episodes: observation = (episode id, t, env); reward = t; half of the ends are time-outs.
+
+    :return: {episode id: (length, truncated)} of the finished episodes
+    """
+    rng = np.random.default_rng(seed)
+    n_envs = buffer.n_envs
+    episode = np.arange(n_envs)
+    next_id = n_envs
+    t = np.zeros(n_envs, dtype=int)
+    finished = {}
+    for _ in range(steps):
+        obs = np.stack([episode, t, np.arange(n_envs)], axis=1).astype(np.float32)
+        next_obs = obs + np.array([0, 1, 0], dtype=np.float32)
+        done = rng.random(n_envs) < p_end
+        truncated = done & (rng.random(n_envs) < 0.5)
+        infos = [{"TimeLimit.truncated": bool(truncated[i])} for i in range(n_envs)]
+        buffer.add(obs, next_obs, rng.uniform(-1, 1, (n_envs, 2)), t.astype(np.float32), done, infos)
+        for i in range(n_envs):
+            if done[i]:
+                finished[int(episode[i])] = (int(t[i]) + 1, bool(truncated[i]))
+                episode[i], t[i] = next_id, 0
+                next_id += 1
+            else:
+                t[i] += 1
+    return finished
+
+
+def live_windows(buffer):
+    rows, envs = np.nonzero(buffer.window_lengths)
+    return rows * buffer.n_envs + envs
+
+
+def windows_of(buffer, window_indices):
+    rows, envs = np.divmod(window_indices, buffer.n_envs)
+    return buffer._get_windows(window_indices, rows, envs, beta=0.4, vec_env=None)
+
+
+@pytest.mark.parametrize("m,n", [(2, 1), (8, 3), (16, 5)])
+def test_windows_are_the_segmentation_of_each_episode(m, n):
+    buffer = make_buffer(buffer_size=6000, m=m, n=n)
+    finished = fill(buffer, 2500, seed=m)
+    batch = windows_of(buffer, live_windows(buffer))
+    obs = batch.observations.numpy()
+    mask = batch.mask.numpy() > 0
+    found: dict[int, list[tuple[int, int]]] = {}
+    for b in range(len(mask)):
+        valid = obs[b, :m][mask[b]]
+        assert mask[b, 0] and np.all(mask[b, : mask[b].sum()]), "mask is a prefix"
+        assert np.all(valid[:, 0] == valid[0, 0]), "a window crosses an episode boundary"
+        np.testing.assert_array_equal(valid[:, 1], valid[0, 1] + np.arange(len(valid)))
+        found.setdefault(int(valid[0, 0]), []).append((int(valid[0, 1]), len(valid)))
+    for episode, (length, _) in finished.items():
+        expected = [(int(s), int(min(m, length - s))) for s in window_starts(length, m)]
+        assert sorted(found[episode]) == expected
+
+
+def test_lookahead_targets_and_terminal_observations():
+    gamma, m, n = 0.9, 8, 3
+    buffer = make_buffer(m=m, n=n, gamma=gamma)
+    finished = fill(buffer, 1500, seed=3)
+    batch = windows_of(buffer, live_windows(buffer))
+    obs = batch.observations.numpy()
+    for b in range(obs.shape[0]):
+        episode, start = int(obs[b, 0, 0]), int(obs[b, 0, 1])
+        if episode not in finished:
+            continue  # running episode: look-ahead checked through the finished ones
+        length, truncated = finished[episode]
+        for i in range(int(batch.mask[b].sum())):
+            t = start + i
+            steps = min(n, length - t)
+            ends_here = t + steps == length
+            expected_return = sum(gamma**k * (t + k) for k in range(steps))  # reward = t
+            assert batch.returns[b, i].item() == pytest.approx(expected_return, rel=1e-5)
+            expected_discount = 0.0 if ends_here and not truncated else gamma**steps
+            assert batch.discounts[b, i].item() == pytest.approx(expected_discount, rel=1e-5)
+            j = int(batch.bootstrap_index[b, i])
+            assert j == i + steps
+            # the bootstrap observation is o_{t+steps} of the same episode (the terminal one at the end)
+            np.testing.assert_array_equal(obs[b, j, :2], [episode, t + steps])
+
+
+def test_importance_weights_equal_the_formula():
+    alpha, beta = 0.7, 0.4
+    buffer = make_buffer(n_envs=1, priority_alpha=alpha)
+    fill(buffer, 400, seed=1)
+    rng = np.random.default_rng(0)
+    n_stored = buffer.stored_transitions()
+    priorities = rng.uniform(0.1, 5.0, n_stored)
+    buffer.transition_tree.update(np.arange(n_stored), priorities**alpha)
+    batch = buffer.sample(16, beta=beta)
+    probabilities = priorities**alpha / np.sum(priorities**alpha)
+    mask = batch.mask.numpy() > 0
+    raw = (n_stored * probabilities[batch.transition_indices]) ** -beta
+    expected = np.where(mask, raw / raw[mask].max(), 0.0)
+    np.testing.assert_allclose(batch.weights.numpy(), expected, rtol=1e-4)
+    assert batch.weights.max().item() == pytest.approx(1.0)
+
+
+def test_priority_write_back_and_new_items_at_max_priority():
+    alpha, eta = 0.9, 0.9
+    buffer = make_buffer(n_envs=1, priority_alpha=alpha, priority_eta=eta)
+    fill(buffer, 300, seed=2)
+    batch = buffer.sample(8)
+    td = np.random.default_rng(0).normal(size=batch.mask.shape) * 3
+    buffer.update_priorities(batch, td)
+    mask = batch.mask.numpy() > 0
+    errors = np.abs(td) + buffer.priority_epsilon
+    for b, window in enumerate(batch.window_indices):
+        e = errors[b][mask[b]]
+        expected = (eta * e.max() + (1 - eta) * e.mean()) ** alpha
+        last = np.nonzero(batch.window_indices == window)[0][-1]  # a window drawn twice keeps its last write
+        if last == b:
+            assert buffer.window_tree[window] == pytest.approx(expected)
+    # overlapping windows share transitions: the last write of a transition is kept
+    last_error = dict(zip(batch.transition_indices[mask].tolist(), errors[mask].tolist(), strict=True))
+    indices = np.array(list(last_error))
+    np.testing.assert_allclose(buffer.transition_tree[indices], np.array(list(last_error.values())) ** alpha, rtol=1e-5)
+    assert buffer.max_priority == pytest.approx(errors[mask].max())
+    before = set(live_windows(buffer))
+    fill(buffer, 40, seed=9)
+    new = [w for w in live_windows(buffer) if w not in before]
+    assert new and np.allclose(buffer.window_tree[np.array(new)], buffer.max_priority**alpha)
+
+
+def test_overwritten_transitions_kill_their_windows():
+    m, n = 8, 3
+    buffer = make_buffer(buffer_size=2 * 60, n_envs=2, m=m, n=n)
+    fill(buffer, 500, seed=4)  # wraps the 60-row columns several times
+    assert buffer.full
+    windows = live_windows(buffer)
+    assert len(windows) == buffer.n_windows > 0
+    assert buffer.window_tree.total == pytest.approx(buffer.window_tree[windows].sum())
+    batch = windows_of(buffer, windows)
+    obs = batch.observations.numpy()
+    for b in range(len(windows)):
+        valid = obs[b, :m][batch.mask[b].numpy() > 0]
+        assert np.all(valid[:, 0] == valid[0, 0])
+        np.testing.assert_array_equal(valid[:, 1], valid[0, 1] + np.arange(len(valid)))
+    # terminal observations are kept for stored rows only
+    assert len(buffer.terminal_observations) <= buffer.buffer_size * buffer.n_envs
+    sampled = buffer.sample(64)
+    assert set(sampled.window_indices) <= set(windows)
+
+
+def test_truncate_open_episodes_releases_their_windows():
+    buffer = make_buffer(n_envs=1, m=4, n=2)
+    fill(buffer, 3, p_end=0.0)  # one open episode, too short for any window yet
+    assert buffer.n_windows == 0
+    buffer.truncate_open_episodes()
+    assert buffer.n_windows == 1
+    batch = buffer.sample(1)
+    assert batch.mask.sum().item() == 3
+    assert batch.discounts[0, 2].item() > 0  # truncated: bootstrap from the last next observation
+    np.testing.assert_array_equal(batch.observations[0, 3, :2].numpy(), [0, 3])
+
+
+def test_save_and_load_keep_priorities(tmp_path):
+    buffer = make_buffer()
+    fill(buffer, 300)
+    batch = buffer.sample(8)
+    buffer.update_priorities(batch, np.random.default_rng(1).normal(size=batch.mask.shape))
+    save_to_pkl(tmp_path / "buffer.pkl", buffer)
+    loaded = load_from_pkl(tmp_path / "buffer.pkl")
+    np.testing.assert_array_equal(loaded.window_tree.nodes, buffer.window_tree.nodes)
+    np.testing.assert_array_equal(loaded.transition_tree.nodes, buffer.transition_tree.nodes)
+    assert loaded.max_priority == buffer.max_priority and loaded.n_windows == buffer.n_windows
+
+
+@pytest.mark.parametrize(
+    "kwargs,match",
+    [
+        ({"m": 7}, "sequence_length"),
+        ({"m": 8, "n": 8}, "n_step"),
+        ({"n": 0}, "n_step"),
+        ({"priority_alpha": 1.5}, "priority_alpha"),
+        ({"priority_eta": -0.1}, "priority_eta"),
+        ({"buffer_size": 10}, "buffer_size"),
+    ],
+)
+def test_bad_parameters(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        make_buffer(**kwargs)
+
+
+def test_sampling_an_empty_buffer_is_a_clear_error():
+    with pytest.raises(ValueError, match="no complete window"):
+        make_buffer().sample(4)
