@@ -31,12 +31,12 @@ def ddpg_config(tmp_path):
 
 
 def test_unknown_algorithm(tmp_path):
-    with pytest.raises(ValueError, match="unknown algorithm 'sac2'.*known algorithms: apex_ddpg, ddpg, ppo_lstm, rd2"):
+    with pytest.raises(ValueError, match=r"unknown algorithm 'sac2'.*known algorithms: apex_ddpg, ddpg, ppo_lstm, rd2"):
         prepare_run("sac2", "Pendulum-v1", tmp_path)
 
 
 def test_unknown_env_id_suggests_close_ids(tmp_path, ddpg_config):
-    with pytest.raises(ValueError, match="unknown env id 'Pendulum-v9'; did you mean .*Pendulum-v1"):
+    with pytest.raises(ValueError, match=r"unknown env id 'Pendulum-v9'; did you mean .*Pendulum-v1"):
         prepare_run("ddpg", "Pendulum-v9", tmp_path, config=ddpg_config)
 
 
