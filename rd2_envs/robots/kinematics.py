@@ -135,23 +135,13 @@ class ArmKinematics:
         return np.vstack([np.asarray(lin), np.asarray(ang)])
 
     # --- rates --------------------------------------------------------------------------------------------
-    def joint_rates(self, V_flange: FloatArray, q_bias: FloatArray | None = None, bias_gain: float = 0.5) -> FloatArray:
-        """Joint rates that move the flange with world twist ``V_flange``, within joint limits and speeds.
+    def rate_solver(self, q_bias: FloatArray | None = None) -> RateSolver:
+        """A :class:`RateSolver` for the current configuration (the Jacobian is evaluated once, here)."""
+        return RateSolver(self, self.jacobian(), q_bias)
 
-        Damped least squares on the flange Jacobian; for a redundant arm the null space pulls toward ``q_bias``
-        (the rest configuration) so the elbow does not drift. Joints inside ``limit_margin`` of a limit do not move
-        toward it; then all rates are scaled together (direction kept) so none exceeds its speed limit.
-        """
-        q = self.q()
-        J = self.jacobian()
-        rates = damped_least_squares(J, V_flange, self.damping)
-        if q_bias is not None and J.shape[1] > 6:
-            null = np.eye(J.shape[1]) - np.linalg.pinv(J) @ J
-            rates = rates + null @ (bias_gain * (q_bias - q))
-        blocked = ((q <= self.lower + self.limit_margin) & (rates < 0)) | ((q >= self.upper - self.limit_margin) & (rates > 0))
-        rates[blocked] = 0.0
-        ratio = float(np.max(np.abs(rates) / self.max_speed))
-        return rates / ratio if ratio > 1.0 else rates
+    def joint_rates(self, V_flange: FloatArray, q_bias: FloatArray | None = None) -> FloatArray:
+        """Joint rates that move the flange with world twist ``V_flange`` from the current state (see :class:`RateSolver`)."""
+        return self.rate_solver(q_bias).rates(V_flange, self.q())
 
     # --- inverse kinematics ---------------------------------------------------------------------------------
     def solve_ik(
@@ -181,3 +171,43 @@ class ArmKinematics:
             step = damped_least_squares(self.jacobian(), error, self.damping)
             q = np.clip(q + step, self.lower, self.upper)
         return q, residual
+
+
+class RateSolver:
+    """Damped-least-squares resolved-rate control around one configuration.
+
+    The Jacobian is evaluated when the solver is made (once per control step: the arm moves a fraction of a
+    millimetre in that time, so it changes negligibly) and reused for every substep's twist.
+
+    :param arm: the arm.
+    :param J: its flange Jacobian at the configuration.
+    :param q_bias: for a redundant arm, the configuration the null-space motion pulls toward (the rest
+        configuration), so the elbow does not drift; ignored for six joints.
+    :param bias_gain: gain (1/s) of that pull.
+    """
+
+    def __init__(self, arm: ArmKinematics, J: FloatArray, q_bias: FloatArray | None = None, bias_gain: float = 0.5):
+        self.arm = arm
+        JJt = J @ J.T
+        #: ``J^T (J J^T + damping^2 I)^-1``: twist -> joint rates
+        self.map = J.T @ np.linalg.inv(JJt + arm.damping**2 * np.eye(JJt.shape[0]))
+        self.null: FloatArray | None = None
+        self.q_bias = q_bias
+        self.bias_gain = bias_gain
+        if q_bias is not None and J.shape[1] > 6:
+            self.null = np.eye(J.shape[1]) - np.linalg.pinv(J) @ J
+
+    def rates(self, V_flange: FloatArray, q: FloatArray) -> FloatArray:
+        """Joint rates for flange twist ``V_flange`` at joint angles ``q``, within joint limits and speeds.
+
+        Joints inside ``limit_margin`` of a limit do not move toward it; then all rates are scaled together
+        (direction kept) so none exceeds its speed limit.
+        """
+        arm = self.arm
+        rates = self.map @ V_flange
+        if self.null is not None and self.q_bias is not None:
+            rates = rates + self.null @ (self.bias_gain * (self.q_bias - q))
+        blocked = ((q <= arm.lower + arm.limit_margin) & (rates < 0)) | ((q >= arm.upper - arm.limit_margin) & (rates > 0))
+        rates[blocked] = 0.0
+        ratio = float(np.max(np.abs(rates) / arm.max_speed))
+        return rates / ratio if ratio > 1.0 else rates
