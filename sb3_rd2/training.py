@@ -232,7 +232,7 @@ def prepare_run(
 # --- building ---------------------------------------------------------------------------------------------------
 
 
-def _eval_python(value: Any) -> Any:
+def eval_expression(value: Any) -> Any:
     """rl-zoo writes policy_kwargs and similar as Python expressions in strings (``"dict(net_arch=[64])"``)."""
     if not isinstance(value, str):
         return value
@@ -276,7 +276,7 @@ def _normalize_kwargs(value: Any, gamma: float | None) -> dict[str, Any] | None:
     """rl-zoo's ``normalize``: ``True``, a dict of VecNormalize kwargs, or such a dict as a string."""
     if value is None or value is False:
         return None
-    kwargs = {} if value is True else dict(_eval_python(value))
+    kwargs = {} if value is True else dict(eval_expression(value))
     if gamma is not None:
         kwargs.setdefault("gamma", gamma)
     return kwargs
@@ -307,7 +307,7 @@ def build_vec_env(spec: RunSpec, n_envs: int, seed: int, monitor_dir: str | None
 
     entry = spec.hyperparams
     factory = make_env_factory(spec.env_id, dict(entry.get("env_kwargs") or {}), _wrapper_chain(entry.get("env_wrapper")))
-    monitor_kwargs = _eval_python(entry.get("monitor_kwargs")) or _default_monitor_kwargs(spec.env_id)
+    monitor_kwargs = eval_expression(entry.get("monitor_kwargs")) or _default_monitor_kwargs(spec.env_id)
     vec_env_cls = SubprocVecEnv if spec.vec_env == "subproc" and n_envs > 1 else DummyVecEnv
     env = make_vec_env(
         factory, n_envs=n_envs, seed=seed, monitor_dir=monitor_dir, vec_env_cls=vec_env_cls, monitor_kwargs=monitor_kwargs
@@ -334,7 +334,7 @@ def model_kwargs(spec: RunSpec, n_actions: int) -> dict[str, Any]:
     kwargs = {key: value for key, value in spec.hyperparams.items() if key not in RUN_KEYS or key == "policy"}
     for key in ("policy_kwargs", "replay_buffer_class", "replay_buffer_kwargs"):
         if key in kwargs:
-            kwargs[key] = _eval_python(kwargs[key])
+            kwargs[key] = eval_expression(kwargs[key])
     for key in ("learning_rate", "clip_range"):
         if isinstance(kwargs.get(key), str) and kwargs[key].startswith("lin_"):
             kwargs[key] = LinearSchedule(float(kwargs[key][4:]), 0.0, 1.0)
@@ -369,7 +369,7 @@ def write_evaluations(path: str | Path, rows: list[dict[str, float]]) -> None:
     text = io.StringIO()
     writer = csv.DictWriter(text, fieldnames=EVAL_COLUMNS)
     writer.writeheader()
-    writer.writerows(rows)
+    writer.writerows({**row, "timesteps": int(row["timesteps"]), "n_episodes": int(row["n_episodes"])} for row in rows)
     atomic_write(path, lambda file: file.write(text.getvalue().encode()))
 
 

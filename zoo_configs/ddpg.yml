@@ -1,0 +1,47 @@
+# DDPG (stable_baselines3.DDPG): the memoryless, single-actor baseline, in rl-zoo format.
+# python -m sb3_rd2.zoo train --algo ddpg --env PendulumNoVel-v1 -conf zoo_configs/ddpg.yml
+# Values not given here are SB3's defaults; each value given says why it differs.
+
+# Every assembly task id (lap joint and peg in hole, all levels) shares the first entry (a YAML anchor).
+# n_timesteps is the level-1 budget the environments are designed for; higher levels need more (--timesteps / -n).
+rd2_envs/LapJoint-L1-v0: &assembly
+  n_timesteps: !!float 1e5
+  policy: MlpPolicy
+  noise_type: normal            # DDPG needs explicit exploration noise; Gaussian as in rl-zoo's tuned entries
+  noise_std: 0.3                # the largest per-actor scale RD2 and Ape-X DDPG use, so exploration is comparable
+  learning_starts: 2000         # a few episodes of random motion before learning (episodes are a few hundred steps)
+  buffer_size: 200000           # holds the whole run: no forgetting within the budget
+  learning_rate: !!float 3e-4   # RD2's default: the same step size for every learner in a comparison
+  policy_kwargs: "dict(net_arch=[256, 256])"  # the width of RD2's layers (the paper's Table I)
+  monitor_kwargs: "dict(info_keywords=('is_success',))"  # keep success in rl-zoo's monitor files (plot_train -y success)
+
+rd2_envs/LapJoint-v0: *assembly
+rd2_envs/LapJoint-L2-v0: *assembly
+rd2_envs/LapJoint-L3-v0: *assembly
+rd2_envs/LapJoint-L4-v0: *assembly
+rd2_envs/LapJoint-L5-v0: *assembly
+rd2_envs/PegInHole-v0: *assembly
+rd2_envs/PegInHole-L1-v0: *assembly
+rd2_envs/PegInHole-L2-v0: *assembly
+rd2_envs/PegInHole-L3-v0: *assembly
+rd2_envs/PegInHole-L4-v0: *assembly
+rd2_envs/PegInHole-L5-v0: *assembly
+
+# rl-zoo's tuned Pendulum-v1 entry, with the velocity masked.
+PendulumNoVel-v1:
+  n_timesteps: !!float 5e4      # the budget of the comparison in benchmarks/RESULTS.md
+  policy: MlpPolicy
+  gamma: 0.98                   # rl-zoo's tuned value: 200-step episodes with a dense reward
+  buffer_size: 200000           # holds the whole run
+  learning_starts: 1000         # 5 random episodes; rl-zoo's 10000 would spend a fifth of this budget at random
+  noise_type: normal            # rl-zoo's tuned exploration
+  noise_std: 0.1
+  learning_rate: !!float 1e-3   # rl-zoo's tuned value
+  policy_kwargs: "dict(net_arch=[400, 300])"  # rl-zoo's tuned value
+
+# Any other id: SB3's defaults with rl-zoo's usual exploration.
+default:
+  n_timesteps: !!float 1e5
+  policy: MlpPolicy
+  noise_type: normal            # DDPG without noise does not explore
+  noise_std: 0.1

@@ -1,0 +1,45 @@
+# RD2 (sb3_rd2.RD2): recurrent distributed DDPG, in rl-zoo format.
+# python -m sb3_rd2.zoo train --algo rd2 --env rd2_envs/PegInHole-L1-v0 -conf zoo_configs/rd2.yml
+# rd2 train --algo rd2 --env rd2_envs/PegInHole-L1-v0            (this file is rd2 train's default)
+# Values not given here are RD2's defaults (the paper's where it gives them: eta 0.9, beta 0.4, Table I's
+# networks); each value given says why it differs.
+
+# Every assembly task id (lap joint and peg in hole, all levels) shares the first entry (a YAML anchor).
+# n_timesteps is the level-1 budget the environments are designed for; higher levels need more (--timesteps / -n).
+rd2_envs/LapJoint-L1-v0: &assembly
+  n_timesteps: !!float 1e5
+  policy: LSTMPolicy
+  n_envs: 4                     # four actors with Ape-X scales 0.3 .. 0.3^8 (the paper: 8 actors; 2 CPU cores here)
+  learning_starts: 2000         # a few episodes of random motion before learning (episodes are a few hundred steps)
+  buffer_size: 200000           # holds the whole run: no forgetting within the budget
+  sequence_length: 32           # in the paper's PBT range {16..128}; spans the contact phase of a search
+  train_freq: 4                 # a gradient step per 16 transitions (4 per actor): the replay ratio of the pilot runs
+  monitor_kwargs: "dict(info_keywords=('is_success',))"  # keep success in rl-zoo's monitor files (plot_train -y success)
+
+rd2_envs/LapJoint-v0: *assembly
+rd2_envs/LapJoint-L2-v0: *assembly
+rd2_envs/LapJoint-L3-v0: *assembly
+rd2_envs/LapJoint-L4-v0: *assembly
+rd2_envs/LapJoint-L5-v0: *assembly
+rd2_envs/PegInHole-v0: *assembly
+rd2_envs/PegInHole-L1-v0: *assembly
+rd2_envs/PegInHole-L2-v0: *assembly
+rd2_envs/PegInHole-L3-v0: *assembly
+rd2_envs/PegInHole-L4-v0: *assembly
+rd2_envs/PegInHole-L5-v0: *assembly
+
+# Pendulum-v1 with the angular velocity masked: memory is needed to swing up.
+PendulumNoVel-v1:
+  n_timesteps: !!float 5e4      # the budget of the comparison in benchmarks/RESULTS.md
+  policy: LSTMPolicy
+  n_envs: 4                     # four actors, as on the assembly tasks
+  gamma: 0.98                   # rl-zoo's tuned Pendulum-v1 value (DDPG, TD3): 200-step episodes, dense reward
+  learning_rate: !!float 1e-3   # rl-zoo's tuned Pendulum-v1 DDPG value
+  learning_starts: 1000         # 5 random episodes
+  buffer_size: 200000           # holds the whole run
+  train_freq: 4                 # a gradient step per 16 transitions (4 per actor)
+
+# Any other id: RD2's defaults.
+default:
+  n_timesteps: !!float 1e5
+  policy: LSTMPolicy
