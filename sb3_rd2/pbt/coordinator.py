@@ -143,10 +143,11 @@ def prepare_study(storage_url: str, study_name: str, options: Mapping[str, Any])
     missing = [key for key in ("algo", "env_id", "population", "budget", "checkpoint_dir") if key not in options]
     if missing:
         raise ValueError(f"a new study needs {', '.join(missing)} (study {study_name!r} is not in {storage_url})")
-    options["checkpoint_dir"] = str(check_checkpoint_dir(options["checkpoint_dir"]))
+    options["checkpoint_dir"] = str(pathlib.Path(options["checkpoint_dir"]).resolve())
     known = {field.name for field in dataclasses.fields(PBTConfig)}
     config = PBTConfig(**{key: value for key, value in options.items() if key in known})
     check_config(config)
+    check_checkpoint_dir(config.checkpoint_dir)
     study = optuna.create_study(study_name=study_name, storage=storage, direction="maximize")
     create_population(study, config)
     return config, True

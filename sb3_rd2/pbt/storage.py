@@ -10,12 +10,23 @@ import contextlib
 import datetime
 import pathlib
 import threading
+import time
+import warnings
 from collections.abc import Iterator
 from typing import Any
 
 import optuna
-from optuna.storages import RDBStorage, RetryFailedTrialCallback
+from optuna.storages import RDBStorage
 from optuna.trial import TrialState
+
+try:  # Optuna >= 4.9 names the retry callback after what triggers it
+    from optuna.storages import RetryHeartbeatStaleTrialCallback as _RetryCallback
+
+    _CALLBACK_ARGUMENT = "heartbeat_stale_trial_callback"
+except ImportError:  # pragma: no cover - older Optuna
+    from optuna.storages import RetryFailedTrialCallback as _RetryCallback
+
+    _CALLBACK_ARGUMENT = "failed_trial_callback"
 
 
 def _engine_kwargs(url: str) -> dict[str, Any]:
@@ -25,6 +36,16 @@ def _engine_kwargs(url: str) -> dict[str, Any]:
     if url.startswith("postgresql"):
         return {"pool_pre_ping": True, "connect_args": {"connect_timeout": 10}}
     return {"pool_pre_ping": True}
+
+
+def _with_installed_driver(url: str) -> str:
+    # SQLAlchemy 2.1 maps a bare ``postgresql://`` to psycopg 3; the ``postgres`` extra installs psycopg2.
+    import importlib.util
+
+    prefix = "postgresql://"
+    if url.startswith(prefix) and importlib.util.find_spec("psycopg") is None and importlib.util.find_spec("psycopg2"):
+        return "postgresql+psycopg2://" + url[len(prefix) :]
+    return url
 
 
 def _make_sqlite_directory(url: str) -> None:
@@ -47,18 +68,24 @@ def open_storage(
     """
     if not isinstance(url, str) or "://" not in url:
         raise ValueError(f"storage must be a database URL such as sqlite:///runs/pbt.db, got {url!r}")
-    callback = RetryFailedTrialCallback(max_retry=max_retry) if heartbeat_interval is not None else None
-    try:
-        _make_sqlite_directory(url)
-        return RDBStorage(
-            url,
-            engine_kwargs=_engine_kwargs(url),
-            heartbeat_interval=heartbeat_interval,
-            grace_period=grace_period,
-            failed_trial_callback=callback,
-        )
-    except Exception as error:  # SQLAlchemy, driver and OS errors all mean the same here
-        raise ValueError(f"cannot open the storage {url!r}: {type(error).__name__}: {error}") from error
+    heartbeat_kwargs: dict[str, Any] = {}
+    if heartbeat_interval is not None:
+        heartbeat_kwargs = {"heartbeat_interval": heartbeat_interval, "grace_period": grace_period}
+    for attempt in range(3):
+        try:
+            _make_sqlite_directory(url)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+                if heartbeat_interval is not None:
+                    heartbeat_kwargs[_CALLBACK_ARGUMENT] = _RetryCallback(max_retry=max_retry)
+                return RDBStorage(_with_installed_driver(url), engine_kwargs=_engine_kwargs(url), **heartbeat_kwargs)
+        except Exception as error:  # SQLAlchemy, driver and OS errors all mean the same here
+            # Two processes creating the tables of a new database at once: the loser sees "already exists".
+            if "already exists" in str(error) and attempt < 2:
+                time.sleep(0.5)
+                continue
+            raise ValueError(f"cannot open the storage {url!r}: {type(error).__name__}: {error}") from error
+    raise AssertionError("unreachable")
 
 
 def claim(storage: RDBStorage, trial_id: int) -> bool:

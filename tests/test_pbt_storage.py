@@ -1,0 +1,129 @@
+"""PBT's storage: exactly one worker leases a queued segment; bad storage input fails before any training."""
+
+from __future__ import annotations
+
+import json
+import multiprocessing
+import os
+import pathlib
+import uuid
+
+import optuna
+import pytest
+from optuna.trial import TrialState
+
+from sb3_rd2.cli import main
+from sb3_rd2.pbt.storage import claim, open_storage
+
+POSTGRES_URL = os.environ.get("RD2_TEST_POSTGRES_URL")
+BACKENDS = [
+    "sqlite",
+    pytest.param(
+        "postgres",
+        marks=[
+            pytest.mark.postgres,
+            pytest.mark.skipif(POSTGRES_URL is None, reason="RD2_TEST_POSTGRES_URL is not set (no PostgreSQL server)"),
+        ],
+    ),
+]
+
+
+def storage_url(backend: str, tmp_path: pathlib.Path) -> str:
+    return f"sqlite:///{tmp_path / 'pbt.db'}" if backend == "sqlite" else str(POSTGRES_URL)
+
+
+def _race(url: str, trial_ids: list[int], barrier, results) -> None:
+    storage = open_storage(url)
+    won = []
+    barrier.wait()
+    for trial_id in trial_ids:
+        if claim(storage, trial_id):
+            won.append(trial_id)
+    results.put(won)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_exactly_one_process_leases_each_segment(backend: str, tmp_path: pathlib.Path) -> None:
+    url = storage_url(backend, tmp_path)
+    study = optuna.create_study(study_name=f"race-{uuid.uuid4().hex}", storage=open_storage(url))
+    for value in range(6):
+        study.enqueue_trial({"x": value})
+    trial_ids = [trial._trial_id for trial in study.get_trials()]
+    context = multiprocessing.get_context("fork")
+    barrier, results = context.Barrier(4), context.Queue()
+    processes = [context.Process(target=_race, args=(url, trial_ids, barrier, results)) for _ in range(4)]
+    for process in processes:
+        process.start()
+    won = [trial_id for _ in processes for trial_id in results.get(timeout=60)]
+    for process in processes:
+        process.join(timeout=60)
+    assert sorted(won) == sorted(trial_ids)  # every segment leased once, none twice
+    assert all(trial.state == TrialState.RUNNING for trial in study.get_trials())
+    assert not claim(open_storage(url), trial_ids[0])  # a running segment cannot be leased again
+
+
+def _pbt(tmp_path: pathlib.Path, *extra: str, storage: str | None = None) -> list[str]:
+    return [
+        "pbt",
+        "--algo",
+        "ddpg",
+        "--env",
+        "Pendulum-v1",
+        "--storage",
+        storage or f"sqlite:///{tmp_path / 'pbt.db'}",
+        "--checkpoint-dir",
+        str(tmp_path / "ck"),
+        "--budget",
+        "200",
+        "--workers",
+        "0",
+        *extra,
+    ]
+
+
+@pytest.mark.parametrize(
+    "extra, message",
+    [
+        (["--population", "1"], "population must be an integer >= 2"),
+        (["--quantile", "0"], r"quantile must be in \(0, 0.5\]"),
+        (["--quantile", "0.75"], r"quantile must be in \(0, 0.5\]"),
+        (["--env", "NoSuchEnv-v9"], "unknown env id 'NoSuchEnv-v9'"),
+        (["--space", "ddpg", "--algo", "ppo_lstm"], "RecurrentPPO does not accept"),
+        (["--algo-kwargs", '{"tau": 0.1}'], "fix tau, which the space 'ddpg' mutates"),
+    ],
+)
+def test_bad_input_fails_before_training(extra, message, tmp_path: pathlib.Path, capsys) -> None:
+    assert main(_pbt(tmp_path, *extra)) == 2
+    error = capsys.readouterr().err
+    assert error.startswith("rd2 pbt: error:")
+    assert __import__("re").search(message, error), error
+    assert not list((tmp_path / "ck").glob("member_*"))
+
+
+def test_unreachable_storage(tmp_path: pathlib.Path, capsys) -> None:
+    assert main(_pbt(tmp_path, storage="postgresql://rd2:rd2@127.0.0.1:1/nothing")) == 2
+    assert "cannot open the storage 'postgresql://rd2:rd2@127.0.0.1:1/nothing'" in capsys.readouterr().err
+    assert main(_pbt(tmp_path, storage="not-a-url")) == 2
+    assert "storage must be a database URL" in capsys.readouterr().err
+
+
+def test_unwritable_checkpoint_dir(tmp_path: pathlib.Path, capsys) -> None:
+    blocker = tmp_path / "a-file"
+    blocker.write_text("x")
+    args = _pbt(tmp_path)
+    args[args.index("--checkpoint-dir") + 1] = str(blocker / "ck")
+    assert main(args) == 2
+    assert f"checkpoint directory '{blocker / 'ck'}' is not writable" in capsys.readouterr().err
+
+
+def test_existing_study_with_other_configuration(tmp_path: pathlib.Path, capsys) -> None:
+    # --workers 0 creates the population without training; the unfinished study then reports exit code 1.
+    assert main(_pbt(tmp_path, "--study", "s", "--population", "3")) == 1
+    study = optuna.load_study(study_name="s", storage=f"sqlite:///{tmp_path / 'pbt.db'}")
+    assert [trial.state for trial in study.get_trials()] == [TrialState.WAITING] * 3
+    assert json.loads(json.dumps(study.user_attrs["pbt_config"]))["population"] == 3
+    capsys.readouterr()
+    assert main(_pbt(tmp_path, "--study", "s", "--population", "4")) == 2
+    assert "exists with another configuration (population: stored 3, given 4)" in capsys.readouterr().err
+    assert main(["pbt", "worker", "--storage", f"sqlite:///{tmp_path / 'pbt.db'}", "--study", "other"]) == 2
+    assert "no study 'other'" in capsys.readouterr().err
