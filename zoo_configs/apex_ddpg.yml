@@ -13,8 +13,8 @@ rd2_envs/LapJoint-L1-v0: &assembly
   learning_starts: 2000         # as RD2
   buffer_size: 200000           # as RD2: holds the whole run
   learning_rate: !!float 3e-4   # RD2's default learning rate
-  train_freq: 4                 # as RD2: a gradient step per 16 transitions (4 per actor)
-  policy_kwargs: "dict(net_arch=[256, 256])"  # the width of RD2's layers (the paper's Table I), LSTM replaced by FC
+  train_freq: 1                 # as RD2: one gradient step per 4 transitions (one per actor and step)
+  policy_kwargs: "dict(net_arch=[64, 64])"  # RD2's layout (FC 64, LSTM 64) with the LSTM replaced by an FC layer
   monitor_kwargs: "dict(info_keywords=('is_success',))"  # keep success in rl-zoo's monitor files (plot_train -y success)
 
 rd2_envs/LapJoint-v0: *assembly
@@ -37,7 +37,8 @@ PendulumNoVel-v1:
   learning_rate: !!float 1e-3   # rl-zoo's tuned Pendulum-v1 DDPG value, as RD2
   learning_starts: 1000         # as RD2
   buffer_size: 200000           # holds the whole run
-  train_freq: 4                 # as RD2
+  train_freq: 1                 # as RD2
+  n_step: 3                     # as RD2
   policy_kwargs: "dict(net_arch=[400, 300])"  # rl-zoo's tuned Pendulum-v1 DDPG network
 
 default:

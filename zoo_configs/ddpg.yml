@@ -12,7 +12,8 @@ rd2_envs/LapJoint-L1-v0: &assembly
   learning_starts: 2000         # a few episodes of random motion before learning (episodes are a few hundred steps)
   buffer_size: 200000           # holds the whole run: no forgetting within the budget
   learning_rate: !!float 3e-4   # RD2's default: the same step size for every learner in a comparison
-  policy_kwargs: "dict(net_arch=[256, 256])"  # the width of RD2's layers (the paper's Table I)
+  train_freq: 4                 # one gradient step per 4 transitions, as RD2 and Ape-X DDPG with their 4 actors
+  policy_kwargs: "dict(net_arch=[64, 64])"  # as Ape-X DDPG: RD2's 64-unit layout with the LSTM replaced by FC
   monitor_kwargs: "dict(info_keywords=('is_success',))"  # keep success in rl-zoo's monitor files (plot_train -y success)
 
 rd2_envs/LapJoint-v0: *assembly
@@ -37,6 +38,7 @@ PendulumNoVel-v1:
   noise_type: normal            # rl-zoo's tuned exploration
   noise_std: 0.1
   learning_rate: !!float 1e-3   # rl-zoo's tuned value
+  train_freq: 4                 # one gradient step per 4 transitions, as RD2 and Ape-X DDPG (rl-zoo: 1, 4x the compute)
   policy_kwargs: "dict(net_arch=[400, 300])"  # rl-zoo's tuned value
 
 # Any other id: SB3's defaults with rl-zoo's usual exploration.

@@ -13,7 +13,8 @@ rd2_envs/LapJoint-L1-v0: &assembly
   learning_rate: !!float 3e-4   # the PPO default, also RD2's
   normalize: "dict(norm_obs=False, norm_reward=True)"  # observations are already scaled by the env; the -d / +100
                                 #   reward is not, and PPO's value loss is sensitive to its scale
-  policy_kwargs: "dict(lstm_hidden_size=256, net_arch=dict(pi=[256], vf=[256]), ortho_init=False)"  # Table I sizes
+  policy_kwargs: "dict(lstm_hidden_size=64, net_arch=dict(pi=[64], vf=[64]), ortho_init=False)"  # RD2's 64-unit
+                                #   layout (CPU regime); no orthogonal init, as in rl-zoo's tuned recurrent entries
   monitor_kwargs: "dict(info_keywords=('is_success',))"  # keep success in rl-zoo's monitor files (plot_train -y success)
 
 rd2_envs/LapJoint-v0: *assembly

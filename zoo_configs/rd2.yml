@@ -13,7 +13,9 @@ rd2_envs/LapJoint-L1-v0: &assembly
   learning_starts: 2000         # a few episodes of random motion before learning (episodes are a few hundred steps)
   buffer_size: 200000           # holds the whole run: no forgetting within the budget
   sequence_length: 32           # in the paper's PBT range {16..128}; spans the contact phase of a search
-  train_freq: 4                 # a gradient step per 16 transitions (4 per actor): the replay ratio of the pilot runs
+  train_freq: 1                 # one gradient step per 4 transitions (one per actor and step)
+  policy_kwargs: "dict(net_arch=[64], lstm_hidden_size=64)"  # Table I's layout at 64 units: a 256-unit LSTM step
+                                #   costs about 10x more on one core; set 256 for the paper's sizes
   monitor_kwargs: "dict(info_keywords=('is_success',))"  # keep success in rl-zoo's monitor files (plot_train -y success)
 
 rd2_envs/LapJoint-v0: *assembly
@@ -37,7 +39,9 @@ PendulumNoVel-v1:
   learning_rate: !!float 1e-3   # rl-zoo's tuned Pendulum-v1 DDPG value
   learning_starts: 1000         # 5 random episodes
   buffer_size: 200000           # holds the whole run
-  train_freq: 4                 # a gradient step per 16 transitions (4 per actor)
+  train_freq: 1                 # one gradient step per 4 transitions (one per actor and step)
+  n_step: 3                     # the low end of the paper's PBT range: short episodes, a dense reward
+  policy_kwargs: "dict(net_arch=[64], lstm_hidden_size=64)"  # as on the assembly tasks (CPU regime)
 
 # Any other id: RD2's defaults.
 default:
