@@ -25,6 +25,8 @@ class SumTree:
             raise ValueError(f"capacity must be >= 1, got {capacity}")
         self.capacity = int(capacity)
         self.nodes = np.zeros(2 * self.capacity, dtype=dtype)
+        #: depth of the deepest leaf (node 1 is at depth 0)
+        self.depth = int(np.floor(np.log2(2 * self.capacity - 1)))
 
     @property
     def total(self) -> float:
@@ -58,19 +60,17 @@ class SumTree:
         _, last = np.unique(nodes[::-1], return_index=True)
         keep = nodes.size - 1 - last
         self.nodes[nodes[keep]] = priorities[keep]
-        # Climb level by level. Leaves sit at two depths, so a node can be refreshed more than once; its last
-        # refresh comes after all of its children are final.
-        parents = np.unique(nodes // 2)
-        parents = parents[parents >= 1]
-        while parents.size:
-            self.nodes[parents] = self.nodes[2 * parents] + self.nodes[2 * parents + 1]
-            parents = np.unique(parents // 2)
-            parents = parents[parents >= 1]
+        # Climb one level per pass for the whole batch. Leaves sit at two depths, so a node can be refreshed more
+        # than once (and the root is refreshed again once reached); its last refresh follows the last change of
+        # its children. Repeated parents get the same value, so no deduplication is needed.
+        for _ in range(self.depth):
+            nodes = np.maximum(nodes // 2, 1)
+            self.nodes[nodes] = self.nodes[2 * nodes] + self.nodes[2 * nodes + 1]
 
     def find_prefix_sum(self, values: np.ndarray) -> np.ndarray:
         """Leaf index for each value: the leaf where the running sum of priorities passes the value.
 
-        Values are clipped into ``[0, total)``. A leaf of priority zero is never returned while the total is
+        Values should lie in ``[0, total)``. A leaf of priority zero is never returned while the total is
         positive (the descent never enters an empty subtree, which also absorbs float rounding).
 
         :param values: prefix sums in ``[0, total)``
