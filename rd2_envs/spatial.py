@@ -25,6 +25,14 @@ def skew(v: ArrayLike) -> FloatArray:
     return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
 
 
+def cross3(a: FloatArray, b: FloatArray) -> FloatArray:
+    """``a x b`` for two 3-vectors: ``np.cross`` without its generality, about twenty times faster on single vectors
+    (it runs in every physics substep)."""
+    a0, a1, a2 = a
+    b0, b1, b2 = b
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], dtype=np.float64)
+
+
 def quat_to_matrix(q: ArrayLike) -> FloatArray:
     """Rotation matrix of a quaternion in ``(x, y, z, w)`` order (normalised first)."""
     x, y, z, w = np.asarray(q, dtype=np.float64) / np.linalg.norm(q)
@@ -144,7 +152,7 @@ def transform_twist(V_b: ArrayLike, R_ab: ArrayLike, t_ab: ArrayLike) -> FloatAr
 def transport_twist(v: ArrayLike, w: ArrayLike, from_point: ArrayLike, to_point: ArrayLike) -> FloatArray:
     """Linear velocity at ``to_point`` of a rigid body moving with ``(v at from_point, w)``, same frame."""
     lever = np.asarray(to_point, dtype=np.float64) - np.asarray(from_point, dtype=np.float64)
-    return np.asarray(v, dtype=np.float64) + np.cross(np.asarray(w, dtype=np.float64), lever)
+    return np.asarray(v, dtype=np.float64) + cross3(np.asarray(w, dtype=np.float64), lever)
 
 
 def integrate_pose(R: ArrayLike, p: ArrayLike, v: ArrayLike, w: ArrayLike, dt: float) -> tuple[FloatArray, FloatArray]:

@@ -76,3 +76,9 @@ def test_quaternion_round_trip(q):
     assert np.allclose(R @ R.T, np.eye(3), atol=1e-9) and np.isclose(np.linalg.det(R), 1.0)
     assert np.allclose(spatial.quat_to_matrix(spatial.matrix_to_quat(R)), R, atol=1e-9)
     assert np.allclose(spatial.rotvec_to_matrix(spatial.matrix_to_rotvec(R)), R, atol=1e-7)
+
+
+@settings(max_examples=100, deadline=None)
+@given(vector, vector)
+def test_cross3_is_the_cross_product(a, b):
+    assert np.allclose(spatial.cross3(a, b), np.cross(a, b), atol=1e-12)

@@ -13,7 +13,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from rd2_envs.robots.specs import JointOrigin, RobotSpec
-from rd2_envs.spatial import FloatArray, homogeneous, matrix_to_rotvec, quat_to_matrix, rotvec_to_matrix
+from rd2_envs.spatial import FloatArray, cross3, homogeneous, matrix_to_rotvec, quat_to_matrix, rotvec_to_matrix
 
 
 def _rpy_matrix(rpy: Sequence[float]) -> FloatArray:
@@ -114,12 +114,17 @@ class ArmKinematics:
         state = self.client.getLinkState(self.body, self.flange, computeForwardKinematics=True)
         return np.asarray(state[4]), quat_to_matrix(state[5])
 
-    def flange_twist(self) -> FloatArray:
-        """World twist ``(v, w)`` of the flange origin."""
+    def flange_state(self) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """World position, rotation matrix and twist ``(v, w)`` of the flange frame (one PyBullet query)."""
         state = self.client.getLinkState(self.body, self.flange, computeLinkVelocity=True, computeForwardKinematics=True)
         # PyBullet reports the velocity of the link's centre of mass; carry it to the link frame origin.
-        v_com, w = np.asarray(state[6]), np.asarray(state[7])
-        return np.concatenate([v_com + np.cross(w, np.asarray(state[4]) - np.asarray(state[0])), w])
+        p, w = np.asarray(state[4]), np.asarray(state[7])
+        v = np.asarray(state[6]) + cross3(w, p - np.asarray(state[0]))
+        return p, quat_to_matrix(state[5]), np.concatenate([v, w])
+
+    def flange_twist(self) -> FloatArray:
+        """World twist ``(v, w)`` of the flange origin."""
+        return self.flange_state()[2]
 
     def jacobian(self, q: ArrayLike | None = None) -> FloatArray:
         """6 x dof geometric Jacobian ``(v; w)`` of the flange origin at ``q`` (default: current state)."""
@@ -188,6 +193,7 @@ class RateSolver:
 
     def __init__(self, arm: ArmKinematics, J: FloatArray, q_bias: FloatArray | None = None, bias_gain: float = 0.5):
         self.arm = arm
+        self.J = J
         JJt = J @ J.T
         #: ``J^T (J J^T + damping^2 I)^-1``: twist -> joint rates
         self.map = J.T @ np.linalg.inv(JJt + arm.damping**2 * np.eye(JJt.shape[0]))
