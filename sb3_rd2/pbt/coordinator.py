@@ -22,7 +22,7 @@ from sb3_rd2.pbt.population import (
     is_member_done,
     latest_per_member,
 )
-from sb3_rd2.pbt.space import PBT_KEYS, get_space, sample
+from sb3_rd2.pbt.space import PBT_KEYS, SPACE_DEFAULTS, get_space, sample
 from sb3_rd2.pbt.storage import open_storage
 from sb3_rd2.pbt.worker import fail_stale_trials, open_population, queue_next_segment
 
@@ -56,6 +56,11 @@ def check_config(config: PBTConfig) -> None:
         raise ValueError(
             f"{algo_class.__name__} does not accept {', '.join(unknown)} (from the space {config.space_name!r} or "
             f"algo_kwargs); it accepts {', '.join(sorted(accepted))}"
+        )
+    unknown_defaults = sorted(set(SPACE_DEFAULTS.get(config.space_name, {})) - accepted)
+    if unknown_defaults:
+        raise ValueError(
+            f"the space {config.space_name!r} sets {', '.join(unknown_defaults)}, which {algo_class.__name__} lacks"
         )
     fixed_and_mutable = sorted(mutable & set(config.algo_kwargs))
     if fixed_and_mutable:

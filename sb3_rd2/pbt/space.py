@@ -184,6 +184,15 @@ SPACES: dict[str, Space] = {
 }
 
 
+#: Fixed keyword arguments a space relies on (``--algo-kwargs`` overrides them). RD2 and Ape-X DDPG count
+#: ``target_update_interval`` in gradient steps; the paper's interval means hard target copies, so ``tau = 1``.
+SPACE_DEFAULTS: dict[str, dict[str, Any]] = {
+    "rd2": {"tau": 1.0},
+    "rd2_paper": {"tau": 1.0},
+    "apex_ddpg": {"tau": 1.0},
+}
+
+
 def get_space(name: str) -> Space:
     """Return the space registered under ``name``.
 

@@ -32,7 +32,7 @@ from sb3_rd2.pbt.population import (
     is_member_done,
     next_segment_attrs,
 )
-from sb3_rd2.pbt.space import get_space
+from sb3_rd2.pbt.space import SPACE_DEFAULTS, get_space
 from sb3_rd2.pbt.storage import claim, heartbeat, load_study, open_storage
 
 #: Default policy alias per algorithm name, when the configuration gives none.
@@ -162,7 +162,6 @@ def train_segment(config: PBTConfig, trial_number: int, attrs: Mapping[str, Any]
         atomic_save,
         atomic_save_replay_buffer,
         load_checkpoint,
-        load_replay_buffer_checkpoint,
     )
     from sb3_rd2.training import evaluate, import_env_modules
 
@@ -176,14 +175,16 @@ def train_segment(config: PBTConfig, trial_number: int, attrs: Mapping[str, Any]
     eval_env = make_vec_env(config.env_id, n_envs=1, seed=seed + 5_000)
     kwargs = algorithm_kwargs(params)
     try:
+        buffer_kept = None
         if attrs.get("load_model"):
             model = load_checkpoint(algo_class, attrs["load_model"], env=env, device=config.device, **kwargs)
             model.set_random_seed(seed)
             if attrs.get("load_replay_buffer") and isinstance(model, OffPolicyAlgorithm):
-                load_replay_buffer_checkpoint(model, attrs["load_replay_buffer"])
+                buffer_kept = _load_matching_replay_buffer(model, attrs["load_replay_buffer"], kwargs)
         else:
             policy = config.policy or DEFAULT_POLICIES.get(config.algo, "MlpPolicy")
-            model = algo_class(policy, env, seed=seed, device=config.device, verbose=0, **dict(config.algo_kwargs), **kwargs)
+            fixed = {**SPACE_DEFAULTS.get(config.space_name, {}), **dict(config.algo_kwargs)}
+            model = algo_class(policy, env, seed=seed, device=config.device, verbose=0, **fixed, **kwargs)
         start = model.num_timesteps
         model.learn(steps, reset_num_timesteps=False)
         stem = pathlib.Path(config.checkpoint_dir) / f"member_{member:02d}" / f"trial_{trial_number:05d}"
@@ -205,7 +206,26 @@ def train_segment(config: PBTConfig, trial_number: int, attrs: Mapping[str, Any]
         "num_timesteps": int(model.num_timesteps),
         "mean_return": float(evaluation["mean_return"]),
         "success_rate": None if math.isnan(success) else float(success),
+        "replay_buffer_kept": buffer_kept,
     }
+
+
+def _load_matching_replay_buffer(model: Any, path: str, kwargs: Mapping[str, Any]) -> bool:
+    """Load the replay buffer at ``path`` unless its layout contradicts the new hyperparameters.
+
+    A sequence replay is cut into windows of ``sequence_length`` with an ``n_step`` look-ahead when it is filled;
+    after PBT changed either, the loaded buffer would silently keep the old values, so the model keeps the
+    fresh, empty buffer built for the new ones instead. Returns whether the loaded buffer was kept.
+    """
+    from sb3_rd2.common.checkpoint import load_replay_buffer_checkpoint
+
+    fresh = model.replay_buffer
+    load_replay_buffer_checkpoint(model, path)
+    loaded = model.replay_buffer
+    if any(hasattr(loaded, name) and getattr(loaded, name) != value for name, value in kwargs.items()):
+        model.replay_buffer = fresh
+        return False
+    return True
 
 
 def main(argv: list[str] | None = None) -> int:
