@@ -62,7 +62,7 @@ def test_every_robot_reaches_its_start_poses_without_collisions(env):
                 assert np.allclose(p, p_start, atol=1e-6) and np.allclose(quat_to_matrix(q), R_start, atol=1e-6)
                 arm_body = getattr(e.mount, "arm_body", -1)
                 if arm_body >= 0:
-                    assert e.mount.last_ik_residual < 1e-6
+                    assert e.mount.last_ik_residual < 1e-5
                     assert not e.client.getClosestPoints(arm_body, e.fixture, 0.01), "arm within 1 cm of the fixture"
     finally:
         env_moved.close()

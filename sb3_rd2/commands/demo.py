@@ -1,18 +1,60 @@
-"""``rd2 demo``: placeholder until its feature lands."""
+"""``rd2 demo`` (``make demo``): the paper's transfer tables from the shipped policies, or from the scripted controller.
+
+For each task it looks for a shipped RD2 policy in ``sb3_rd2/policies/`` (``rd2_lap_joint_L1.zip``,
+``rd2_peg_in_hole_L1.zip``) and rolls it out on robotless, Panda, UR10 and KR60 under the conditions of the
+paper's Table II (lap joint: nominal, 3 mm offset, 5 deg rotation) or Table III (peg in hole: nominal, 20 % F/T
+noise, 20 % friction noise). Without a shipped policy it runs the scripted force-guided controller instead, with
+few episodes, and says so: the tables then show the transfer gap without learning.
+"""
 
 from __future__ import annotations
 
 import argparse
-import sys
+import os
+import time
 
-HELP = "demo (not available yet in this version)"
+HELP = "run the shipped policies (or the scripted controller) on robotless + three arms; print Tables II and III"
+
+#: task -> file name of its shipped policy in sb3_rd2/policies/
+SHIPPED = {"lap-joint": "rd2_lap_joint_L1.zip", "peg-in-hole": "rd2_peg_in_hole_L1.zip"}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Register the arguments of ``rd2 demo``."""
+    parser.add_argument("--episodes", type=int, default=10, help="episodes per robot and condition (default 10, the paper's)")
+    parser.add_argument("--jobs", type=int, default=2, help="parallel worker processes (default 2)")
+    parser.add_argument("--out", default="runs/demo", help="where the tables are written (default runs/demo)")
+
+
+def shipped_policy(task: str) -> str | None:
+    """Path of the shipped policy for ``task``, or ``None``."""
+    import sb3_rd2
+
+    path = os.path.join(os.path.dirname(sb3_rd2.__file__), "policies", SHIPPED[task])
+    return path if os.path.isfile(path) else None
 
 
 def run(args: argparse.Namespace) -> int:
     """Run ``rd2 demo``."""
-    print("rd2 demo: not available yet in this version", file=sys.stderr)
-    return 1
+    from sb3_rd2.evaluation import PAPER_TABLES, ROBOTS, SCRIPTED, evaluate_transfer, markdown_table, write_results
+
+    started = time.perf_counter()
+    for number, (task, conditions) in zip(("II", "III"), PAPER_TABLES.items(), strict=True):
+        model = shipped_policy(task)
+        episodes = args.episodes
+        if model is None:
+            model, episodes = SCRIPTED, min(args.episodes, 5)
+            print(
+                f"rd2 demo: no shipped policy sb3_rd2/policies/{SHIPPED[task]}; running the scripted force-guided "
+                f"controller (rd2_envs.scripted, no learning) with {episodes} episodes per cell instead, so Table "
+                f"{number} shows the transfer gap without learning."
+            )
+        else:
+            print(f"rd2 demo: running the shipped policy {model} ({episodes} episodes per cell).")
+        cells = evaluate_transfer(model, task=task, robots=ROBOTS, conditions=conditions, episodes=episodes, jobs=args.jobs)
+        title = f"Table {number} ({task}): {os.path.basename(model)} on four mounts"
+        print(markdown_table(cells, title=title))
+        md_path, csv_path = write_results(cells, args.out, stem=f"table_{number}_{task}")
+        print(f"rd2 demo: wrote {md_path} and {csv_path}\n")
+    print(f"rd2 demo: done in {time.perf_counter() - started:.0f} s")
+    return 0

@@ -1,18 +1,50 @@
-"""``rd2 evaluate``: placeholder until its feature lands."""
+"""``rd2 evaluate``: one policy on every robot and condition, success rates with Wilson 95 % intervals (Tables II-III)."""
 
 from __future__ import annotations
 
 import argparse
 import sys
 
-HELP = "evaluate (not available yet in this version)"
+HELP = "evaluate a policy (or the scripted controller) on robotless + arms under the paper's conditions"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """Register the arguments of ``rd2 evaluate``."""
+    """Register the arguments of ``rd2 evaluate`` (choices are listed without importing pybullet or torch)."""
+    from sb3_rd2.algorithms import ALGORITHMS
+    from sb3_rd2.evaluation import CONDITIONS, ROBOTS, TASK_IDS
+
+    parser.add_argument("model", metavar="MODEL", help="'scripted' (the env's scripted controller) or a saved model zip")
+    parser.add_argument("--task", choices=sorted(TASK_IDS), default="lap-joint")
+    parser.add_argument("--robots", nargs="+", choices=list(ROBOTS), default=list(ROBOTS), metavar="ROBOT",
+                        help=f"mounts, from {' '.join(ROBOTS)} (default: all)")  # fmt: skip
+    parser.add_argument("--conditions", nargs="+", choices=list(CONDITIONS), default=["nominal"], metavar="CONDITION",
+                        help=f"from {' '.join(CONDITIONS)} (default: nominal)")  # fmt: skip
+    parser.add_argument("--episodes", type=int, default=100, help="episodes per robot and condition (default 100)")
+    parser.add_argument("--level", type=int, default=1, help="task level of the nominal start distribution (default 1)")
+    parser.add_argument("--seed", type=int, default=0, help="first episode seed (the same seeds on every robot)")
+    parser.add_argument("--algo", choices=sorted(ALGORITHMS), default=None,
+                        help="algorithm that saved MODEL (default: read from the zip)")  # fmt: skip
+    parser.add_argument("--jobs", type=int, default=1, help="parallel worker processes, one cell each (default 1)")
+    parser.add_argument("--out", default=None, help="output folder (default: runs/evaluate/<task>)")
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run ``rd2 evaluate``."""
-    print("rd2 evaluate: not available yet in this version", file=sys.stderr)
-    return 1
+    """Run ``rd2 evaluate``: print one line per finished cell, then the table; write it as markdown and CSV."""
+    from sb3_rd2.evaluation import evaluate_transfer, format_cell, markdown_table, write_results
+
+    def progress(cell) -> None:  # type: ignore[no-untyped-def]
+        print(f"  {cell.robot:9s} {cell.condition:18s} {format_cell(cell):18s} ({cell.seconds:.0f} s)", flush=True)
+
+    try:
+        cells = evaluate_transfer(
+            args.model, task=args.task, robots=args.robots, conditions=args.conditions, episodes=args.episodes,
+            level=args.level, seed=args.seed, algo=args.algo, jobs=args.jobs, on_cell=progress,
+        )  # fmt: skip
+    except ValueError as error:
+        print(f"rd2 evaluate: error: {error}", file=sys.stderr)
+        return 2
+    print()
+    print(markdown_table(cells, title=f"{args.model} on {args.task}"))
+    md_path, csv_path = write_results(cells, args.out or f"runs/evaluate/{args.task}")
+    print(f"rd2 evaluate: wrote {md_path} and {csv_path}")
+    return 0

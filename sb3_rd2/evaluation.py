@@ -1,0 +1,389 @@
+"""The paper's transfer evaluations (its Tables II and III and figure 7): one policy, every robot, every condition.
+
+A policy trained robotless is rolled out unchanged on each mount (``robotless``, ``panda``, ``ur10``, ``kr60``)
+under each evaluation condition; each (robot, condition) cell reports the success rate over its episodes with a
+Wilson 95 % score interval, the mean episode length and the number of episodes the simulation cut short. The
+tables have robots as rows and conditions as columns, like the paper's.
+
+Conditions (:data:`CONDITIONS`) map onto the environment's randomisation keyword arguments and reset options:
+
+- ``nominal``: the level's own randomised start (the training distribution), no noise.
+- ``offset-3mm`` / ``offset-5mm``: the start offset is fixed in size: 3 (5) mm along each of x, y and z of the
+  task frame (z up, away from the fixture; x and y signs drawn per episode), the paper's "3 mm offset along XYZ".
+- ``rot-5deg`` / ``rot-10deg``: a 5 (10) degree rotation about the task z axis (sign drawn per episode), no linear
+  offset, the paper's "5 deg offset around Z".
+- ``ft-noise-20`` / ``ft-noise-40``: Gaussian F/T noise of 20 % (40 %) of the signal (the paper's 20 %).
+- ``friction-noise-20``: friction coefficients perturbed by Gaussian noise of 20 % per episode (the paper's).
+- ``ft-bias``: a constant F/T bias per episode, standard deviation 0.1 of the observation scale (2.5 N, 0.25 Nm):
+  a sensor that was tared badly.
+- ``moved-assembly``: the whole assembly placed at another pose than in training (the paper's figure 7), up to
+  10 cm along each axis and up to 15 degrees about each axis; actions are in the task frame, so a policy should
+  not notice, and the arms must reach the moved start by IK.
+
+Episodes are seeded: every cell uses the episode seeds ``seed, seed + 1, ...`` (the same starts on every
+robot), so robots are compared on the same draws.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import io
+import json
+import math
+import os
+import time
+import zipfile
+from collections.abc import Callable, Iterable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sb3_rd2.compare import wilson_interval
+
+#: mounts in the paper's order, robotless first
+ROBOTS = ("robotless", "panda", "ur10", "kr60")
+#: CLI task names -> environment ids
+TASK_IDS = {"lap-joint": "rd2_envs/LapJoint-v0", "peg-in-hole": "rd2_envs/PegInHole-v0"}
+#: the scripted force-guided controller of :mod:`rd2_envs.scripted` as a MODEL
+SCRIPTED = "scripted"
+CSV_COLUMNS = (
+    "task",
+    "level",
+    "robot",
+    "condition",
+    "episodes",
+    "successes",
+    "success_rate",
+    "wilson_low",
+    "wilson_high",
+    "mean_length",
+    "mean_return",
+    "sim_errors",
+    "seconds",
+)
+
+
+@dataclasses.dataclass(frozen=True)
+class Condition:
+    """One evaluation condition.
+
+    :param name: CLI name.
+    :param title: column header in the tables.
+    :param env_kwargs: keyword arguments of the environment (randomisation options).
+    :param offset_mm: fixed start offset size along x, y, z (mm); x and y signs drawn per episode; ``None`` keeps
+        the level's random start.
+    :param rotation_deg: fixed rotation about the task z axis (deg, sign drawn per episode); ``None`` keeps the
+        level's random start.
+    """
+
+    name: str
+    title: str
+    env_kwargs: dict[str, Any] = dataclasses.field(default_factory=dict)
+    offset_mm: float | None = None
+    rotation_deg: float | None = None
+
+    def reset_options(self, rng: np.random.Generator) -> dict[str, Any] | None:
+        """Reset options of one episode (``None``: the level's own random start)."""
+        if self.offset_mm is None and self.rotation_deg is None:
+            return None
+        linear = np.zeros(3)
+        angular = np.zeros(3)
+        if self.offset_mm is not None:
+            signs = np.append(rng.choice([-1.0, 1.0], 2), 1.0)  # never into the fixture
+            linear = signs * self.offset_mm * 1e-3
+        if self.rotation_deg is not None:
+            angular = np.array([0.0, 0.0, rng.choice([-1.0, 1.0]) * math.radians(self.rotation_deg)])
+        return {"linear_offset": linear, "angular_offset": angular}
+
+
+CONDITIONS: dict[str, Condition] = {
+    c.name: c
+    for c in (
+        Condition("nominal", "nominal"),
+        Condition("offset-3mm", "3 mm offset along XYZ", offset_mm=3.0),
+        Condition("offset-5mm", "5 mm offset along XYZ", offset_mm=5.0),
+        Condition("rot-5deg", "5 deg around Z", rotation_deg=5.0),
+        Condition("rot-10deg", "10 deg around Z", rotation_deg=10.0),
+        Condition("ft-noise-20", "20 % F/T noise", {"ft_noise": 0.2}),
+        Condition("ft-noise-40", "40 % F/T noise", {"ft_noise": 0.4}),
+        Condition("friction-noise-20", "20 % friction noise", {"friction_noise": 0.2}),
+        Condition("ft-bias", "F/T bias", {"ft_bias": 0.1}),
+        Condition(
+            "moved-assembly",
+            "assembly moved (fig. 7)",
+            {"target_position_range": 0.1, "target_rotation_range": math.radians(15.0)},
+        ),
+    )
+}
+#: the paper's Table II (lap joint) and Table III (peg in hole) conditions
+PAPER_TABLES = {
+    "lap-joint": ("nominal", "offset-3mm", "rot-5deg"),
+    "peg-in-hole": ("nominal", "ft-noise-20", "friction-noise-20"),
+}
+
+
+@dataclasses.dataclass
+class Cell:
+    """The result of one (robot, condition): success count and its Wilson 95 % interval."""
+
+    task: str
+    level: int
+    robot: str
+    condition: str
+    episodes: int
+    successes: int
+    mean_length: float
+    mean_return: float
+    sim_errors: int
+    seconds: float
+
+    @property
+    def success_rate(self) -> float:
+        return self.successes / self.episodes if self.episodes else math.nan
+
+    @property
+    def interval(self) -> tuple[float, float]:
+        return wilson_interval(self.successes, self.episodes)
+
+    def row(self) -> dict[str, Any]:
+        """A CSV row (:data:`CSV_COLUMNS`)."""
+        low, high = self.interval
+        values = {**dataclasses.asdict(self), "success_rate": self.success_rate, "wilson_low": low, "wilson_high": high}
+        return {key: values[key] for key in CSV_COLUMNS}
+
+
+def check_names(task: str, robots: Sequence[str], conditions: Sequence[str]) -> None:
+    """Raise a ``ValueError`` naming the allowed values for an unknown task, robot or condition."""
+    if task not in TASK_IDS:
+        raise ValueError(f"task must be one of {sorted(TASK_IDS)}, got {task!r}")
+    for robot in robots:
+        if robot not in ROBOTS:
+            raise ValueError(f"robot must be one of {list(ROBOTS)}, got {robot!r}")
+    for condition in conditions:
+        if condition not in CONDITIONS:
+            raise ValueError(f"condition must be one of {list(CONDITIONS)}, got {condition!r}")
+
+
+# --- policies ---------------------------------------------------------------------------------------------------
+
+
+def detect_algorithm(path: str | os.PathLike[str]) -> str:
+    """The registered algorithm that saved the SB3 zip at ``path``, from its policy class's module.
+
+    :raises ValueError: when the zip is not an SB3 save or its algorithm is not registered.
+    """
+    from sb3_rd2.algorithms import ALGORITHMS
+
+    try:
+        with zipfile.ZipFile(path) as archive:
+            data = json.loads(archive.read("data"))
+        module = str(data["policy_class"]["__module__"])
+    except (OSError, KeyError, ValueError, zipfile.BadZipFile) as error:
+        raise ValueError(f"{path}: not a saved stable-baselines3 model ({error})") from None
+    packages = {name: target.split(":")[0] for name, target in ALGORITHMS.items()}
+    # the most specific package wins (sb3_rd2.apex_ddpg before stable_baselines3)
+    for name, package in sorted(packages.items(), key=lambda item: -len(item[1])):
+        if module.startswith(package + ".") or module == package:
+            return name
+    if module.startswith("stable_baselines3.td3"):  # DDPG reuses TD3's policies
+        return "ddpg"
+    raise ValueError(f"{path}: policy module {module!r} belongs to no registered algorithm; pass --algo")
+
+
+def load_policy(model: str, env: Any, algo: str | None = None) -> Any:
+    """A policy with SB3's recurrent ``predict(obs, state, episode_start, deterministic)``.
+
+    :param model: ``"scripted"`` (the env's scripted controller) or the path of a saved model zip.
+    :param env: an environment of the evaluation (for the scripted controller's action space).
+    :param algo: the registered algorithm that saved the zip; ``None`` detects it.
+    """
+    if model == SCRIPTED:
+        from rd2_envs.scripted import ScriptedController
+
+        return ScriptedController(env.action_space)
+    if not os.path.isfile(model):
+        raise ValueError(f"MODEL must be {SCRIPTED!r} or the path of a saved model zip, got {model!r}")
+    from sb3_rd2.algorithms import get_algorithm
+
+    return get_algorithm(algo or detect_algorithm(model)).load(model, device="cpu")
+
+
+# --- rollouts ---------------------------------------------------------------------------------------------------
+
+
+def make_env(task: str, robot: str, level: int, condition: Condition) -> Any:
+    """The evaluation environment of one cell."""
+    import gymnasium as gym
+
+    import rd2_envs  # noqa: F401  (registers the ids)
+
+    return gym.make(TASK_IDS[task], robot=robot, level=level, **condition.env_kwargs)
+
+
+def run_episodes(policy: Any, env: Any, condition: Condition, episodes: int, seed: int) -> dict[str, Any]:
+    """Roll ``policy`` out for ``episodes`` seeded episodes; the recurrent state restarts at every episode."""
+    rng = np.random.default_rng(seed)
+    successes = sim_errors = 0
+    lengths, returns = [], []
+    for i in range(episodes):
+        obs, _ = env.reset(seed=seed + i, options=condition.reset_options(rng))
+        state, start, total, length = None, np.ones(1, dtype=bool), 0.0, 0
+        while True:
+            action, state = policy.predict(obs[None], state=state, episode_start=start, deterministic=True)
+            obs, reward, terminated, truncated, info = env.step(action[0])
+            start = np.zeros(1, dtype=bool)
+            total += float(reward)
+            length += 1
+            if terminated or truncated:
+                break
+        successes += bool(info.get("is_success", False))
+        sim_errors += bool(info.get("sim_error", False))
+        lengths.append(length)
+        returns.append(total)
+    return {
+        "successes": successes,
+        "sim_errors": sim_errors,
+        "mean_length": float(np.mean(lengths)) if lengths else math.nan,
+        "mean_return": float(np.mean(returns)) if returns else math.nan,
+    }
+
+
+@dataclasses.dataclass(frozen=True)
+class CellJob:
+    """Everything one worker needs to evaluate one cell (picklable)."""
+
+    model: str
+    algo: str | None
+    task: str
+    level: int
+    robot: str
+    condition: str
+    episodes: int
+    seed: int
+
+
+def evaluate_cell(job: CellJob) -> Cell:
+    """Evaluate one (robot, condition) in a fresh environment (the entry point of each worker)."""
+    condition = CONDITIONS[job.condition]
+    started = time.perf_counter()
+    env = make_env(job.task, job.robot, job.level, condition)
+    try:
+        policy = load_policy(job.model, env, job.algo)
+        counts = run_episodes(policy, env, condition, job.episodes, job.seed)
+    finally:
+        env.close()
+    return Cell(
+        task=job.task,
+        level=job.level,
+        robot=job.robot,
+        condition=job.condition,
+        episodes=job.episodes,
+        seconds=time.perf_counter() - started,
+        **counts,
+    )
+
+
+def evaluate_transfer(
+    model: str,
+    task: str = "lap-joint",
+    robots: Sequence[str] = ROBOTS,
+    conditions: Sequence[str] = ("nominal",),
+    episodes: int = 100,
+    level: int = 1,
+    seed: int = 0,
+    algo: str | None = None,
+    jobs: int = 1,
+    on_cell: Callable[[Cell], None] | None = None,
+) -> list[Cell]:
+    """Evaluate ``model`` on every (robot, condition).
+
+    :param model: ``"scripted"`` or the path of a saved model zip.
+    :param task: ``"lap-joint"`` or ``"peg-in-hole"``.
+    :param robots: mounts, from :data:`ROBOTS`.
+    :param conditions: names from :data:`CONDITIONS`.
+    :param episodes: episodes per cell.
+    :param level: the task level whose start distribution ``nominal`` uses.
+    :param seed: episode seeds are ``seed .. seed + episodes - 1`` in every cell.
+    :param algo: the algorithm that saved the zip (``None``: detected).
+    :param jobs: worker processes (cells run in parallel; 1 runs them here).
+    :param on_cell: called with each finished cell (progress output).
+    :return: the cells, robots-major in the order given.
+    """
+    check_names(task, robots, conditions)
+    if episodes < 1:
+        raise ValueError(f"episodes must be >= 1, got {episodes}")
+    if jobs < 1:
+        raise ValueError(f"jobs must be >= 1, got {jobs}")
+    if model != SCRIPTED:
+        load_check = algo or detect_algorithm(model)  # fail before any rollout
+        algo = load_check
+    cell_jobs = [CellJob(model, algo, task, level, r, c, episodes, seed) for r in robots for c in conditions]
+    cells: list[Cell] = []
+    if jobs == 1:
+        for job in cell_jobs:
+            cells.append(evaluate_cell(job))
+            if on_cell is not None:
+                on_cell(cells[-1])
+        return cells
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
+        for cell in pool.map(evaluate_cell, cell_jobs):
+            cells.append(cell)
+            if on_cell is not None:
+                on_cell(cell)
+    return cells
+
+
+# --- tables -----------------------------------------------------------------------------------------------------
+
+ROBOT_TITLES = {"robotless": "Robotless", "panda": "Franka Panda", "ur10": "UR10", "kr60": "Kuka KR60"}
+
+
+def format_cell(cell: Cell) -> str:
+    """``"90 % [74-97]"``: the success rate and its Wilson 95 % interval, in percent."""
+    low, high = cell.interval
+    return f"{100 * cell.success_rate:.0f} % [{100 * low:.0f}-{100 * high:.0f}]"
+
+
+def markdown_table(cells: Iterable[Cell], title: str | None = None) -> str:
+    """Robots as rows, conditions as columns (the paper's layout); success % with its Wilson 95 % interval."""
+    cells = list(cells)
+    robots = list(dict.fromkeys(c.robot for c in cells))
+    conditions = list(dict.fromkeys(c.condition for c in cells))
+    by_key = {(c.robot, c.condition): c for c in cells}
+    lines = []
+    if title:
+        lines += [f"**{title}**", ""]
+    lines.append("| Robots | " + " | ".join(CONDITIONS[c].title for c in conditions) + " |")
+    lines.append("|---|" + "---|" * len(conditions))
+    for robot in robots:
+        entries = [format_cell(by_key[robot, c]) if (robot, c) in by_key else "" for c in conditions]
+        lines.append(f"| {ROBOT_TITLES.get(robot, robot)} | " + " | ".join(entries) + " |")
+    if cells:
+        first = cells[0]
+        lines += ["", f"{first.task}, level {first.level}, {first.episodes} episodes per cell; Wilson 95 % intervals."]
+    return "\n".join(lines) + "\n"
+
+
+def csv_text(cells: Iterable[Cell]) -> str:
+    """The cells as CSV (:data:`CSV_COLUMNS`)."""
+    text = io.StringIO()
+    writer = csv.DictWriter(text, fieldnames=CSV_COLUMNS, lineterminator="\n")
+    writer.writeheader()
+    for cell in cells:
+        writer.writerow(cell.row())
+    return text.getvalue()
+
+
+def write_results(cells: Sequence[Cell], out_dir: str | os.PathLike[str], stem: str = "transfer") -> tuple[Path, Path]:
+    """Write ``<stem>.md`` and ``<stem>.csv`` into ``out_dir``; return their paths."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    md_path, csv_path = out / f"{stem}.md", out / f"{stem}.csv"
+    md_path.write_text(markdown_table(cells))
+    csv_path.write_text(csv_text(cells))
+    return md_path, csv_path

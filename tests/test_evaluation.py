@@ -1,0 +1,124 @@
+"""The transfer evaluation: conditions, Wilson tables, model loading, and ``rd2 evaluate`` end to end."""
+
+from __future__ import annotations
+
+import csv
+import math
+
+import numpy as np
+import pytest
+
+from sb3_rd2 import evaluation
+from sb3_rd2.cli import main
+from sb3_rd2.evaluation import CONDITIONS, Cell, markdown_table
+
+
+def cell(robot: str, condition: str, successes: int, episodes: int = 10) -> Cell:
+    return Cell("lap-joint", 1, robot, condition, episodes, successes, 100.0, -50.0, 0, 1.0)
+
+
+def test_table_has_robots_as_rows_and_conditions_as_columns_with_wilson_intervals():
+    cells = [cell(r, c, s) for r, s in (("panda", 10), ("kr60", 4)) for c in ("nominal", "offset-3mm")]
+    table = markdown_table(cells)
+    lines = table.splitlines()
+    assert lines[0] == "| Robots | nominal | 3 mm offset along XYZ |"
+    assert lines[2].startswith("| Franka Panda | 100 % [72-100] |")  # Wilson: 10/10 -> [0.72, 1.0]
+    assert lines[3].startswith("| Kuka KR60 | 40 % [17-69] |")  # 4/10 -> [0.168, 0.687]
+    low, high = cells[2].interval
+    assert math.isclose(low, 0.1682, abs_tol=1e-3) and math.isclose(high, 0.6873, abs_tol=1e-3)
+
+
+def test_csv_rows_carry_the_interval(tmp_path):
+    md_path, csv_path = evaluation.write_results([cell("ur10", "rot-5deg", 9)], tmp_path)
+    rows = list(csv.DictReader(csv_path.open()))
+    assert rows[0]["robot"] == "ur10" and rows[0]["condition"] == "rot-5deg"
+    assert float(rows[0]["success_rate"]) == pytest.approx(0.9)
+    assert float(rows[0]["wilson_low"]) < 0.9 < float(rows[0]["wilson_high"])
+    assert "UR10" in md_path.read_text()
+
+
+def test_fixed_offset_conditions_have_the_stated_size_and_random_signs():
+    rng = np.random.default_rng(0)
+    offsets = [CONDITIONS["offset-3mm"].reset_options(rng)["linear_offset"] for _ in range(40)]
+    assert np.allclose(np.abs(offsets), 0.003)
+    assert all(o[2] > 0 for o in offsets)  # never into the fixture
+    assert len({tuple(np.sign(o[:2])) for o in offsets}) == 4
+    rotation = CONDITIONS["rot-10deg"].reset_options(rng)
+    assert np.allclose(rotation["linear_offset"], 0.0)
+    assert np.isclose(abs(rotation["angular_offset"][2]), math.radians(10.0)) and np.allclose(
+        rotation["angular_offset"][:2], 0
+    )
+    assert CONDITIONS["nominal"].reset_options(rng) is None
+
+
+@pytest.mark.parametrize("name", sorted(CONDITIONS))
+def test_every_condition_is_accepted_by_the_environment(name):
+    pytest.importorskip("pybullet")
+    condition = CONDITIONS[name]
+    env = evaluation.make_env("lap-joint", "robotless", 1, condition)
+    try:
+        obs, _ = env.reset(seed=1, options=condition.reset_options(np.random.default_rng(1)))
+        assert obs.shape == (6,) and np.isfinite(obs).all()
+    finally:
+        env.close()
+
+
+def test_bad_names_are_clear_errors():
+    with pytest.raises(ValueError, match="robot must be one of"):
+        evaluation.evaluate_transfer("scripted", robots=["ur5"])
+    with pytest.raises(ValueError, match="condition must be one of"):
+        evaluation.evaluate_transfer("scripted", conditions=["wet"])
+    with pytest.raises(ValueError, match="task must be one of"):
+        evaluation.evaluate_transfer("scripted", task="dovetail")
+    with pytest.raises(ValueError, match="MODEL must be"):
+        evaluation.load_policy("no_such_model.zip", env=None)
+
+
+def test_cli_rejects_unknown_condition_in_one_line(capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        main(["evaluate", "scripted", "--conditions", "wet"])
+    assert exit_info.value.code == 2
+    assert len(capsys.readouterr().err.strip().splitlines()) == 1
+
+
+@pytest.fixture(scope="module")
+def saved_model(tmp_path_factory):
+    """An untrained DDPG for the lap joint, saved like any trained model (the evaluation does not care)."""
+    pytest.importorskip("torch")
+    import gymnasium as gym
+    from stable_baselines3 import DDPG
+
+    import rd2_envs  # noqa: F401
+
+    env = gym.make("rd2_envs/LapJoint-v0")
+    model = DDPG("MlpPolicy", env, policy_kwargs={"net_arch": [8]}, seed=0, device="cpu")
+    path = tmp_path_factory.mktemp("model") / "ddpg_lap.zip"
+    model.save(path)
+    env.close()
+    return path
+
+
+def test_detect_algorithm_reads_the_zip(saved_model, tmp_path):
+    assert evaluation.detect_algorithm(saved_model) == "ddpg"
+    bad = tmp_path / "bad.zip"
+    bad.write_text("not a zip")
+    with pytest.raises(ValueError, match="not a saved stable-baselines3 model"):
+        evaluation.detect_algorithm(bad)
+
+
+@pytest.mark.slow
+def test_rd2_evaluate_end_to_end(saved_model, tmp_path, capsys):
+    """Two robots x two conditions x two episodes: prints the table, writes markdown and CSV."""
+    code = main(
+        ["evaluate", str(saved_model), "--robots", "robotless", "ur10", "--conditions", "nominal", "ft-noise-20",
+         "--episodes", "2", "--out", str(tmp_path)]
+    )  # fmt: skip
+    assert code == 0
+    out = capsys.readouterr().out
+    assert "| Robotless |" in out and "| UR10 |" in out and "20 % F/T noise" in out
+    rows = list(csv.DictReader((tmp_path / "transfer.csv").open()))
+    assert [(r["robot"], r["condition"]) for r in rows] == [
+        ("robotless", "nominal"), ("robotless", "ft-noise-20"), ("ur10", "nominal"), ("ur10", "ft-noise-20"),
+    ]  # fmt: skip
+    assert all(int(r["episodes"]) == 2 and 0 <= int(r["successes"]) <= 2 for r in rows)
+    assert (tmp_path / "transfer.md").read_text().count("|") > 10
