@@ -172,6 +172,9 @@ def check_names(task: str, robots: Sequence[str], conditions: Sequence[str]) -> 
 def detect_algorithm(path: str | os.PathLike[str]) -> str:
     """The registered algorithm that saved the SB3 zip at ``path``, from its policy class's module.
 
+    SB3 zips do not record the algorithm itself; models whose policy is TD3's (DDPG, Ape-X DDPG) are reported as
+    ``"ddpg"``, which predicts the same; pass ``algo`` to load one as what it is.
+
     :raises ValueError: when the zip is not an SB3 save or its algorithm is not registered.
     """
     from sb3_rd2.algorithms import ALGORITHMS
@@ -317,8 +320,7 @@ def evaluate_transfer(
     if jobs < 1:
         raise ValueError(f"jobs must be >= 1, got {jobs}")
     if model != SCRIPTED:
-        load_check = algo or detect_algorithm(model)  # fail before any rollout
-        algo = load_check
+        algo = algo or detect_algorithm(model)  # a bad MODEL fails here, before any rollout
     cell_jobs = [CellJob(model, algo, task, level, r, c, episodes, seed) for r in robots for c in conditions]
     cells: list[Cell] = []
     if jobs == 1:

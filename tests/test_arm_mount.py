@@ -63,6 +63,8 @@ def test_every_robot_reaches_its_start_poses_without_collisions(env):
                 arm_body = getattr(e.mount, "arm_body", -1)
                 if arm_body >= 0:
                     assert e.mount.last_ik_residual < 1e-5
+                    singular = np.linalg.svd(e.mount.arm.jacobian(), compute_uv=False)
+                    assert singular[-1] > 0.1, "start pose near a singularity"
                     assert not e.client.getClosestPoints(arm_body, e.fixture, 0.01), "arm within 1 cm of the fixture"
     finally:
         env_moved.close()
@@ -104,15 +106,21 @@ def test_pressing_reads_the_same_wrench_as_robotless(robot, robotless_press):
     assert np.allclose(wrench[3:], robotless_press[3:], rtol=0.05, atol=0.05), (wrench, robotless_press)
 
 
-def test_arm_reading_is_the_tool_reading_carried_through_the_flange_frame(env):
+@pytest.fixture(scope="module", params=ARMS)
+def arm_env(request):
+    e = make(request.param)
+    yield e
+    e.close()
+
+
+def test_arm_reading_is_the_tool_reading_carried_through_the_flange_frame(arm_env):
     """Eq. 2 carries the flange-frame reading back to the tool's own sensor frame.
 
     The raw load is the same physics in another frame (equal to rounding); the gravity-compensated readings differ
     by the payload weight times the wrist's deflection, because an arm compensates with the flange orientation
     from its joint angles, not with the tool's true orientation (about 1 degree under this contact).
     """
-    if env.mount.name == "robotless":
-        pytest.skip("the robotless mount reads the tool sensor directly")
+    env = arm_env
     env.reset(seed=0, options={"linear_offset": [0.008, 0.004, 0.0], "angular_offset": np.deg2rad([2.0, -1.0, 3.0])})
     hold(env, [0.0, 0.0, -0.5, 0.0, 0.0, 0.0], 25)
     mount, tool = env.mount, env.tool

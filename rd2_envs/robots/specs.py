@@ -128,7 +128,8 @@ ROBOTS: dict[str, RobotSpec] = {
         title="Franka Panda",
         urdf=_panda_urdf,
         flange_link="panda_link8",
-        # Franka's "ready" pose bent a little further so the flange points down 0.5 m in front of the base.
+        # Franka's "ready" pose (0, -45, 0, -135, 0, 90, 45 deg): flange pointing down 0.31 m in front of the base,
+        # 0.59 m up, elbow up, every joint at least 45 deg inside its range
         rest=(0.0, -0.25 * math.pi, 0.0, -0.75 * math.pi, 0.0, 0.5 * math.pi, 0.25 * math.pi),
         table=PANDA_TABLE,
         notes="pybullet_data's panda.urdf without its hand (the task's tool replaces it); its link inertias are "
@@ -139,6 +140,8 @@ ROBOTS: dict[str, RobotSpec] = {
         title="UR10",
         urdf=_file("ur10.urdf"),
         flange_link="tool0",
+        # (0, -108, 99, -81, -90, 0) deg: flange pointing down 0.49 m in front of and 0.16 m beside the base, 0.71 m
+        # up; elbow up and bent 81 deg from stretched, wrist 2 at 90 deg (far from the wrist singularity at 0)
         rest=(0.0, -0.6 * math.pi, 0.55 * math.pi, -0.45 * math.pi, -0.5 * math.pi, 0.0),
         table=_dh_rows(UR10_DH["d"], UR10_DH["a"], UR10_DH["alpha"]),
         notes="simple cylinder geometry; masses from the UR10 datasheet, inertias of solid cylinders.",
@@ -148,6 +151,8 @@ ROBOTS: dict[str, RobotSpec] = {
         title="KUKA KR60",
         urdf=_file("kr60.urdf"),
         flange_link="tool0",
+        # A1..A6 = (0, -75, 110, 0, 55, 0) deg: flange pointing down 1.33 m in front of the base, 1.11 m up; arm bent
+        # (A3 110 deg), A5 55 deg away from the wrist singularity at A5 = 0
         rest=(0.0, -75 * _DEG, 110 * _DEG, 0.0, 55 * _DEG, 0.0),
         table=KR60_TABLE,
         notes="simple cylinder geometry; 665 kg split over the links by estimate; joint torques are estimates.",
