@@ -7,9 +7,10 @@ unchanged, ``--optimize --storage URL`` included::
 
     python -m sb3_rd2.zoo train --algo rd2 --env rd2_envs/PegInHole-L1-v0 -conf zoo_configs/rd2.yml -f logs
     python -m sb3_rd2.zoo enjoy --algo rd2 --env rd2_envs/PegInHole-L1-v0 -f logs --no-render
-    python -m sb3_rd2.zoo plot_train --algo rd2 --env rd2_envs/PegInHole-L1-v0 -f logs -y success
+    python -m sb3_rd2.zoo plot_train --algo rd2 --env rd2_envs-PegInHole-L1-v0 -f logs -y success
 
-``rd2 zoo ...`` is the same command.
+``rd2 zoo ...`` is the same command. rl_zoo3 names log folders after the env id with ``/`` replaced by ``-``
+(``logs/rd2/rd2_envs-PegInHole-L1-v0_1``), so its plot scripts take that form of the id.
 """
 
 from __future__ import annotations

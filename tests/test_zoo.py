@@ -50,17 +50,33 @@ def test_unknown_script_is_an_error(capsys):
     assert "expected a script name" in capsys.readouterr().err
 
 
+TINY_RD2 = {
+    "n_timesteps": 200,
+    "policy": "LSTMPolicy",
+    "n_envs": 2,
+    "learning_starts": 50,
+    "batch_size": 4,
+    "sequence_length": 8,
+    "n_step": 3,
+    "policy_kwargs": "dict(net_arch=[8], lstm_hidden_size=8)",
+}
+
+
 @pytest.mark.slow
-def test_zoo_train_then_enjoy(tmp_path, monkeypatch):
+@pytest.mark.parametrize("algo, entry", [("apex_ddpg", TINY_APEX), ("rd2", TINY_RD2)])
+def test_zoo_train_then_enjoy(tmp_path, monkeypatch, capsys, algo, entry):
     monkeypatch.chdir(tmp_path)
-    (tmp_path / "apex_ddpg.yml").write_text(yaml.safe_dump({"Pendulum-v1": TINY_APEX}))
-    common = ["--algo", "apex_ddpg", "--env", "Pendulum-v1", "-f", "logs"]
-    assert main(["train", *common, "-conf", "apex_ddpg.yml", "--eval-freq", "100", "--eval-episodes", "1", "--seed", "1"]) == 0
-    run = tmp_path / "logs" / "apex_ddpg" / "Pendulum-v1_1"
+    (tmp_path / f"{algo}.yml").write_text(yaml.safe_dump({"Pendulum-v1": entry}))
+    common = ["--algo", algo, "--env", "Pendulum-v1", "-f", "logs"]
+    assert main(["train", *common, "-conf", f"{algo}.yml", "--eval-freq", "100", "--eval-episodes", "1", "--seed", "1"]) == 0
+    run = tmp_path / "logs" / algo / "Pendulum-v1_1"
     assert (run / "Pendulum-v1.zip").exists() and (run / "evaluations.npz").exists()
-    model = get_algorithm("apex_ddpg").load(run / "Pendulum-v1.zip")
-    assert model.n_step == 3 and model.num_timesteps == 200
-    assert main(["enjoy", *common, "--no-render", "-n", "20", "--exp-id", "1"]) == 0
+    model = get_algorithm(algo).load(run / "Pendulum-v1.zip")
+    assert model.n_step == 3 and model.num_timesteps >= 200  # RD2 collects train_freq steps per round
+    capsys.readouterr()
+    # enjoy threads the recurrent state through predict(obs, state, episode_start) like RecurrentPPO's
+    assert main(["enjoy", *common, "--no-render", "-n", "250", "--exp-id", "1"]) == 0
+    assert "Episode Reward" in capsys.readouterr().out
 
 
 @pytest.mark.slow
