@@ -98,13 +98,14 @@ def constructor_parameters(algo_class: type) -> set[str]:
     }
 
 
-def check_hyperparams(algo: str, algo_class: type, hyperparams: dict[str, Any], source: str) -> None:
+def check_hyperparams(algo: str, algo_class: type, hyperparams: dict[str, Any], source: str, zoo: bool = False) -> None:
     """Raise a ``ValueError`` naming every key the algorithm and the run do not know.
 
     :param algo: the algorithm's registered name (for the message)
     :param algo_class: its class
     :param hyperparams: one zoo entry
     :param source: where the entry came from (for the message)
+    :param zoo: the entry is for rl_zoo3's own scripts, which also take :data:`ZOO_ONLY_KEYS`
     """
     accepted = constructor_parameters(algo_class) - MANAGED_KEYS
     unknown = sorted(set(hyperparams) - accepted - RUN_KEYS - ZOO_ONLY_KEYS)
@@ -115,7 +116,7 @@ def check_hyperparams(algo: str, algo_class: type, hyperparams: dict[str, Any], 
             f"{algo} accepts {', '.join(sorted(accepted))} and the run keys {', '.join(sorted(RUN_KEYS))}"
         )
     zoo_only = sorted(set(hyperparams) & ZOO_ONLY_KEYS)
-    if zoo_only:
+    if zoo_only and not zoo:
         raise ValueError(f"{source}: {', '.join(zoo_only)} is only supported by 'python -m sb3_rd2.zoo train'")
     if "policy" not in hyperparams:
         raise ValueError(f"{source}: the entry has no 'policy'")

@@ -20,7 +20,7 @@ from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Any
 
 from sb3_rd2.algorithms import get_algorithm
-from sb3_rd2.training import import_env_modules
+from sb3_rd2.training import check_env_id, check_hyperparams, import_env_modules, read_zoo_config
 
 if TYPE_CHECKING:
     import optuna
@@ -105,6 +105,28 @@ def register() -> list[str]:
     return list(ZOO_ALGOS)
 
 
+def check_train_arguments(arguments: Sequence[str]) -> None:
+    """Check ``--algo``, ``--env`` and a yml ``-conf`` entry of a zoo ``train`` before rl_zoo3 builds anything.
+
+    :raises ValueError: for an unknown algorithm or env id, an unreadable config, or unknown keys in its entry
+    """
+    import argparse
+
+    import rl_zoo3.utils as zoo_utils
+
+    parser = argparse.ArgumentParser(add_help=False)
+    parser.add_argument("--algo", default="ppo")
+    parser.add_argument("--env", default="CartPole-v1")
+    parser.add_argument("-conf", "--conf-file", default=None)
+    known, _ = parser.parse_known_args(list(arguments))
+    if known.algo not in zoo_utils.ALGOS:
+        raise ValueError(f"unknown algorithm {known.algo!r}; rl_zoo3 knows {', '.join(sorted(zoo_utils.ALGOS))}")
+    check_env_id(known.env)
+    if known.conf_file is not None and known.conf_file.endswith((".yml", ".yaml")):
+        entry = read_zoo_config(known.conf_file, known.env)
+        check_hyperparams(known.algo, zoo_utils.ALGOS[known.algo], entry, f"{known.conf_file} [{known.env}]", zoo=True)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run one of rl_zoo3's scripts with this package registered.
 
@@ -117,6 +139,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     register()
     script, arguments = argv[0], argv[1:]
+    if script == "train":
+        try:
+            check_train_arguments(arguments)
+        except ValueError as error:
+            print(f"sb3_rd2.zoo train: error: {error}", file=sys.stderr)
+            return 2
     module = f"rl_zoo3.plots.{script}" if script.endswith("plots") or script.startswith("plot_") else f"rl_zoo3.{script}"
     function = getattr(__import__(module, fromlist=[script]), script)
     saved_argv = sys.argv

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import optuna
 import pytest
 import yaml
@@ -60,6 +62,23 @@ TINY_RD2 = {
     "n_step": 3,
     "policy_kwargs": "dict(net_arch=[8], lstm_hidden_size=8)",
 }
+
+
+@pytest.mark.parametrize(
+    "arguments, message",
+    [
+        (["--algo", "rd3", "--env", "Pendulum-v1"], "unknown algorithm 'rd3'"),
+        (["--algo", "rd2", "--env", "Pendulum-v9"], "unknown env id 'Pendulum-v9'"),
+        (["--algo", "apex_ddpg", "--env", "Pendulum-v1", "-conf", "missing.yml"], "cannot read zoo config"),
+        (["--algo", "apex_ddpg", "--env", "Pendulum-v1", "-conf", "bad.yml"], "unknown hyperparameter.*'nstep'"),
+    ],
+)
+def test_zoo_train_bad_input_fails_before_rl_zoo3_starts(tmp_path, monkeypatch, capsys, arguments, message):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "bad.yml").write_text(yaml.safe_dump({"Pendulum-v1": {**TINY_APEX, "nstep": 3}}))
+    assert main(["train", *arguments, "-f", "logs"]) == 2
+    assert re.search(message, capsys.readouterr().err)
+    assert not (tmp_path / "logs").exists()
 
 
 @pytest.mark.slow
