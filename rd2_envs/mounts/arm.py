@@ -245,7 +245,8 @@ class ArmMount(Mount):
 
         The raw (uncompensated) load the tool's sensing joint measures (:class:`rd2_envs.tool.Tool` documents
         PyBullet's reading) is expressed in *a*; the payload weight is removed with the flange orientation from the
-        arm's forward kinematics, as a robot controller does (not with the tool's true, slightly deflected pose).
+        arm's forward kinematics, as a robot controller does (not with the simulated pose of the tool). Also records
+        the load for :meth:`substep` to apply to the flange.
         """
         assert self.arm is not None and self.tool is not None
         reaction = self.client.getJointState(self.tool.body, self.tool.sensor_joint)[2]
