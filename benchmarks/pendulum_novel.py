@@ -26,7 +26,8 @@ from sb3_rd2 import RD2
 
 ENV_ID = "PendulumNoVel-v1"
 
-#: The CPU regime: Table I's layout with 64 units (a 256-unit LSTM step costs ~10x more on one core),
+#: The CPU regime: Table I's layout with 64 units (a 256-unit LSTM step costs ~10x more on one core) plus one
+#: 64-unit layer after the LSTM (its bounded output otherwise makes the critic slow to reach returns of -1000),
 #: one gradient step on 32 windows of 16 every 4 env steps. gamma and learning rate as rl-zoo's TD3 Pendulum.
 RD2_SETTINGS = dict(
     learning_rate=1e-3,
@@ -39,7 +40,7 @@ RD2_SETTINGS = dict(
     train_freq=4,
     gradient_steps=1,
     exploration_sigma=0.3,
-    policy_kwargs=dict(net_arch=[64], lstm_hidden_size=64),
+    policy_kwargs=dict(net_arch=[64], lstm_hidden_size=64, head_net_arch=[64]),
 )
 
 

@@ -82,11 +82,12 @@ def test_predict_threads_the_lstm_state():
 
 
 def test_save_load_same_actions_and_continue_training(tmp_path):
-    model = small_rd2(make_vec_env("Pendulum-v1", n_envs=2, seed=0))
+    model = small_rd2(make_vec_env("Pendulum-v1", n_envs=2, seed=0), policy_kwargs={**SMALL, "head_net_arch": [8]})
     model.learn(200)
     model.save(tmp_path / "rd2.zip")
     model.save_replay_buffer(tmp_path / "buffer.pkl")
     loaded = RD2.load(tmp_path / "rd2.zip", env=make_vec_env("Pendulum-v1", n_envs=2, seed=1))
+    assert loaded.policy.head_net_arch == [8] and len(loaded.critic.head) == 4  # ReLU, Linear(16, 8), ReLU, Linear(8, 1)
     obs = np.random.default_rng(1).uniform(-1, 1, (6, 2, 3)).astype(np.float32)
     state_a = state_b = None
     for step in range(6):

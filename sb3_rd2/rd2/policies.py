@@ -31,6 +31,7 @@ class RecurrentNetwork(nn.Module):
     :param lstm_hidden_size: LSTM units (the paper: 256)
     :param activation_fn: activation after each fully-connected layer and after the LSTM
     :param squash_output: a tanh on the output (the actor)
+    :param head_net_arch: fully-connected layers between the LSTM and the output layer (Table I: none)
     """
 
     optimizer: th.optim.Optimizer  # set on the trained networks by LSTMPolicy
@@ -43,13 +44,12 @@ class RecurrentNetwork(nn.Module):
         lstm_hidden_size: int,
         activation_fn: type[nn.Module] = nn.ReLU,
         squash_output: bool = False,
+        head_net_arch: list[int] | None = None,
     ) -> None:
         super().__init__()
         self.encoder = nn.Sequential(*create_mlp(input_dim, -1, net_arch, activation_fn))
         self.lstm = nn.LSTM(net_arch[-1] if net_arch else input_dim, lstm_hidden_size, batch_first=True)
-        head: list[nn.Module] = [activation_fn(), nn.Linear(lstm_hidden_size, output_dim)]
-        if squash_output:
-            head.append(nn.Tanh())
+        head = [activation_fn(), *create_mlp(lstm_hidden_size, output_dim, head_net_arch or [], activation_fn, squash_output)]
         self.head = nn.Sequential(*head)
 
     def forward(self, inputs: th.Tensor, state: LSTMState | None = None) -> tuple[th.Tensor, LSTMState]:
@@ -86,6 +86,9 @@ class LSTMPolicy(BasePolicy):
     :param lr_schedule: learning rate schedule (actor and critic)
     :param net_arch: fully-connected layers before the LSTM, for actor and critic (default ``[256]``)
     :param lstm_hidden_size: LSTM units (default 256)
+    :param head_net_arch: fully-connected layers between the LSTM and the output layers (default none, as
+        Table I). The LSTM's output is bounded in [-1, 1], so with no such layer the critic's last layer must
+        grow large weights to reach returns of a few hundred; one layer lets it do so much sooner.
     :param activation_fn: activation function
     :param optimizer_class: optimiser (Adam)
     :param optimizer_kwargs: extra optimiser arguments
@@ -98,6 +101,7 @@ class LSTMPolicy(BasePolicy):
         lr_schedule: Schedule,
         net_arch: list[int] | None = None,
         lstm_hidden_size: int = 256,
+        head_net_arch: list[int] | None = None,
         activation_fn: type[nn.Module] = nn.ReLU,
         optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
         optimizer_kwargs: dict[str, Any] | None = None,
@@ -114,14 +118,16 @@ class LSTMPolicy(BasePolicy):
         self.actor: RecurrentActor
         self.critic: RecurrentCritic
         self.lstm_hidden_size = lstm_hidden_size
+        self.head_net_arch = list(head_net_arch or [])
         self.activation_fn = activation_fn
         obs_dim = int(np.prod(observation_space.shape or ()))
         action_dim = int(np.prod(action_space.shape or ()))
         sizes = (obs_dim, action_dim, self.net_arch, lstm_hidden_size)
-        self.actor = RecurrentActor(*sizes, activation_fn=activation_fn)
-        self.actor_target = RecurrentActor(*sizes, activation_fn=activation_fn)
-        self.critic = RecurrentCritic(*sizes, activation_fn=activation_fn)
-        self.critic_target = RecurrentCritic(*sizes, activation_fn=activation_fn)
+        head = self.head_net_arch
+        self.actor = RecurrentActor(*sizes, activation_fn=activation_fn, head_net_arch=head)
+        self.actor_target = RecurrentActor(*sizes, activation_fn=activation_fn, head_net_arch=head)
+        self.critic = RecurrentCritic(*sizes, activation_fn=activation_fn, head_net_arch=head)
+        self.critic_target = RecurrentCritic(*sizes, activation_fn=activation_fn, head_net_arch=head)
         self.actor_target.load_state_dict(self.actor.state_dict())
         self.critic_target.load_state_dict(self.critic.state_dict())
         self.actor_target.requires_grad_(False)
@@ -134,6 +140,7 @@ class LSTMPolicy(BasePolicy):
         data.update(
             net_arch=self.net_arch,
             lstm_hidden_size=self.lstm_hidden_size,
+            head_net_arch=self.head_net_arch,
             activation_fn=self.activation_fn,
             optimizer_class=self.optimizer_class,
             optimizer_kwargs=self.optimizer_kwargs,
