@@ -22,10 +22,13 @@ the torque about the sensor origin.
 
 from __future__ import annotations
 
+import functools
+import itertools
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+import pybullet
 
 from rd2_envs.spatial import FloatArray, quat_to_matrix, wrench_transform
 
@@ -54,22 +57,39 @@ class Hull:
     triangles: tuple[int, ...] = ()
 
 
-def frustum(bottom_half: float, top_half: float, z_bottom: float, z_top: float) -> Hull:
-    """A square frustum (e.g. a chamfered peg tip): half widths at ``z_bottom`` and ``z_top`` (m)."""
+def square_loft(rings: tuple[tuple[float, float], ...], inset: float = 0.0) -> Hull:
+    """A convex solid through square cross-sections ``(half_width, z)`` (m, bottom to top), e.g. a chamfered peg.
+
+    :param rings: at least two ``(half_width, z)`` pairs, ``z`` increasing; the outline must be convex.
+    :param inset: shrink the vertices by this collision margin (m) so that the hull plus PyBullet's margin has
+        the nominal size: every face moves inwards by about ``inset`` (the rings' half widths and the end caps).
+    """
+    if len(rings) < 2 or any(z1 <= z0 for (_, z0), (_, z1) in itertools.pairwise(rings)):
+        raise ValueError(f"rings must be at least two (half_width, z) pairs with increasing z, got {rings}")
     corners = ((1, 1), (-1, 1), (-1, -1), (1, -1))
-    vertices = tuple((sx * bottom_half, sy * bottom_half, z_bottom) for sx, sy in corners) + tuple(
-        (sx * top_half, sy * top_half, z_top) for sx, sy in corners
-    )
-    faces = [(0, 2, 1), (0, 3, 2), (4, 5, 6), (4, 6, 7)]
-    for i in range(4):
-        j = (i + 1) % 4
-        faces += [(i, j, j + 4), (i, j + 4, i + 4)]
-    return Hull(vertices, tuple(k for face in faces for k in face))
+    last = len(rings) - 1
+    vertices = []
+    for i, (half, z) in enumerate(rings):
+        z_in = z + inset if i == 0 else z - inset if i == last else z
+        vertices += [(sx * (half - inset), sy * (half - inset), z_in) for sx, sy in corners]
+    faces = [(0, 2, 1), (0, 3, 2)]
+    top = 4 * last
+    faces += [(top, top + 1, top + 2), (top, top + 2, top + 3)]
+    for ring in range(last):
+        base = 4 * ring
+        for i in range(4):
+            j = (i + 1) % 4
+            faces += [(base + i, base + j, base + j + 4), (base + i, base + j + 4, base + i + 4)]
+    return Hull(tuple(vertices), tuple(k for face in faces for k in face))
 
 
 @dataclass(frozen=True)
 class PartSpec:
-    """A rigid part: boxes (one compound shape), optional convex hulls, mass (kg), COM in the part frame, colour."""
+    """A rigid part: boxes (one compound shape), optional convex hulls, mass (kg), COM in the part frame, colour.
+
+    A part without boxes is its first hull (the other hulls, if any, are extra links of the tool).
+    Box-box contacts in Bullet are exact; hulls are padded by a collision margin (see :func:`square_loft`).
+    """
 
     boxes: tuple[Box, ...]
     mass: float
@@ -119,6 +139,11 @@ class Tool:
         p, q = self.sensor_T_gripper_com
         # cached: the joint reading is expressed at the gripper's centre of mass, a fixed frame of the tool
         self._X_reading = -wrench_transform(quat_to_matrix(q), p)
+        self._com = tuple(float(c) for c in self.payload_com)
+        # bound once: BulletClient builds a new partial on every attribute access
+        cid = {"physicsClientId": self.client._client}
+        self._joint_state = functools.partial(pybullet.getJointState, **cid)
+        self._base_pose = functools.partial(pybullet.getBasePositionAndOrientation, **cid)
 
     def sensor_pose(self) -> tuple[FloatArray, FloatArray]:
         """World pose ``(p, R)`` of the sensor frame (rotation as a matrix)."""
@@ -135,14 +160,25 @@ class Tool:
         """External wrench on gripper + piece (N, Nm), gravity compensated, sensor frame, torque about its origin.
 
         Quasi-static: the payload's inertial forces are not removed (they are small at the commanded speeds).
+        Called every physics substep, so the weight is computed with plain floats (equal to
+        :meth:`gravity_wrench`, which is the readable version).
         """
-        reaction = np.asarray(self.client.getJointState(self.body, self.sensor_joint)[2])
-        _, quat = self.client.getBasePositionAndOrientation(self.body)
+        reaction = self._joint_state(self.body, self.sensor_joint)[2]
+        x, y, z, w = self._base_pose(self.body)[1]
+        # gravity (0, 0, -g) in the sensor frame is -g times the third row of R_world_sensor
+        mg = -self.payload_mass * 9.81
+        fx, fy, fz = mg * 2 * (x * z - y * w), mg * 2 * (y * z + x * w), mg * (1 - 2 * (x * x + y * y))
+        cx, cy, cz = self._com
+        weight = (fx, fy, fz, cy * fz - cz * fy, cz * fx - cx * fz, cx * fy - cy * fx)
         # equilibrium of the payload: reaction + weight + external = 0
-        return self._X_reading @ reaction - self.gravity_wrench(quat_to_matrix(quat))
+        return self._X_reading @ reaction - np.array(weight)
 
 
 def _shape_ids(client: Any, part: PartSpec) -> tuple[int, int]:
+    if not part.boxes:  # a part made of one convex hull
+        hull = part.hulls[0]
+        collision = client.createCollisionShape(client.GEOM_MESH, vertices=[list(v) for v in hull.vertices])
+        return collision, _hull_visual(client, hull, part.rgba)
     kwargs = {
         "shapeTypes": [client.GEOM_BOX] * len(part.boxes),
         "halfExtents": [list(b.half_extents) for b in part.boxes],
@@ -163,8 +199,8 @@ def _hull_visual(client: Any, hull: Hull, rgba: tuple[float, float, float, float
 
 
 def box_inertia(part: PartSpec) -> FloatArray:
-    """Diagonal inertia (kg m^2) of a part, approximated by the bounding box of its boxes (COM at its centre)."""
-    corners = []
+    """Diagonal inertia (kg m^2) of a part, approximated by the bounding box of its shapes (COM at its centre)."""
+    corners = [np.asarray(v) for hull in part.hulls for v in hull.vertices]
     for b in part.boxes:
         h = np.asarray(b.half_extents)
         R = quat_to_matrix(b.quat)
@@ -204,7 +240,7 @@ def build_tool(client: Any, gripper: GripperSpec, piece: PartSpec, sensor_pose: 
     cols, vis = [grip_col, piece_col], [grip_vis, piece_vis]
     positions = [list(base_T_sensor[0]), list(piece_pos)]
     inertial = [list(g_com), list(p_com)]
-    for hull in piece.hulls:
+    for hull in piece.hulls if piece.boxes else piece.hulls[1:]:
         cols.append(client.createCollisionShape(client.GEOM_MESH, vertices=[list(v) for v in hull.vertices]))
         vis.append(_hull_visual(client, hull, piece.rgba))
         masses.append(0.0)
@@ -250,4 +286,4 @@ def build_tool(client: Any, gripper: GripperSpec, piece: PartSpec, sensor_pose: 
     )
 
 
-__all__ = ["SENSOR_PLATE", "Box", "GripperSpec", "Hull", "PartSpec", "Tool", "build_tool", "frustum", "make_static_body"]
+__all__ = ["SENSOR_PLATE", "Box", "GripperSpec", "Hull", "PartSpec", "Tool", "build_tool", "make_static_body", "square_loft"]

@@ -4,23 +4,32 @@ This is the paper's training setup (section IV-A): only the objects that contrib
 simulated. The drive is an impedance controller, the way force-guided assembly is run on real arms: a
 spring-damper pulls the piece centre towards a target pose that moves with the commanded twist, and the tool's
 weight is compensated (a robot carries its payload). The target may lead the piece by at most ``max_lead`` /
-``max_lead_angle``, so a blocked motion presses with a bounded force (``stiffness * max_lead``) instead of
-winding up, and the lateral compliance lets a chamfer guide the piece into a tight hole.
+``max_lead_angle`` per axis, so a blocked motion presses with a bounded force instead of winding up, and a
+sideways push (a chamfer) moves the piece for good, like an admittance-controlled arm.
 
 Why not a force-limited fixed constraint (the obvious PyBullet drive): PyBullet applies one force limit to all
 six rows of a fixed constraint, so the drive is rigid sideways up to the same force that presses down; a peg on a
 45 degree chamfer then never slides (the lateral component of the chamfer force is below the vertical one), and
 pressing against a surface reads the full limit plus the weight. Per-axis stiffness fixes both.
+
+Stability: the spring-damper is explicit (an external wrench per 500 Hz substep). It is written in operational
+space: the wrench is the tool's 6x6 spatial inertia at the piece centre times a per-axis acceleration
+``omega^2 e - 2 zeta omega v``, so the six closed-loop modes are decoupled with ``omega * dt`` <= 0.4. A diagonal
+stiffness at the piece centre is not: with a light gripper (Panda hand) the piece centre is far from the tool's
+centre of mass and the coupled tilt-translation mode of a diagonal drive oscillates and explodes.
 """
 
 from __future__ import annotations
 
+import functools
+import math
 from typing import Any
 
 import numpy as np
+import pybullet
 
 from rd2_envs.mounts.base import Mount, Pose
-from rd2_envs.spatial import FloatArray, quat_to_matrix
+from rd2_envs.spatial import FloatArray, quat_to_matrix, skew
 from rd2_envs.tool import GRAVITY, Tool
 
 
@@ -56,23 +65,54 @@ def _rotvec_to_quat(rotvec: FloatArray) -> FloatArray:
     return np.concatenate([rotvec * (np.sin(0.5 * angle) / angle), [np.cos(0.5 * angle)]])
 
 
+def spatial_inertia(client: Any, body: int, point: FloatArray) -> FloatArray:
+    """6x6 spatial inertia of a (rigid) multibody at ``point``, both in its base frame: ``(f, tau_point) = M (a, alpha)``.
+
+    :param point: the reference point in the base's inertial frame (PyBullet's base frame).
+    """
+    base_pos, base_q = client.getBasePositionAndOrientation(body)
+    R_wb = quat_to_matrix(base_q)
+    mass, first_moment, inertia = 0.0, np.zeros(3), np.zeros((3, 3))
+    for link in range(-1, client.getNumJoints(body)):
+        info = client.getDynamicsInfo(body, link)
+        m, local_diag = info[0], np.asarray(info[2])
+        if link == -1:
+            com, R_bl = np.zeros(3), np.eye(3)
+        else:
+            state = client.getLinkState(body, link, computeForwardKinematics=True)
+            com = R_wb.T @ (np.asarray(state[0]) - np.asarray(base_pos))
+            R_bl = R_wb.T @ quat_to_matrix(state[1])
+        r = com - np.asarray(point)
+        mass += m
+        first_moment += m * r
+        # parallel axis theorem about the point: I + m (r.r 1 - r r^T)
+        inertia += R_bl @ np.diag(local_diag) @ R_bl.T + m * (float(r @ r) * np.eye(3) - np.outer(r, r))
+    c = skew(first_moment)  # m [c]x with c the COM relative to the point
+    M = np.zeros((6, 6))
+    M[:3, :3] = mass * np.eye(3)
+    M[:3, 3:] = -c
+    M[3:, :3] = c
+    M[3:, 3:] = inertia
+    return M
+
+
 class RobotlessMount(Mount):
     """Free-floating sensor + gripper + piece, moved by a spring-damper drive at the piece centre.
 
-    The defaults were chosen on the two tasks (the benchmarks and ``tests/test_envs_physics.py`` check them):
+    Stiffness is set per axis of the tool frame (parallel to the task frame at the goal). The defaults were
+    chosen on the two tasks; ``tests/test_envs_physics.py`` checks them.
 
-    :param stiffness: translational stiffness (N/m) of the drive, per axis of the target frame ``(x, y, z)``.
-        20 N/mm down the insertion axis, 10 N/mm sideways: stiff enough to track the commanded motion within
-        about a millimetre, soft enough sideways for a 45 degree chamfer to centre a peg.
-    :param angular_stiffness: rotational stiffness (Nm/rad) per axis of the target frame, about the piece centre:
-        50 Nm/rad (0.9 Nm per degree) lets a tilted piece align with the walls it touches, as the remote centre
-        compliance of an assembly wrist does on real arms.
-    :param damping_ratio: damping as a fraction of critical damping for the tool's mass / inertia (1 = no
-        overshoot). The explicit spring-damper is stable for ``sqrt(k/m) * dt`` well below 1 (about 0.2 at the
-        defaults and 500 Hz).
-    :param max_lead: how far (m) the target may run ahead of the piece: with the default stiffness a blocked
-        piece presses with at most about 50 N (z) / 25 N (sideways).
-    :param max_lead_angle: the same bound for the orientation (rad); 2 degrees -> at most about 1.7 Nm.
+    :param stiffness: translational stiffness (N/m), ``(x, y, z)``: 10 N/mm sideways, 20 N/mm along the
+        insertion axis, so a blocked piece presses with at most about 50 N (+ the damping of the commanded speed).
+    :param angular_stiffness: rotational stiffness (Nm/rad) about the piece centre ``(x, y, z)``: 600 Nm/rad
+        (about 10 Nm per degree) in tilt keeps a piece square to a 0 mm hole; 50 Nm/rad about the insertion axis
+        lets the hole's walls turn a square peg into line.
+    :param damping_ratio: fraction of critical damping of each decoupled mode (1 = no overshoot).
+    :param max_lead: how far (m) the target may run ahead of the piece, per axis: 0.5 mm sideways bounds the
+        sideways push to about 5 N, so a chamfer moves the piece rather than fighting the drive; 2.5 mm along z.
+    :param max_lead_angle: the same bound for the orientation (rad, norm of the rotation-vector error).
+    :param max_frequency: cap on each mode's natural frequency (rad/s); ``max_frequency * dt`` must stay below
+        about 0.5 for the explicit drive (200 rad/s at 500 Hz is 0.4). Stiffer settings are lowered to this cap.
     """
 
     name = "robotless"
@@ -80,36 +120,33 @@ class RobotlessMount(Mount):
     def __init__(
         self,
         stiffness: tuple[float, float, float] = (1e4, 1e4, 2e4),
-        angular_stiffness: tuple[float, float, float] = (50.0, 50.0, 50.0),
+        angular_stiffness: tuple[float, float, float] = (600.0, 600.0, 50.0),
         damping_ratio: float = 1.0,
-        max_lead: float = 2.5e-3,
-        max_lead_angle: float = np.deg2rad(2.0),
+        max_lead: tuple[float, float, float] = (0.5e-3, 0.5e-3, 2.5e-3),
+        max_lead_angle: float = float(np.deg2rad(1.0)),
+        max_frequency: float = 200.0,
     ) -> None:
         super().__init__()
         self.stiffness = np.asarray(stiffness, dtype=np.float64)
         self.angular_stiffness = np.asarray(angular_stiffness, dtype=np.float64)
-        if self.stiffness.shape != (3,) or self.angular_stiffness.shape != (3,):
-            raise ValueError("stiffness and angular_stiffness must be three values (x, y, z of the target frame)")
-        if (self.stiffness <= 0).any() or (self.angular_stiffness <= 0).any() or damping_ratio < 0:
-            raise ValueError("stiffness and angular_stiffness must be > 0 and damping_ratio >= 0")
-        if max_lead <= 0 or max_lead_angle <= 0:
-            raise ValueError(f"max_lead and max_lead_angle must be > 0, got {max_lead}, {max_lead_angle}")
+        self.max_lead = np.asarray(max_lead, dtype=np.float64)
+        if self.stiffness.shape != (3,) or self.angular_stiffness.shape != (3,) or self.max_lead.shape != (3,):
+            raise ValueError("stiffness, angular_stiffness and max_lead must be three values (x, y, z)")
+        if (self.stiffness <= 0).any() or (self.angular_stiffness <= 0).any() or (self.max_lead <= 0).any():
+            raise ValueError("stiffness, angular_stiffness and max_lead must be > 0")
+        if damping_ratio < 0 or max_lead_angle <= 0 or max_frequency <= 0:
+            raise ValueError("need damping_ratio >= 0, max_lead_angle > 0 and max_frequency > 0")
         self.damping_ratio = float(damping_ratio)
-        self.max_lead = float(max_lead)
         self.max_lead_angle = float(max_lead_angle)
+        self.max_frequency = float(max_frequency)
         self._target_p = np.zeros(3)
         self._target_q = np.array([0.0, 0.0, 0.0, 1.0])
-        self._frame_R = np.eye(3)  # target (task) frame: the axes of the stiffness
         self._v = np.zeros(3)
         self._w = np.zeros(3)
         self._base_p_piece = np.zeros(3)  # piece centre in the base's inertial frame (constant)
         self._base_p_com = np.zeros(3)  # tool centre of mass in the base's inertial frame (constant)
-        self._K = np.zeros((3, 3))
-        self._D = np.zeros((3, 3))
-        self._Kr = np.zeros((3, 3))
-        self._Dr = np.zeros((3, 3))
-        self._weight = np.zeros(3)
-        self._inertia = np.zeros(3)
+        self.inertia = np.eye(6)  # spatial inertia at the piece centre, base frame
+        self.frequencies = np.zeros(6)
 
     def build(self, client: Any, tool: Tool, piece_pose: Pose) -> None:
         """Remember the tool's constant frames and inertia (see :meth:`Mount.build`); the drive needs no bodies."""
@@ -118,32 +155,34 @@ class RobotlessMount(Mount):
         self._base_p_piece = base_p_sensor + tool.sensor_T_piece[0]
         # tool COM: sensor plate at the base origin, payload COM given in the sensor frame
         self._base_p_com = tool.payload_mass * (base_p_sensor + tool.payload_com) / tool.total_mass
-        self._weight = tool.total_mass * GRAVITY
-        self._inertia = self._tool_inertia_about_piece()
+        self._weight_t = tuple(float(x) for x in tool.total_mass * GRAVITY)
+        self._bpp = tuple(float(x) for x in self._base_p_piece)
+        self._bpc = tuple(float(x) for x in self._base_p_com)
+        self.inertia = spatial_inertia(client, tool.body, self._base_p_piece)
+        # per-axis natural frequencies giving the requested stiffness on the inertia's diagonal, capped for stability
+        k = np.concatenate([self.stiffness, self.angular_stiffness])
+        self.frequencies = np.minimum(np.sqrt(k / np.diag(self.inertia)), self.max_frequency)
+        self._M = tuple(tuple(float(x) for x in row) for row in self.inertia)
+        self._kp = tuple(float(x) for x in self.frequencies**2)
+        self._kd = tuple(float(x) for x in 2.0 * self.damping_ratio * self.frequencies)
+        self._lead = tuple(float(x) for x in self.max_lead)
+        # bound once: BulletClient builds a new partial on every attribute access
+        cid = {"physicsClientId": client._client}
+        self._body = tool.body
+        self._get_pose = functools.partial(pybullet.getBasePositionAndOrientation, **cid)
+        self._get_vel = functools.partial(pybullet.getBaseVelocity, **cid)
+        self._apply_force = functools.partial(pybullet.applyExternalForce, **cid)
+        self._apply_torque = functools.partial(pybullet.applyExternalTorque, **cid)
+        self._world_frame = pybullet.WORLD_FRAME
         self.reset(piece_pose)
 
-    def _tool_inertia_about_piece(self) -> FloatArray:
-        """Diagonal of the tool's rotational inertia about the piece centre (kg m^2), for the damping."""
-        assert self.tool is not None
-        inertia = np.zeros(3)
-        for link in range(-1, self.client.getNumJoints(self.tool.body)):
-            info = self.client.getDynamicsInfo(self.tool.body, link)
-            mass, local = info[0], np.asarray(info[2])
-            if link == -1:
-                com = np.zeros(3)
-            else:
-                com = np.asarray(self.client.getLinkState(self.tool.body, link, computeForwardKinematics=True)[0])
-                base_pos, base_q = self.client.getBasePositionAndOrientation(self.tool.body)
-                com = quat_to_matrix(base_q).T @ (com - np.asarray(base_pos))
-            r = com - self._base_p_piece
-            inertia += local + mass * (r @ r - r * r)
-        return inertia
+    @property
+    def effective_stiffness(self) -> FloatArray:
+        """Diagonal stiffness actually applied (N/m, Nm/rad) after the frequency cap."""
+        return np.diag(self.inertia) * self.frequencies**2
 
     def reset(self, piece_pose: Pose) -> None:
-        """Teleport the tool so the piece centre is at ``piece_pose``, zero velocity, target on the piece.
-
-        The target frame's orientation at reset fixes the axes of the stiffness for the episode.
-        """
+        """Teleport the tool so the piece centre is at ``piece_pose``, zero velocity, target on the piece."""
         assert self.tool is not None, "build() first"
         p, q = np.asarray(piece_pose[0], dtype=np.float64), np.asarray(piece_pose[1], dtype=np.float64)
         q = q / np.linalg.norm(q)
@@ -152,64 +191,115 @@ class RobotlessMount(Mount):
         self.client.resetBaseVelocity(self.tool.body, [0, 0, 0], [0, 0, 0])
         self._target_p, self._target_q = p.copy(), q.copy()
         self._v, self._w = np.zeros(3), np.zeros(3)
-        self._set_gains(R)
+        self._cache_floats()
         self.clear_samples()
-
-    def _set_gains(self, R: FloatArray) -> None:
-        """Stiffness and damping matrices in world coordinates for target-frame axes ``R``."""
-        m = self.tool.total_mass if self.tool is not None else 1.0
-        self._frame_R = R
-        self._K = R @ np.diag(self.stiffness) @ R.T
-        self._D = R @ np.diag(2.0 * self.damping_ratio * np.sqrt(self.stiffness * m)) @ R.T
-        self._Kr = R @ np.diag(self.angular_stiffness) @ R.T
-        # the tool starts aligned with the target frame, so its inertia diagonal is already in the target axes
-        self._Dr = R @ np.diag(2.0 * self.damping_ratio * np.sqrt(self.angular_stiffness * self._inertia)) @ R.T
 
     def command(self, v: FloatArray, w: FloatArray) -> None:
         """Hold twist ``(v, w)`` of the piece centre (world frame) for the next control step.
 
-        The target restarts from where it was, pulled back to within ``max_lead`` / ``max_lead_angle`` of the
-        simulated piece, so a blocked motion does not accumulate.
+        The orientation target restarts from where it was, pulled back to within ``max_lead_angle`` of the
+        simulated piece (the position lead is bounded every substep), so a blocked motion does not accumulate.
         """
         self._v = np.asarray(v, dtype=np.float64)
         self._w = np.asarray(w, dtype=np.float64)
-        self._clamp_lead(*self.piece_pose())
-
-    def _clamp_lead(self, p: FloatArray, q: FloatArray) -> None:
-        lead = self._target_p - p
-        dist = float(np.linalg.norm(lead))
-        if dist > self.max_lead:
-            self._target_p = p + lead * (self.max_lead / dist)
+        _, q = self.piece_pose()
+        self._target_p = np.asarray(self._tp)
         rotvec = _rotvec_between(q, self._target_q)
         angle = float(np.linalg.norm(rotvec))
         if angle > self.max_lead_angle:
             self._target_q = _quat_mul(_rotvec_to_quat(rotvec * (self.max_lead_angle / angle)), q)
+        self._cache_floats()
+
+    def _cache_floats(self) -> None:
+        """Plain-float copies of the command and target for :meth:`substep`."""
+        self._v_cmd = tuple(float(x) for x in self._v)
+        self._w_cmd = tuple(float(x) for x in self._w)
+        self._rotating = bool(self._w.any())
+        self._tp = [float(x) for x in self._target_p]
+        self._tq = tuple(float(x) for x in self._target_q)
 
     def substep(self, dt: float) -> None:
-        """Advance the target by the held twist, then apply the drive force and torque for this substep."""
-        self._target_p = self._target_p + self._v * dt
-        if self._w.any():
-            self._target_q = _quat_mul(_rotvec_to_quat(self._w * dt), self._target_q)
-        client, body = self.client, self.tool.body  # type: ignore[union-attr]
-        pos, quat = client.getBasePositionAndOrientation(body)
-        lin, ang = client.getBaseVelocity(body)
-        R = quat_to_matrix(quat)
-        base = np.asarray(pos)
-        omega = np.asarray(ang)
-        lever = R @ self._base_p_piece
-        piece = base + lever
-        v_piece = np.asarray(lin) + np.cross(omega, lever)
-        lead = self._target_p - piece
-        dist = float(np.linalg.norm(lead))
-        if dist > self.max_lead:  # (orientation lead is bounded per control step in command())
-            self._target_p = piece + lead * (self.max_lead / dist)
-            lead = self._target_p - piece
-        force = self._K @ lead - self._D @ (v_piece - self._v)
-        torque = self._Kr @ _rotvec_between(np.asarray(quat), self._target_q) - self._Dr @ (omega - self._w)
-        # one wrench at the base origin: the drive force acts at the piece centre, the weight compensation at the COM
-        torque = torque + np.cross(lever, force) - np.cross(R @ self._base_p_com, self._weight)
-        client.applyExternalForce(body, -1, list(force - self._weight), list(base), client.WORLD_FRAME)
-        client.applyExternalTorque(body, -1, list(torque), client.WORLD_FRAME)
+        """Advance the target by the held twist, then apply the drive wrench for this substep.
+
+        Written with plain floats: this runs before every physics substep, and numpy's per-call overhead on
+        3-vectors (``np.cross`` alone costs tens of microseconds) would exceed the cost of the physics step.
+        """
+        v, w = self._v_cmd, self._w_cmd
+        tp = self._tp
+        tp[0] += v[0] * dt
+        tp[1] += v[1] * dt
+        tp[2] += v[2] * dt
+        if self._rotating:
+            self._target_q = _quat_mul(_rotvec_to_quat(self._w * dt), np.asarray(self._tq))
+            self._tq = tuple(float(x) for x in self._target_q)
+        (px, py, pz), (x, y, z, qw) = self._get_pose(self._body)
+        lin, ang = self._get_vel(self._body)
+        # rotation matrix of the base (world from base), row by row
+        r00, r01, r02 = 1 - 2 * (y * y + z * z), 2 * (x * y - z * qw), 2 * (x * z + y * qw)
+        r10, r11, r12 = 2 * (x * y + z * qw), 1 - 2 * (x * x + z * z), 2 * (y * z - x * qw)
+        r20, r21, r22 = 2 * (x * z - y * qw), 2 * (y * z + x * qw), 1 - 2 * (x * x + y * y)
+        bx, by, bz = self._bpp
+        lx, ly, lz = r00 * bx + r01 * by + r02 * bz, r10 * bx + r11 * by + r12 * bz, r20 * bx + r21 * by + r22 * bz
+        ox, oy, oz = ang
+        # position error and velocity error of the piece centre (world)
+        ex, ey, ez = tp[0] - px - lx, tp[1] - py - ly, tp[2] - pz - lz
+        vx, vy, vz = lin[0] + oy * lz - oz * ly - v[0], lin[1] + oz * lx - ox * lz - v[1], lin[2] + ox * ly - oy * lx - v[2]
+        # orientation error: rotation vector of target * conj(current), world
+        tx, ty, tz, tw = self._tq
+        qex = -tw * x + tx * qw - ty * z + tz * y
+        qey = -tw * y + tx * z + ty * qw - tz * x
+        qez = -tw * z - tx * y + ty * x + tz * qw
+        qew = tw * qw + tx * x + ty * y + tz * z
+        if qew < 0.0:
+            qex, qey, qez, qew = -qex, -qey, -qez, -qew
+        sin_half = math.sqrt(qex * qex + qey * qey + qez * qez)
+        scale = 2.0 * math.atan2(sin_half, qew) / sin_half if sin_half > 1e-12 else 2.0
+        # everything into the base frame (R^T), where the gains, lead bounds and inertia are constant
+        e = [r00 * ex + r10 * ey + r20 * ez, r01 * ex + r11 * ey + r21 * ez, r02 * ex + r12 * ey + r22 * ez]
+        for i in range(3):  # bounded lead: move the target back towards the piece
+            if e[i] > self._lead[i] or e[i] < -self._lead[i]:
+                clipped = self._lead[i] if e[i] > 0 else -self._lead[i]
+                shift = clipped - e[i]
+                tp[0] += (r00, r01, r02)[i] * shift
+                tp[1] += (r10, r11, r12)[i] * shift
+                tp[2] += (r20, r21, r22)[i] * shift
+                e[i] = clipped
+        ax, ay, az = qex * scale, qey * scale, qez * scale
+        wx, wy, wz = ox - w[0], oy - w[1], oz - w[2]
+        err = (
+            e[0],
+            e[1],
+            e[2],
+            r00 * ax + r10 * ay + r20 * az,
+            r01 * ax + r11 * ay + r21 * az,
+            r02 * ax + r12 * ay + r22 * az,
+        )
+        vel = (
+            r00 * vx + r10 * vy + r20 * vz,
+            r01 * vx + r11 * vy + r21 * vz,
+            r02 * vx + r12 * vy + r22 * vz,
+            r00 * wx + r10 * wy + r20 * wz,
+            r01 * wx + r11 * wy + r21 * wz,
+            r02 * wx + r12 * wy + r22 * wz,
+        )
+        kp, kd = self._kp, self._kd
+        acc = [kp[i] * err[i] - kd[i] * vel[i] for i in range(6)]
+        wrench = [sum(row[j] * acc[j] for j in range(6)) for row in self._M]
+        fbx, fby, fbz, tbx, tby, tbz = wrench
+        # back to world: force at the piece centre, torque about it
+        fx, fy, fz = r00 * fbx + r01 * fby + r02 * fbz, r10 * fbx + r11 * fby + r12 * fbz, r20 * fbx + r21 * fby + r22 * fbz
+        tqx = r00 * tbx + r01 * tby + r02 * tbz
+        tqy = r10 * tbx + r11 * tby + r12 * tbz
+        tqz = r20 * tbx + r21 * tby + r22 * tbz
+        # one wrench at the base origin: drive force at the piece centre, weight compensation (-W) at the COM
+        cx, cy, cz = self._bpc
+        mx, my, mz = r00 * cx + r01 * cy + r02 * cz, r10 * cx + r11 * cy + r12 * cz, r20 * cx + r21 * cy + r22 * cz
+        gx, gy, gz = self._weight_t
+        tqx += ly * fz - lz * fy - (my * gz - mz * gy)
+        tqy += lz * fx - lx * fz - (mz * gx - mx * gz)
+        tqz += lx * fy - ly * fx - (mx * gy - my * gx)
+        self._apply_force(self._body, -1, (fx - gx, fy - gy, fz - gz), (px, py, pz), self._world_frame)
+        self._apply_torque(self._body, -1, (tqx, tqy, tqz), self._world_frame)
 
     def piece_pose(self) -> Pose:
         """Pose of the piece centre from the base pose (the piece is rigidly fixed to the base)."""
@@ -219,4 +309,4 @@ class RobotlessMount(Mount):
         return np.asarray(pos) + R @ self._base_p_piece, np.asarray(quat, dtype=np.float64)
 
 
-__all__ = ["RobotlessMount"]
+__all__ = ["RobotlessMount", "spatial_inertia"]

@@ -1,0 +1,341 @@
+"""AssemblyEnv: a Task (geometry, goal, reward) composed with a Mount (what holds the tool), in its own PyBullet client.
+
+Observation: ``Box(-10, 10, (6,), float32)``, the gravity-compensated wrench ``(fx, fy, fz, tx, ty, tz)`` on the
+held tool, in the robotless sensor frame (see :mod:`rd2_envs.mounts.base`), divided by ``FORCE_SCALE`` /
+``TORQUE_SCALE``; ``info["wrench"]`` has it in N / Nm (before any noise).
+
+Action: ``Box(-1, 1, (6,))``, the twist ``(vx, vy, vz, wx, wy, wz)`` of the piece centre in the task (target)
+frame, times ``MAX_LINEAR_SPEED`` / ``MAX_ANGULAR_SPEED``; the same policy therefore works wherever the assembly
+is placed (``target_position`` / ``target_orientation``).
+
+Reward (the paper's): ``r = -d``, plus ``SUCCESS_REWARD`` and termination when ``d <= task.eps``, with
+``d = |dp| / 1 cm + angle / 10 deg`` (:mod:`rd2_envs.tasks.base`). The episode is truncated after
+``max_episode_steps`` control steps, or at once with ``info["sim_error"]`` if the simulation blows up.
+
+Timing: the policy acts at ``CONTROL_HZ``; each action is held for ``SUBSTEPS`` physics steps (500 Hz) whose F/T
+samples are averaged.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import warnings
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from rd2_envs.mounts import Mount, make_mount
+from rd2_envs.spatial import FloatArray, matrix_to_quat, quat_to_matrix, rotvec_to_matrix
+from rd2_envs.tasks import Task, make_task
+from rd2_envs.tool import Tool, build_tool
+
+#: policy rate (Hz): 25 Hz gives 0.8 mm per step at full speed, fine enough for a 2 mm / chamfer-sized search,
+#: and keeps an episode (6 s of assembly) at 150 decisions, short enough to learn from on a CPU
+CONTROL_HZ = 25
+#: physics substeps per control step: 500 Hz physics. Contact at 0 mm clearance is stable at 500 Hz with 20
+#: solver iterations (tests/test_envs_physics.py); 1 kHz doubled the cost without changing the outcome.
+SUBSTEPS = 20
+PHYSICS_DT = 1.0 / (CONTROL_HZ * SUBSTEPS)
+#: solver iterations per physics step (PyBullet default 50): 20 converged in the insertion probes, faster
+SOLVER_ITERATIONS = 20
+#: maximum speed of the piece centre (m/s): 2 cm/s, the quasi-static range of force-guided assembly
+MAX_LINEAR_SPEED = 0.02
+#: maximum angular speed (rad/s): 5 deg/s, a level-5 tilt is undone in about a second
+MAX_ANGULAR_SPEED = float(np.deg2rad(5.0))
+#: observation scale of the forces (N): the drive presses with up to about 65 N, sliding contacts read 1-20 N
+FORCE_SCALE = 25.0
+#: observation scale of the torques (Nm): forces at the piece act about 10 cm below the sensor
+TORQUE_SCALE = 2.5
+#: the scaled observation is clipped to +-OBS_LIMIT (a reading that large is a collision, not a measurement)
+OBS_LIMIT = 10.0
+#: the paper's bonus R for reaching the goal
+SUCCESS_REWARD = 100.0
+#: episode length in control steps (6 s at 25 Hz): about five times what a direct insertion needs
+DEFAULT_MAX_EPISODE_STEPS = 150
+#: a wrench above this (N or Nm) means the solver exploded
+WRENCH_LIMIT = 1e4
+#: reward given on a simulation error (the distance is meaningless then); a bad outcome, not an extreme one
+SIM_ERROR_REWARD = -10.0
+
+RESET_OPTIONS = ("linear_offset", "angular_offset", "target_position", "target_orientation")
+
+
+def has_display() -> bool:
+    """Whether a GUI can open: always on Windows / macOS, with ``DISPLAY`` or ``WAYLAND_DISPLAY`` elsewhere.
+
+    PyBullet's GUI connection blocks forever without an X server, so the env checks first.
+    """
+    if sys.platform in ("win32", "darwin"):
+        return True
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+def _vector(value: Any, size: int, name: str) -> FloatArray:
+    array = np.asarray(value, dtype=np.float64)
+    if array.shape != (size,) or not np.isfinite(array).all():
+        raise ValueError(f"{name} must be {size} finite numbers, got {value!r}")
+    return array
+
+
+def _non_negative(value: float, name: str) -> float:
+    if not np.isfinite(value) or value < 0:
+        raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+    return float(value)
+
+
+class AssemblyEnv(gym.Env):
+    """Force-guided assembly of ``task`` at difficulty ``level``, the tool held by ``robot`` (robotless by default).
+
+    :param task: ``"lap_joint"`` or ``"peg_in_hole"``.
+    :param level: 1..5, the range of the initial offset of the piece (README table; ``Task.levels``).
+    :param robot: mount name, ``None`` / ``"robotless"`` or an arm registered in :data:`rd2_envs.mounts.MOUNTS`.
+    :param render_mode: ``None``, ``"rgb_array"`` (TinyRenderer, headless) or ``"human"`` (PyBullet GUI).
+    :param max_episode_steps: truncation limit in control steps.
+    :param ft_noise: Gaussian F/T noise, standard deviation as a fraction of each reading's magnitude (the
+        paper evaluates 0.2).
+    :param ft_bias: per-episode constant F/T offset, standard deviation in units of the observation scale
+        (``0.1`` is 2.5 N / 0.25 Nm).
+    :param friction_noise: per-episode friction coefficient ``mu * (1 + N(0, friction_noise))`` (the paper: 0.2).
+    :param target_position: world position of the task frame (m).
+    :param target_orientation: world orientation of the task frame, quaternion ``(x, y, z, w)``.
+    :param target_position_range: per-episode uniform offset of the task frame's position, half range per axis (m).
+    :param target_rotation_range: per-episode uniform rotation of the task frame, half range of each rotation
+        vector component (rad).
+    :param mount_kwargs: keyword arguments for the mount's constructor.
+    :param image_size: ``(width, height)`` of rendered frames.
+    """
+
+    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": CONTROL_HZ}
+
+    def __init__(
+        self,
+        task: str = "lap_joint",
+        level: int = 1,
+        robot: str | None = None,
+        render_mode: str | None = None,
+        max_episode_steps: int = DEFAULT_MAX_EPISODE_STEPS,
+        ft_noise: float = 0.0,
+        ft_bias: float = 0.0,
+        friction_noise: float = 0.0,
+        target_position: tuple[float, float, float] = (0.0, 0.0, 0.0),
+        target_orientation: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0),
+        target_position_range: float = 0.0,
+        target_rotation_range: float = 0.0,
+        mount_kwargs: dict[str, Any] | None = None,
+        image_size: tuple[int, int] = (320, 240),
+    ) -> None:
+        super().__init__()
+        self.task: Task = make_task(task)
+        if isinstance(level, bool) or not isinstance(level, (int, np.integer)):
+            raise ValueError(f"level must be an int in {sorted(self.task.levels)}, got {level!r}")
+        self.level = int(level)
+        self._level = self.task.level(self.level)
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
+        self.render_mode = render_mode
+        if (
+            isinstance(max_episode_steps, bool)
+            or not isinstance(max_episode_steps, (int, np.integer))
+            or max_episode_steps < 1
+        ):
+            raise ValueError(f"max_episode_steps must be a positive int, got {max_episode_steps!r}")
+        self.max_episode_steps = int(max_episode_steps)
+        self.ft_noise = _non_negative(ft_noise, "ft_noise")
+        self.ft_bias = _non_negative(ft_bias, "ft_bias")
+        self.friction_noise = _non_negative(friction_noise, "friction_noise")
+        self.target_position = _vector(target_position, 3, "target_position")
+        q = _vector(target_orientation, 4, "target_orientation")
+        if np.linalg.norm(q) < 1e-9:
+            raise ValueError("target_orientation must be a non-zero quaternion (x, y, z, w)")
+        self.target_orientation = q / np.linalg.norm(q)
+        self.target_position_range = _non_negative(target_position_range, "target_position_range")
+        self.target_rotation_range = _non_negative(target_rotation_range, "target_rotation_range")
+        self.image_size = (int(image_size[0]), int(image_size[1]))
+        self.mount: Mount = make_mount(robot, **(mount_kwargs or {}))
+
+        self.observation_space = spaces.Box(-OBS_LIMIT, OBS_LIMIT, (6,), np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, (6,), np.float32)
+        self._obs_scale = np.array([FORCE_SCALE] * 3 + [TORQUE_SCALE] * 3)
+        self._speed_scale = np.array([MAX_LINEAR_SPEED] * 3 + [MAX_ANGULAR_SPEED] * 3)
+
+        self.client: Any = self._connect()
+        self._task_p = self.target_position.copy()
+        self._task_R = quat_to_matrix(self.target_orientation)
+        self.fixture = self.task.build(self.client, self._task_p, self.target_orientation)
+        self.tool: Tool = build_tool(
+            self.client, self.task.gripper, self.task.piece, self._world_pose(*self.task.start_pose(np.zeros(3), np.zeros(3)))
+        )
+        self.mount.build(self.client, self.tool, self._world_pose(*self.task.start_pose(np.zeros(3), np.zeros(3))))
+        self._friction_bodies = [(self.fixture, -1)] + [
+            (self.tool.body, link) for link in range(1, self.client.getNumJoints(self.tool.body))
+        ]
+        self._bias = np.zeros(6)
+        self._steps = 0
+        self._needs_reset = True
+
+    # --- setup -----------------------------------------------------------------------------------------------
+    def _connect(self) -> Any:
+        import pybullet
+        from pybullet_utils.bullet_client import BulletClient
+
+        mode = pybullet.GUI if self.render_mode == "human" and has_display() else pybullet.DIRECT
+        if self.render_mode == "human" and mode == pybullet.DIRECT:
+            warnings.warn("render_mode='human' needs a display (DISPLAY is not set): running headless", stacklevel=3)
+        client = BulletClient(connection_mode=mode)
+        client.setGravity(0.0, 0.0, -9.81)
+        # deterministicOverlappingPairs: the same seed and actions give the same contacts (seeded determinism)
+        client.setPhysicsEngineParameter(
+            fixedTimeStep=PHYSICS_DT, numSubSteps=0, numSolverIterations=SOLVER_ITERATIONS, deterministicOverlappingPairs=1
+        )
+        return client
+
+    def _world_pose(self, p_task: FloatArray, R_task: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """World ``(p, q)`` of a pose given in the task frame as ``(p, R)``."""
+        return self._task_p + self._task_R @ p_task, matrix_to_quat(self._task_R @ R_task)
+
+    def piece_pose_task(self) -> tuple[FloatArray, FloatArray]:
+        """The piece-centre pose ``(p, q)`` in the task frame (for evaluation and tests; the policy never sees it)."""
+        p, q = self.mount.piece_pose()
+        return self._task_R.T @ (p - self._task_p), matrix_to_quat(self._task_R.T @ quat_to_matrix(q))
+
+    # --- gymnasium API ---------------------------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+        """Start an episode: place the assembly, draw the piece's initial offset for the level (or take it from
+        ``options``), put the piece there at rest.
+
+        Options: ``linear_offset`` (3, m) and ``angular_offset`` (3, rotation vector in rad), both in the task
+        frame and relative to the start pose (the goal lifted by ``task.approach_height``); ``target_position``
+        (3) and ``target_orientation`` (4) override the assembly's placement for this episode.
+        """
+        super().reset(seed=seed)
+        options = dict(options or {})
+        unknown = sorted(set(options) - set(RESET_OPTIONS))
+        if unknown:
+            raise ValueError(f"unknown reset option(s) {unknown}; allowed: {list(RESET_OPTIONS)}")
+        rng = self.np_random
+        self._place_assembly(options, rng)
+        self._randomise_friction(rng)
+        self._bias = rng.normal(0.0, self.ft_bias, 6) * self._obs_scale if self.ft_bias > 0 else np.zeros(6)
+        lin, ang = self._level.sample(rng)
+        if "linear_offset" in options:
+            lin = _vector(options["linear_offset"], 3, "linear_offset")
+        if "angular_offset" in options:
+            ang = _vector(options["angular_offset"], 3, "angular_offset")
+        self.mount.reset(self._world_pose(*self.task.start_pose(lin, ang)))
+        self._steps = 0
+        self._needs_reset = False
+        wrench = np.zeros(6)
+        obs = self._observe(wrench, rng)
+        return obs, self._info(wrench)
+
+    def _place_assembly(self, options: dict[str, Any], rng: np.random.Generator) -> None:
+        p = _vector(options.get("target_position", self.target_position), 3, "target_position")
+        q = _vector(options.get("target_orientation", self.target_orientation), 4, "target_orientation")
+        R = quat_to_matrix(q)
+        if self.target_position_range > 0:
+            p = p + rng.uniform(-1.0, 1.0, 3) * self.target_position_range
+        if self.target_rotation_range > 0:
+            R = rotvec_to_matrix(rng.uniform(-1.0, 1.0, 3) * self.target_rotation_range) @ R
+        self._task_p, self._task_R = p, R
+        self.client.resetBasePositionAndOrientation(self.fixture, list(p), list(matrix_to_quat(R)))
+
+    def _randomise_friction(self, rng: np.random.Generator) -> None:
+        scale = max(0.05, 1.0 + rng.normal(0.0, self.friction_noise)) if self.friction_noise > 0 else 1.0
+        for body, link in self._friction_bodies:
+            self.client.changeDynamics(body, link, lateralFriction=self.task.friction * scale)
+        self.friction = self.task.friction * scale
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """Hold the commanded twist for one control step; see the module docstring for reward and termination."""
+        if self._needs_reset:
+            raise RuntimeError("call reset() before step() (and after an episode ended)")
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape != (6,):
+            raise ValueError(f"action must have shape (6,), got {a.shape}")
+        if not np.isfinite(a).all():
+            raise ValueError(f"action must be finite, got {a}")
+        twist = np.clip(a, -1.0, 1.0) * self._speed_scale
+        self.mount.command(self._task_R @ twist[:3], self._task_R @ twist[3:])
+        client = self.client
+        for _ in range(SUBSTEPS):
+            self.mount.substep(PHYSICS_DT)
+            client.stepSimulation()
+            self.mount.sense()
+        wrench = self.mount.wrench()
+        self._steps += 1
+        info = self._info(wrench)
+        error = info.get("sim_error")
+        if error is not None:
+            self._needs_reset = True
+            return np.zeros(6, np.float32), SIM_ERROR_REWARD, False, True, info
+        terminated = bool(info["is_success"])
+        reward = -info["distance"] + (SUCCESS_REWARD if terminated else 0.0)
+        truncated = not terminated and self._steps >= self.max_episode_steps
+        self._needs_reset = terminated or truncated
+        return self._observe(wrench, self.np_random), float(reward), terminated, truncated, info
+
+    def _observe(self, wrench: FloatArray, rng: np.random.Generator) -> np.ndarray:
+        measured = wrench
+        if self.ft_noise > 0:
+            measured = measured + rng.normal(0.0, 1.0, 6) * self.ft_noise * np.abs(measured)
+        measured = measured + self._bias
+        return np.clip(measured / self._obs_scale, -OBS_LIMIT, OBS_LIMIT).astype(np.float32)
+
+    def _info(self, wrench: FloatArray) -> dict[str, Any]:
+        p, q = self.piece_pose_task()
+        info: dict[str, Any] = {"wrench": wrench, "level": self.level, "task": self.task.name}
+        error = self._sim_error(p, q, wrench)
+        if error is not None:
+            info.update(sim_error=error, is_success=False, distance=float("inf"), position_error_mm=float("nan"))
+            info["orientation_error_deg"] = float("nan")
+            info["wrench"] = np.zeros(6)
+            return info
+        d, pos_mm, ang_deg = self.task.errors(p, q)
+        info.update(is_success=bool(d <= self.task.eps), distance=d, position_error_mm=pos_mm, orientation_error_deg=ang_deg)
+        return info
+
+    def _sim_error(self, p: FloatArray, q: FloatArray, wrench: FloatArray) -> str | None:
+        if not (np.isfinite(p).all() and np.isfinite(q).all()):
+            return "non-finite piece pose"
+        if not np.isfinite(wrench).all() or np.abs(wrench).max() > WRENCH_LIMIT:
+            return f"wrench beyond {WRENCH_LIMIT:g} N/Nm"
+        if self.task.is_lost(p):
+            return "piece lost or through the fixture"
+        return None
+
+    def render(self) -> np.ndarray | None:
+        """``rgb_array``: an ``(H, W, 3)`` uint8 frame from TinyRenderer; ``human``: the GUI shows the scene."""
+        if self.render_mode != "rgb_array":
+            return None
+        width, height = self.image_size
+        target = self._task_p + self._task_R @ np.array([0.0, 0.0, 0.03])
+        view = self.client.computeViewMatrixFromYawPitchRoll(list(target), 0.45, 35.0, -25.0, 0.0, 2)
+        projection = self.client.computeProjectionMatrixFOV(45.0, width / height, 0.01, 5.0)
+        _, _, rgba, _, _ = self.client.getCameraImage(
+            width, height, view, projection, renderer=self.client.ER_TINY_RENDERER, flags=self.client.ER_NO_SEGMENTATION_MASK
+        )
+        return np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3].copy()
+
+    def close(self) -> None:
+        """Release the mount and disconnect this env's physics client (idempotent)."""
+        if self.client is not None:
+            self.mount.close()
+            self.client.disconnect()
+            self.client = None
+
+
+__all__ = [
+    "CONTROL_HZ",
+    "DEFAULT_MAX_EPISODE_STEPS",
+    "FORCE_SCALE",
+    "MAX_ANGULAR_SPEED",
+    "MAX_LINEAR_SPEED",
+    "PHYSICS_DT",
+    "SUBSTEPS",
+    "SUCCESS_REWARD",
+    "TORQUE_SCALE",
+    "AssemblyEnv",
+]
