@@ -148,15 +148,15 @@ def check_scripted(env_id: str) -> None:
 
 def run_scripted(spec: ScriptedSpec) -> None:
     """Evaluate the scripted controller for one seed; two rows (start and end of the budget) draw a flat line."""
-    from rd2_envs.scripted import ScriptedController
     from stable_baselines3.common.env_util import make_vec_env
 
+    from sb3_rd2.evaluation import load_policy
     from sb3_rd2.training import evaluate, make_env_factory
 
     spec.run_dir.mkdir(parents=True, exist_ok=True)
     env = make_vec_env(make_env_factory(spec.env_id, {}, None), n_envs=1, seed=spec.seed + 10_000)
     try:
-        row = evaluate(ScriptedController(env.action_space), env, spec.n_episodes, timesteps=0)
+        row = evaluate(load_policy(SCRIPTED, env), env, spec.n_episodes, timesteps=0)
     finally:
         env.close()
     write_evaluations(spec.run_dir / "evaluations.csv", [row, {**row, "timesteps": spec.timesteps}])
