@@ -44,7 +44,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``rd2 train``: check everything first, then train (resuming a run directory that has a checkpoint)."""
-    from sb3_rd2.training import is_finished, prepare_run, read_evaluations, train
+    from sb3_rd2.training import is_finished, prepare_run, read_evaluations, tensorboard_available, train
 
     run_dir = args.run_dir or Path("runs") / "train" / args.algo / args.env.replace("/", "_") / f"seed_{args.seed}"
     try:
@@ -57,6 +57,8 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as error:
         print(f"rd2 train: error: {error}", file=sys.stderr)
         return 2
+    if spec.tensorboard and not tensorboard_available():
+        print("rd2 train: the tensorboard package is not installed; no TensorBoard logs (pip install tensorboard)")
     if is_finished(spec.run_dir):
         print(f"rd2 train: {spec.run_dir} is already finished (remove done.json to train again)")
     model_path = train(spec)
