@@ -195,17 +195,57 @@ def detect_algorithm(path: str | os.PathLike[str]) -> str:
     raise ValueError(f"{path}: policy module {module!r} belongs to no registered algorithm; pass --algo")
 
 
+class ScriptedPolicy:
+    """The scripted controller of :mod:`rd2_envs.scripted` behind SB3's recurrent ``predict`` interface.
+
+    One controller per environment of a batch, reset where ``episode_start`` is true, so it runs under
+    :func:`evaluate_policy`, :func:`run_episodes` and the comparisons exactly like a trained model.
+
+    :param sensor_to_piece: the piece centre in the sensor frame (m), the one tool fact the controller uses.
+    """
+
+    def __init__(self, sensor_to_piece: Sequence[float]) -> None:
+        x, y, z = (float(v) for v in sensor_to_piece)
+        self.sensor_to_piece = (x, y, z)
+        self.controllers: list[Any] = []
+
+    def predict(
+        self, observation: np.ndarray, state: Any = None, episode_start: np.ndarray | None = None, deterministic: bool = True
+    ) -> tuple[np.ndarray, Any]:
+        """Actions for a batch ``(n, 6)`` (or one ``(6,)``) of observations; ``state`` passes through unused."""
+        from rd2_envs.scripted import ScriptedController
+
+        obs = np.asarray(observation, dtype=np.float32)
+        batch = obs.reshape(-1, obs.shape[-1])
+        while len(self.controllers) < len(batch):
+            self.controllers.append(ScriptedController(sensor_to_piece=self.sensor_to_piece))
+            self.controllers[-1].reset()
+        starts = np.zeros(len(batch), dtype=bool) if episode_start is None else np.asarray(episode_start, dtype=bool)
+        actions = np.zeros((len(batch), 6), dtype=np.float32)
+        for i, controller in enumerate(self.controllers[: len(batch)]):
+            if starts.reshape(-1)[i]:
+                controller.reset()
+            actions[i] = controller(batch[i])
+        return (actions[0] if obs.ndim == 1 else actions), state
+
+
+def _task_of(env: Any) -> Any:
+    """The Task of an assembly env, a wrapped one, or the first env of a VecEnv."""
+    if hasattr(env, "get_attr") and hasattr(env, "num_envs"):  # a VecEnv (Dummy or Subproc): the Task pickles
+        return env.get_attr("task", indices=[0])[0]
+    return env.unwrapped.task
+
+
 def load_policy(model: str, env: Any, algo: str | None = None) -> Any:
     """A policy with SB3's recurrent ``predict(obs, state, episode_start, deterministic)``.
 
-    :param model: ``"scripted"`` (the env's scripted controller) or the path of a saved model zip.
-    :param env: an environment of the evaluation (for the scripted controller's action space).
+    :param model: ``"scripted"`` (the env's scripted controller, see :class:`ScriptedPolicy`) or the path of a
+        saved model zip.
+    :param env: an environment (or VecEnv) of the evaluation: the scripted controller reads its tool geometry.
     :param algo: the registered algorithm that saved the zip; ``None`` detects it.
     """
     if model == SCRIPTED:
-        from rd2_envs.scripted import ScriptedController
-
-        return ScriptedController(env.action_space)
+        return ScriptedPolicy(_task_of(env).gripper.piece_pos)
     if not os.path.isfile(model):
         raise ValueError(f"MODEL must be {SCRIPTED!r} or the path of a saved model zip, got {model!r}")
     from sb3_rd2.algorithms import get_algorithm

@@ -122,3 +122,29 @@ def test_rd2_evaluate_end_to_end(saved_model, tmp_path, capsys):
     ]  # fmt: skip
     assert all(int(r["episodes"]) == 2 and 0 <= int(r["successes"]) <= 2 for r in rows)
     assert (tmp_path / "transfer.md").read_text().count("|") > 10
+
+
+def test_scripted_policy_is_the_scripted_controller_behind_predict():
+    """Same actions as the controller itself, reset at episode starts, one controller per env of a batch."""
+    pytest.importorskip("pybullet")
+    import gymnasium as gym
+
+    from rd2_envs.scripted import ScriptedController
+
+    env = gym.make("rd2_envs/LapJoint-v0", level=2)
+    try:
+        reference = ScriptedController.for_env(env)
+        policy = evaluation.load_policy("scripted", env)
+        for seed in (0, 1):  # the second episode checks the reset at episode_start
+            obs, _ = env.reset(seed=seed)
+            reference.reset()
+            start = np.ones(1, dtype=bool)
+            for _ in range(15):
+                action, _ = policy.predict(obs[None], episode_start=start)
+                assert np.array_equal(action[0], reference(obs))
+                obs, *_ = env.step(action[0])
+                start = np.zeros(1, dtype=bool)
+        batch, _ = policy.predict(np.zeros((3, 6), dtype=np.float32), episode_start=np.ones(3, dtype=bool))
+        assert batch.shape == (3, 6) and len(policy.controllers) == 3
+    finally:
+        env.close()
