@@ -7,8 +7,9 @@ member's top slab sits in the fixed member's notch (x is constrained with 2 mm c
 the fixed member's bottom half (y is constrained with 2 mm clearance); both members are then flush. Every
 collision shape is a box (exact box-box contacts in Bullet), never one convex hull of the notched member.
 
-The engagement depth is half the thickness (20 mm); episodes start with the moving member 3 mm above the
-first possible contact, i.e. 23 mm above the goal.
+The moving member's legs reach half a thickness below its notch, so the first possible contact (a leg on the
+fixed member's top when the y offset exceeds the clearance) is a full thickness (30 mm) above the goal; episodes
+start 3 mm above that, 33 mm above the goal, so that no start pose of any level intersects the fixed member.
 """
 
 from __future__ import annotations
@@ -16,8 +17,8 @@ from __future__ import annotations
 from rd2_envs.tasks.base import Level, Task
 from rd2_envs.tool import Box, GripperSpec, PartSpec
 
-WIDTH = 0.05
-THICKNESS = 0.04
+WIDTH = 0.06
+THICKNESS = 0.03
 LENGTH = 0.30
 #: total clearance of each notch (the paper's 2 mm tolerance)
 CLEARANCE = 0.002
@@ -63,7 +64,7 @@ def _gripper() -> GripperSpec:
     """The authors' custom gripper, about 4.3 kg: a palm and two fingers clamping the member's x faces.
 
     The fingers grip the member 60 mm either side of its centre, over the legs, so they never reach the fixed
-    member (which is only 25 mm wide either side of the crossing); the palm stays 20 mm above the member, so it
+    member (which is only 30 mm wide either side of the crossing); the palm stays 20 mm above the member, so it
     clears the fixed member when seated.
     """
     palm_half_height = 0.03
@@ -83,14 +84,14 @@ class LapJoint(Task):
 
     name = "lap_joint"
     gripper = _gripper()
-    #: the moving member: 0.42 kg (the paper's member; 700 kg/m^3 hardwood)
+    #: the moving member: 0.42 kg (the paper's member; 60 x 30 x 300 mm of 780 kg/m^3 oak)
     piece = _notched(1, notch_on_top=False, rgba=(0.85, 0.7, 0.5, 1.0), mass=0.42)
     fixture = _fixed_member()
     goal_position = (0.0, 0.0, THICKNESS / 2)
-    approach_height = THICKNESS / 2 + 0.003
+    approach_height = THICKNESS + 0.003
     #: seated anywhere within the 2 mm clearance (lateral error up to 1.4 mm, a degree of yaw) is d <= 0.25; a
     #: centred member still 2.5 mm above its seat also passes (87 % inserted)
-    eps = 0.25
+    eps = 0.3
     friction = FRICTION
     #: L1: within the clearance (straight down works); L2+: the member lands on the edges and must search
     levels = {

@@ -1,0 +1,149 @@
+"""A scripted force-guided controller: force-controlled descent, compliance, and a spiral search.
+
+It reads only what a learned policy reads, the 6-D scaled F/T observation (plus its own past actions), so it is
+a classical baseline for the same problem and proves that each level is physically solvable:
+
+1. **Approach**: move down at full speed until the contact force exceeds ``contact_force``.
+2. **Search** (on the surface): hold ``press_force`` along -z with a force loop, follow an Archimedean spiral
+   sideways (pitch ``spiral_pitch``, less than the capture width of the joint's clearance or taper), comply
+   with sideways forces and with torques about the piece (align with what it touches).
+3. **Insert**: once the dead-reckoned depth has dropped ``drop_depth`` below the first contact (the piece
+   found the entry), stop the spiral and push with ``insert_force`` while complying sideways and in tilt.
+   If it stalls there (pressing with most of ``insert_force`` for ``stall_steps``), it has met the next
+   obstacle (the lap joint engages in two stages: first across y, then across x): search again from there.
+
+Usage::
+
+    controller = ScriptedController.for_env(env)
+    obs, info = env.reset(seed=0)
+    controller.reset()
+    while True:
+        obs, reward, terminated, truncated, info = env.step(controller(obs))
+        if terminated or truncated:
+            break
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from rd2_envs.assembly_env import CONTROL_HZ, FORCE_SCALE, MAX_LINEAR_SPEED, TORQUE_SCALE
+from rd2_envs.spatial import FloatArray
+
+APPROACH, SEARCH, INSERT = "approach", "search", "insert"
+
+
+@dataclass
+class ScriptedController:
+    """Admittance controller with a spiral search; all forces in N, lengths in m (see the module docstring).
+
+    :param sensor_to_piece: position of the piece centre in the sensor frame (m): the controller complies with
+        torques about the piece, not about the sensor (a property of the tool, known to a controller designer).
+    :param contact_force: force (N) along z that marks the first contact.
+    :param press_force: force (N) held on the surface while searching.
+    :param insert_force: force (N) pushed with once the entry is found.
+    :param force_gain: speed fraction per N of force error in the z force loop.
+    :param lateral_gain: speed fraction per N of sideways force (moves away from what it touches).
+    :param torque_gain: angular speed fraction per Nm of torque about the piece (turns to relieve it).
+    :param spiral_pitch: radial growth of the spiral per turn (m).
+    :param spiral_speed: speed (m/s) along the spiral.
+    :param drop_depth: dead-reckoned depth below the first contact (m) that means the entry is found.
+    :param stall_steps: steps of pressing without progress after which an insertion searches again.
+    """
+
+    sensor_to_piece: tuple[float, float, float] = (0.0, 0.0, -0.09)
+    contact_force: float = 3.0
+    press_force: float = 8.0
+    insert_force: float = 25.0
+    force_gain: float = 0.05
+    lateral_gain: float = 0.03
+    torque_gain: float = 0.5
+    spiral_pitch: float = 1.5e-3
+    spiral_speed: float = 0.012
+    drop_depth: float = 1.5e-3
+    stall_steps: int = 5
+    phase: str = field(default=APPROACH, init=False)
+    _z: float = field(default=0.0, init=False)
+    _z_contact: float = field(default=0.0, init=False)
+    _xy: FloatArray = field(default_factory=lambda: np.zeros(2), init=False)
+    _theta: float = field(default=0.0, init=False)
+    _stalled: int = field(default=0, init=False)
+
+    @classmethod
+    def for_env(cls, env: Any, **kwargs: Any) -> ScriptedController:
+        """A controller configured with the env's tool geometry (``env`` may be wrapped)."""
+        tool = env.unwrapped.tool
+        x, y, z = (float(v) for v in tool.sensor_T_piece[0])
+        return cls(sensor_to_piece=(x, y, z), **kwargs)
+
+    def reset(self) -> None:
+        """Forget the episode (call at every ``env.reset``)."""
+        self.phase = APPROACH
+        self._z = self._z_contact = self._theta = 0.0
+        self._xy = np.zeros(2)
+        self._stalled = 0
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        """The action (6,) in [-1, 1] for one scaled observation."""
+        f = np.asarray(obs[:3], dtype=np.float64) * FORCE_SCALE
+        tau_sensor = np.asarray(obs[3:], dtype=np.float64) * TORQUE_SCALE
+        # torque about the piece centre: tau_p = tau_s - r x f, r = piece centre relative to the sensor
+        tau = tau_sensor - np.cross(np.asarray(self.sensor_to_piece), f)
+        action = np.zeros(6)
+        if self.phase == APPROACH:
+            action[2] = -1.0
+            if f[2] > self.contact_force:
+                self.phase, self._z_contact = SEARCH, self._z
+        else:
+            target = self.press_force if self.phase == SEARCH else self.insert_force
+            action[2] = float(np.clip(-self.force_gain * (target - f[2]), -1.0, 1.0))
+            action[:2] = self.lateral_gain * f[:2]
+            action[3:] = self.torque_gain * tau
+            if self.phase == SEARCH:
+                action[:2] += self._spiral_step()
+                if self._z < self._z_contact - self.drop_depth:
+                    self.phase, self._stalled = INSERT, 0
+            else:
+                self._stalled = self._stalled + 1 if f[2] > 0.8 * self.insert_force else 0
+                if self._stalled >= self.stall_steps:
+                    self._search_from_here()
+        action = np.clip(action, -1.0, 1.0)
+        self._dead_reckon(action)
+        return action.astype(np.float32)
+
+    def _search_from_here(self) -> None:
+        self.phase, self._z_contact, self._theta, self._xy = SEARCH, self._z, 0.0, np.zeros(2)
+
+    def _spiral_step(self) -> FloatArray:
+        """Speed fraction (2,) that moves the dead-reckoned lateral position along the spiral."""
+        dt = 1.0 / CONTROL_HZ
+        radius = self.spiral_pitch * self._theta / (2.0 * math.pi)
+        self._theta += self.spiral_speed * dt / max(radius, self.spiral_pitch / 2.0)
+        radius = self.spiral_pitch * self._theta / (2.0 * math.pi)
+        target = radius * np.array([math.cos(self._theta), math.sin(self._theta)])
+        return np.clip((target - self._xy) / (dt * MAX_LINEAR_SPEED), -1.0, 1.0)
+
+    def _dead_reckon(self, action: FloatArray) -> None:
+        dt = 1.0 / CONTROL_HZ
+        self._xy = self._xy + action[:2] * MAX_LINEAR_SPEED * dt
+        self._z += float(action[2]) * MAX_LINEAR_SPEED * dt
+
+
+def run_episode(env: Any, controller: ScriptedController, seed: int | None = None, options: dict | None = None) -> dict:
+    """Run one episode with ``controller``; return the last ``info`` plus ``steps`` and ``return``."""
+    obs, info = env.reset(seed=seed, options=options)
+    controller.reset()
+    total, steps = 0.0, 0
+    while True:
+        obs, reward, terminated, truncated, info = env.step(controller(obs))
+        total += float(reward)
+        steps += 1
+        if terminated or truncated:
+            return {**info, "steps": steps, "return": total}
+
+
+__all__ = ["ScriptedController", "run_episode"]

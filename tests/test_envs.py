@@ -1,0 +1,282 @@
+"""AssemblyEnv API: registration, checkers, determinism, bad input, reward formula, truncation, frames, leaks."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import rd2_envs
+from rd2_envs.assembly_env import FORCE_SCALE, SUCCESS_REWARD, TORQUE_SCALE, AssemblyEnv
+from rd2_envs.spatial import rotvec_to_matrix
+
+IDS = [f"rd2_envs/{name}-v0" for name in rd2_envs.TASKS] + [
+    f"rd2_envs/{name}-L{level}-v0" for name in rd2_envs.TASKS for level in rd2_envs.LEVELS
+]
+DOWN = np.array([0.0, 0.0, -1.0, 0.0, 0.0, 0.0])
+NO_OFFSET = {"linear_offset": [0.0, 0.0, 0.0], "angular_offset": [0.0, 0.0, 0.0]}
+
+
+@pytest.fixture(params=["lap_joint", "peg_in_hole"])
+def env(request):
+    env = AssemblyEnv(task=request.param, level=1)
+    yield env
+    env.close()
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_registered_ids_pass_both_checkers(env_id):
+    from gymnasium.utils.env_checker import check_env
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+    env = gym.make(env_id)
+    try:
+        check_env(env.unwrapped, skip_render_check=True)
+        sb3_check_env(env.unwrapped)
+        level = env.spec.kwargs.get("level", 1)
+        assert env.unwrapped.level == level
+    finally:
+        env.close()
+
+
+def _rollout(env, seed, steps=25):
+    rng = np.random.default_rng(123)
+    obs, _ = env.reset(seed=seed)
+    out = [obs]
+    for _ in range(steps):
+        action = np.clip(DOWN + rng.normal(0.0, 0.5, 6), -1, 1)
+        obs, _, terminated, truncated, _ = env.step(action)
+        out.append(obs)
+        if terminated or truncated:
+            break
+    return np.array(out), env.piece_pose_task()[0]
+
+
+@pytest.mark.parametrize("task", ["lap_joint", "peg_in_hole"])
+def test_same_seed_and_actions_give_the_same_observations(task):
+    a, b, c = (AssemblyEnv(task=task, level=3) for _ in range(3))
+    try:
+        obs_a, pose_a = _rollout(a, seed=7)
+        obs_b, pose_b = _rollout(b, seed=7)
+        _, pose_c = _rollout(c, seed=8)
+        np.testing.assert_array_equal(obs_a, obs_b)
+        np.testing.assert_array_equal(pose_a, pose_b)
+        assert np.abs(obs_a).sum() > 0, "the rollout must touch something to test contact determinism"
+        assert not np.allclose(pose_a, pose_c), "another seed must draw another offset"
+    finally:
+        for e in (a, b, c):
+            e.close()
+
+
+def test_offsets_are_drawn_within_the_level_ranges():
+    env = AssemblyEnv(task="peg_in_hole", level=2)
+    try:
+        level = env.task.levels[2]
+        start = np.asarray(env.task.goal_position) + np.array([0.0, 0.0, env.task.approach_height])
+        offsets = []
+        for seed in range(30):
+            env.reset(seed=seed)
+            offsets.append(env.piece_pose_task()[0] - start)
+        offsets = np.array(offsets)
+        assert (np.abs(offsets) <= np.asarray(level.linear) + 1e-9).all()
+        # a fixed offset could be solved open loop: the draws must spread over the range
+        assert (offsets.std(axis=0) > 0.3 * np.asarray(level.linear)).all()
+    finally:
+        env.close()
+
+
+@pytest.mark.parametrize(
+    "action, error",
+    [
+        (np.zeros(5), "shape"),
+        (np.zeros((2, 6)), "shape"),
+        (np.array([0, 0, np.nan, 0, 0, 0]), "finite"),
+        (np.full(6, np.inf), "finite"),
+    ],
+)
+def test_bad_actions_raise(env, action, error):
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=error):
+        env.step(action)
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"task": "dovetail"}, "task must be one of"),
+        ({"level": 6}, "level must be one of"),
+        ({"level": 1.5}, "level must be an int"),
+        ({"robot": "abb"}, "robot must be None or one of"),
+        ({"render_mode": "ansi"}, "render_mode"),
+        ({"max_episode_steps": 0}, "max_episode_steps"),
+        ({"ft_noise": -0.1}, "ft_noise"),
+        ({"target_orientation": (0, 0, 0, 0)}, "target_orientation"),
+        ({"mount_kwargs": {"stiffness": (1.0, 2.0)}}, "three values"),
+    ],
+)
+def test_bad_constructor_arguments_raise(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        AssemblyEnv(**kwargs)
+
+
+def test_unknown_reset_option_and_step_before_reset_raise(env):
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(DOWN)
+    with pytest.raises(ValueError, match="unknown reset option"):
+        env.reset(seed=0, options={"offset": [0, 0, 0]})
+    with pytest.raises(ValueError, match="linear_offset"):
+        env.reset(seed=0, options={"linear_offset": [0, 0]})
+
+
+def test_reward_and_success_follow_the_formula_up_to_the_threshold(env):
+    _, info = env.reset(seed=0, options=NO_OFFSET)
+    eps = env.task.eps
+    distances = [info["distance"]]
+    for _ in range(env.max_episode_steps):
+        _, reward, terminated, truncated, info = env.step(DOWN)
+        d = info["distance"]
+        distances.append(d)
+        assert terminated == (d <= eps) == info["is_success"]
+        assert reward == pytest.approx(-d + (SUCCESS_REWARD if d <= eps else 0.0))
+        p, q = env.piece_pose_task()
+        expected = np.linalg.norm(p - env.task.goal_position) / 0.01 + np.degrees(np.arccos(min(1.0, abs(q[3])))) * 2 / 10
+        assert d == pytest.approx(expected, abs=1e-6)
+        assert info["position_error_mm"] == pytest.approx(np.linalg.norm(p - env.task.goal_position) * 1e3)
+        if terminated or truncated:
+            break
+    assert terminated, "an aligned piece driven straight down must be assembled"
+    assert distances[-2] > eps >= distances[-1]
+    assert distances[0] > 1.0, "episodes start centimetres away (per-step reward of order one)"
+
+
+def test_task_distance_at_the_threshold():
+    from rd2_envs.tasks import make_task
+
+    task = make_task("lap_joint")
+    goal = np.asarray(task.goal_position)
+    d, mm, deg = task.errors(goal + np.array([0.0, 0.0, task.eps * 0.01]), np.array([0.0, 0.0, 0.0, 1.0]))
+    assert d == pytest.approx(task.eps) and mm == pytest.approx(task.eps * 10) and deg == 0.0
+    angle = np.deg2rad(5.0)
+    q = np.array([0.0, 0.0, np.sin(angle / 2), np.cos(angle / 2)])
+    assert task.errors(goal, q)[0] == pytest.approx(0.5)
+
+
+def test_time_limit_truncates_and_sb3_sees_it():
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    venv = DummyVecEnv([lambda: AssemblyEnv(task="lap_joint", max_episode_steps=4)])
+    try:
+        venv.seed(0)
+        venv.reset()
+        for step in range(4):
+            _, _, dones, infos = venv.step(np.zeros((1, 6)))
+            assert dones[0] == (step == 3)
+        assert infos[0]["TimeLimit.truncated"] is True
+        assert "terminal_observation" in infos[0]
+    finally:
+        venv.close()
+
+
+def test_action_is_in_the_task_frame_and_observations_follow_the_assembly():
+    """The same actions on a rotated and moved assembly give the same task-frame motion and the same F/T."""
+    rotation = rotvec_to_matrix([0.4, -0.3, 1.2])
+    from rd2_envs.spatial import matrix_to_quat
+
+    placed = {"target_position": (0.3, -0.2, 0.5), "target_orientation": tuple(matrix_to_quat(rotation))}
+    plain, moved = AssemblyEnv(task="peg_in_hole"), AssemblyEnv(task="peg_in_hole", **placed)
+    try:
+        options = {"linear_offset": [0.001, -0.0005, 0.0], "angular_offset": [0.0, 0.0, 0.01]}
+        plain.reset(seed=0, options=options)
+        moved.reset(seed=0, options=options)
+        for action in [np.array([1.0, 0, 0, 0, 0, 0])] * 3 + [DOWN] * 40:
+            obs_a, _, done_a, _, _ = plain.step(action)
+            obs_b, _, done_b, _, _ = moved.step(action)
+            np.testing.assert_allclose(plain.piece_pose_task()[0], moved.piece_pose_task()[0], atol=2e-4)
+            np.testing.assert_allclose(obs_a, obs_b, atol=0.08)
+            if done_a or done_b:
+                break
+        assert done_a and done_b
+        p_world, _ = moved.mount.piece_pose()
+        p_task, _ = moved.piece_pose_task()
+        np.testing.assert_allclose(p_world, np.array(placed["target_position"]) + rotation @ p_task, atol=1e-9)
+    finally:
+        plain.close()
+        moved.close()
+
+
+def test_info_has_the_raw_wrench_behind_the_observation(env):
+    env.reset(seed=0)
+    for _ in range(60):
+        obs, _, terminated, truncated, info = env.step(DOWN)
+        if terminated or truncated:
+            break
+    scale = np.array([FORCE_SCALE] * 3 + [TORQUE_SCALE] * 3)
+    np.testing.assert_allclose(obs, np.clip(info["wrench"] / scale, -10, 10), rtol=1e-5, atol=1e-6)
+    assert {"is_success", "distance", "position_error_mm", "orientation_error_deg", "wrench"} <= set(info)
+
+
+def test_randomisation_options_change_what_they_should():
+    clean = AssemblyEnv(task="lap_joint", level=2)
+    noisy = AssemblyEnv(task="lap_joint", level=2, ft_noise=0.2, ft_bias=0.1, friction_noise=0.2)
+    try:
+        obs_clean, _ = clean.reset(seed=1)
+        obs_noisy, _ = noisy.reset(seed=1)
+        assert np.abs(obs_clean).max() == 0.0 and np.abs(obs_noisy).max() > 0.0  # the bias shows at rest
+        frictions = set()
+        for seed in range(4):
+            noisy.reset(seed=seed)
+            frictions.add(round(noisy.friction, 6))
+            link_friction = noisy.client.getDynamicsInfo(noisy.tool.body, 1)[1]
+            assert link_friction == pytest.approx(noisy.friction)
+        assert len(frictions) == 4 and clean.friction == clean.task.friction
+    finally:
+        clean.close()
+        noisy.close()
+
+
+def test_rgb_array_rendering_works_headless():
+    env = AssemblyEnv(task="peg_in_hole", render_mode="rgb_array", image_size=(96, 64))
+    try:
+        env.reset(seed=0)
+        frame = env.render()
+        assert frame.shape == (64, 96, 3) and frame.dtype == np.uint8
+        assert frame.std() > 5.0, "the frame must show the scene, not a blank image"
+    finally:
+        env.close()
+
+
+def test_simulation_blow_up_truncates_with_sim_error(env):
+    env.reset(seed=0)
+    # teleport the tool far away: what a solver explosion looks like to the env
+    env.client.resetBasePositionAndOrientation(env.tool.body, [0.0, 0.0, 3.0], [0.0, 0.0, 0.0, 1.0])
+    obs, reward, terminated, truncated, info = env.step(DOWN)
+    assert truncated and not terminated and "sim_error" in info
+    assert np.isfinite(obs).all() and np.isfinite(reward)
+    with pytest.raises(RuntimeError):
+        env.step(DOWN)
+
+
+def test_a_thousand_resets_and_many_envs_leak_nothing():
+    import resource
+
+    import pybullet
+
+    env = AssemblyEnv(task="peg_in_hole", level=5)
+    try:
+        bodies = env.client.getNumBodies()
+        env.reset(seed=0)
+        rss_before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+        for seed in range(1000):
+            env.reset(seed=seed)
+        rss_growth_mb = (resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - rss_before) / 1024
+        assert env.client.getNumBodies() == bodies
+        assert rss_growth_mb < 20
+    finally:
+        env.close()
+    ids = []
+    for _ in range(10):
+        e = AssemblyEnv(task="lap_joint")
+        ids.append(e.client._client)
+        e.close()
+        e.close()  # idempotent
+    assert not any(pybullet.isConnected(physicsClientId=i) for i in ids)
