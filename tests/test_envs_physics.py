@@ -1,0 +1,164 @@
+"""Physics of the robotless envs: the F/T reading against known loads, the taper, and a clean 0 mm insertion."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rd2_envs.assembly_env import AssemblyEnv
+from rd2_envs.scripted import ScriptedController, run_episode
+from rd2_envs.spatial import matrix_to_quat, rotvec_to_matrix
+
+DOWN = np.array([0.0, 0.0, -1.0, 0.0, 0.0, 0.0])
+HOLD = np.zeros(6)
+
+
+@pytest.mark.parametrize("task", ["lap_joint", "peg_in_hole"])
+@pytest.mark.parametrize("rotvec", [(0, 0, 0), (0.6, 0, 0), (0, -1.2, 0.4), (np.pi, 0, 0), (0.3, 2.0, -1.0)])
+def test_gravity_only_reading_is_zero_at_rest_in_any_orientation(task, rotvec):
+    """The payload's weight is compensated whichever way the tool points (here: the whole assembly rotated)."""
+    q = matrix_to_quat(rotvec_to_matrix(rotvec))
+    env = AssemblyEnv(task=task, target_orientation=tuple(q))
+    try:
+        env.reset(seed=0, options={"linear_offset": [0, 0, 0.05], "angular_offset": [0, 0, 0]})  # well clear
+        env.step(HOLD)  # let the drive settle
+        for _ in range(5):
+            _, _, _, _, info = env.step(HOLD)
+        np.testing.assert_allclose(info["wrench"][:3], 0.0, atol=0.05)
+        np.testing.assert_allclose(info["wrench"][3:], 0.0, atol=0.005)
+        np.testing.assert_allclose(
+            env.piece_pose_task()[0][2] - env.task.goal_position[2], env.task.approach_height + 0.05, atol=1e-4
+        )
+    finally:
+        env.close()
+
+
+def test_pressing_down_on_a_surface_reads_the_contact_force():
+    """The lap member lands on the fixed member's top (x offset beyond the clearance) and is pushed down."""
+    env = AssemblyEnv(task="lap_joint")
+    try:
+        env.reset(seed=0, options={"linear_offset": [0.006, 0, 0], "angular_offset": [0, 0, 0]})
+        readings = []
+        for _ in range(40):
+            _, _, _, _, info = env.step(DOWN)
+            readings.append(info["wrench"])
+        contacts = env.client.getContactPoints(env.tool.body, env.fixture)
+        normal = sum(c[9] for c in contacts)
+        wrench = info["wrench"]
+        assert contacts and wrench[2] > 0, "the surface pushes the piece up: +z in the sensor frame"
+        assert wrench[2] == pytest.approx(normal, rel=0.02)
+        # blocked at full speed: stiffness * max_lead + damping * speed, about 60 N for this tool
+        m = env.mount
+        bound = m.effective_stiffness[2] * m.max_lead[2] + 2 * m.inertia[2, 2] * m.frequencies[2] * 0.02
+        assert wrench[2] == pytest.approx(bound, rel=0.05)
+        # sideways only friction (the off-centre load tilts the tool a little against the edge)
+        assert np.linalg.norm(wrench[:2]) <= env.friction * wrench[2]
+        # the contact is on the +x side of the sensor axis: a force up at +x turns about -y
+        assert wrench[4] < -0.05 * wrench[2] * 0.006
+        # steady: no jitter once blocked
+        assert np.ptp(np.array(readings[-10:])[:, 2]) < 0.01 * wrench[2]
+    finally:
+        env.close()
+
+
+@pytest.mark.parametrize("offset_mm", [(1.5, 0.0), (0.0, -2.0), (1.8, 1.8), (-2.5, 0.5)])
+def test_the_taper_guides_an_offset_peg_in_under_pure_downward_motion(offset_mm):
+    env = AssemblyEnv(task="peg_in_hole")
+    try:
+        env.reset(
+            seed=0, options={"linear_offset": [offset_mm[0] * 1e-3, offset_mm[1] * 1e-3, 0], "angular_offset": [0, 0, 0]}
+        )
+        for _ in range(env.max_episode_steps):
+            _, _, terminated, truncated, info = env.step(DOWN)
+            if terminated or truncated:
+                break
+        assert terminated and info["is_success"]
+        p, _ = env.piece_pose_task()
+        assert np.abs(p[:2]).max() < 1e-4, "at 0 mm clearance an inserted peg is centred"
+    finally:
+        env.close()
+
+
+def test_beyond_the_taper_pure_downward_motion_is_blocked():
+    env = AssemblyEnv(task="peg_in_hole")
+    try:
+        env.reset(seed=0, options={"linear_offset": [0.005, 0, 0], "angular_offset": [0, 0, 0]})
+        for _ in range(60):
+            _, _, terminated, truncated, _ = env.step(DOWN)
+        assert not terminated and not truncated
+        assert env.piece_pose_task()[0][2] > env.task.goal_position[2] + 0.019, "the tip rests on the wall top"
+    finally:
+        env.close()
+
+
+def _drive(env, velocity, control_steps):
+    """Run the mount directly (past the env's success termination), yield after every control step."""
+    from rd2_envs.assembly_env import PHYSICS_DT, SUBSTEPS
+
+    for _ in range(control_steps):
+        env.mount.command(env._task_R @ np.asarray(velocity, dtype=float), np.zeros(3))
+        for _ in range(SUBSTEPS):
+            env.mount.substep(PHYSICS_DT)
+            env.client.stepSimulation()
+            env.mount.sense()
+        yield env.mount.wrench()
+
+
+def test_zero_clearance_insertion_does_not_jitter_tunnel_or_explode():
+    """Offset and yawed peg into the 0 mm hole, then pressing on the floor: monotone, shallow, bounded, steady."""
+    env = AssemblyEnv(task="peg_in_hole")
+    try:
+        env.reset(seed=0, options={"linear_offset": [0.001, 0.0, 0.0], "angular_offset": [0, 0, 0.01]})
+        heights, forces, depths = [], [], []
+        for wrench in _drive(env, [0, 0, -0.02], 120):
+            heights.append(env.piece_pose_task()[0][2])
+            forces.append(wrench)
+            depths.append(min((c[8] for c in env.client.getContactPoints(env.tool.body, env.fixture)), default=0.0))
+        heights = np.array(heights)
+        goal_z = env.task.goal_position[2]
+        assert (np.diff(heights) < 5e-5).all(), "never moves up by more than 0.05 mm (no jitter)"
+        assert heights[-1] == pytest.approx(goal_z, abs=2e-4), "rests on the floor, not through it"
+        assert np.ptp(heights[-40:]) < 1e-4
+        assert min(depths) > -3e-4, f"penetration {min(depths) * 1e3:.2f} mm"
+        assert np.abs(np.array(forces)).max() < 100.0
+        assert 40.0 < forces[-1][2] < 80.0, "presses on the floor with the drive's bounded force"
+    finally:
+        env.close()
+
+
+def test_drive_is_stable_for_a_tilted_light_tool():
+    """Regression: a combined tilt on the light Panda-hand tool once excited a growing tilt-translation mode."""
+    env = AssemblyEnv(task="peg_in_hole")
+    try:
+        env.reset(seed=0, options={"linear_offset": [0, 0, 0.03], "angular_offset": [0.03, -0.03, 0.05]})
+        for action in [DOWN] * 20 + [np.array([0.5, -0.5, 0.0, 1.0, -1.0, 1.0])] * 20:
+            _, _, _, _, info = env.step(action)
+            assert np.abs(info["wrench"][:3]).max() < 3.0 and "sim_error" not in info
+    finally:
+        env.close()
+
+
+def test_spatial_inertia_of_the_tool():
+    env = AssemblyEnv(task="lap_joint")
+    try:
+        M = env.mount.inertia
+        assert M[0, 0] == pytest.approx(env.tool.total_mass)
+        np.testing.assert_allclose(M, M.T, atol=1e-12)
+        assert np.linalg.eigvalsh(M).min() > 0
+        # the centre of mass is above the piece centre: m * c_z appears in the coupling blocks
+        c = env.mount._base_p_com - env.mount._base_p_piece
+        assert M[4, 0] == pytest.approx(env.tool.total_mass * c[2])
+    finally:
+        env.close()
+
+
+@pytest.mark.parametrize("task", ["lap_joint", "peg_in_hole"])
+def test_scripted_controller_solves_level_1(task):
+    env = AssemblyEnv(task=task, level=1)
+    try:
+        controller = ScriptedController.for_env(env)
+        results = [run_episode(env, controller, seed=seed) for seed in range(6)]
+        assert sum(r["is_success"] for r in results) >= 5
+        assert not any("sim_error" in r for r in results)
+    finally:
+        env.close()
