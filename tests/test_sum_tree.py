@@ -33,7 +33,7 @@ def test_totals_and_leaves_match_brute_force(capacity, updates, batch):
         assert tree.total == pytest.approx(reference.sum(), rel=1e-9, abs=1e-9)
         np.testing.assert_allclose(tree.leaves(), reference)
         # every internal node is the sum of its children
-        inner = np.arange(1, capacity)
+        inner = np.arange(1, len(tree.nodes) // 2)
         np.testing.assert_allclose(tree.nodes[inner], tree.nodes[2 * inner] + tree.nodes[2 * inner + 1])
 
 
@@ -51,9 +51,8 @@ def test_prefix_search_returns_a_leaf_whose_interval_holds_the_value(priorities,
     values = np.array(fractions) * tree.total
     found = tree.find_prefix_sum(values)
     assert np.all(priorities[found] > 0), "a zero-priority leaf was returned"
-    if len(priorities) & (len(priorities) - 1) == 0:  # power of two: leaf order is slot order
-        expected = [brute_force_prefix(priorities, v) for v in values]
-        assert list(found) == expected
+    expected = [brute_force_prefix(priorities, v) for v in values]
+    assert list(found) == expected
 
 
 def chi_square_critical(df: int, z: float = 3.09) -> float:

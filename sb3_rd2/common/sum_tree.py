@@ -1,10 +1,9 @@
 """A vectorised sum tree: priorities, their total and sampling proportional to them in O(log n) per item.
 
-The tree lives in one flat array of ``2 * capacity`` nodes: leaf ``i`` is node ``capacity + i`` and node ``k``
-holds ``node[2k] + node[2k + 1]``, so node 1 is the total. Any capacity works (no padding to a power of two):
-leaves then sit at two depths, which changes the order in which a prefix sum visits them but not the
-probability of each leaf, and that is all sampling needs. Every operation takes arrays of indices or values
-and walks the tree one level at a time for the whole batch, so a batch costs ``log2(capacity)`` numpy calls.
+The tree lives in one flat array: the leaves are padded to a power of two ``2^d`` (padding leaves stay zero),
+leaf ``i`` is node ``2^d + i`` and node ``k`` holds ``node[2k] + node[2k + 1]``, so node 1 is the total and every
+leaf is at depth ``d``. Every operation takes arrays of indices or values and walks the tree one level at a
+time for the whole batch, so a batch costs ``d`` numpy passes, not ``d`` Python steps per item.
 """
 
 from __future__ import annotations
@@ -24,9 +23,10 @@ class SumTree:
         if capacity < 1:
             raise ValueError(f"capacity must be >= 1, got {capacity}")
         self.capacity = int(capacity)
-        self.nodes = np.zeros(2 * self.capacity, dtype=dtype)
-        #: depth of the deepest leaf (node 1 is at depth 0)
-        self.depth = int(np.floor(np.log2(2 * self.capacity - 1)))
+        #: depth of the leaves (node 1, the root, is at depth 0)
+        self.depth = int(np.ceil(np.log2(self.capacity))) if self.capacity > 1 else 0
+        self._first_leaf = 1 << self.depth
+        self.nodes = np.zeros(2 * self._first_leaf, dtype=dtype)
 
     @property
     def total(self) -> float:
@@ -35,11 +35,11 @@ class SumTree:
 
     def __getitem__(self, indices: np.ndarray | int) -> np.ndarray:
         """Priorities of the given leaves."""
-        return self.nodes[self.capacity + np.asarray(indices)]
+        return self.nodes[self._first_leaf + np.asarray(indices)]
 
     def leaves(self) -> np.ndarray:
         """A view of all leaf priorities, in slot order."""
-        return self.nodes[self.capacity :]
+        return self.nodes[self._first_leaf : self._first_leaf + self.capacity]
 
     def update(self, indices: np.ndarray | int, priorities: np.ndarray | float) -> None:
         """Set the priorities of some leaves and refresh their ancestors.
@@ -55,16 +55,14 @@ class SumTree:
             raise IndexError(f"leaf indices must be in [0, {self.capacity}), got {indices.min()}..{indices.max()}")
         if np.any(priorities < 0) or not np.all(np.isfinite(priorities)):
             raise ValueError("priorities must be finite and >= 0")
-        nodes = self.capacity + indices
-        # Keep the last value per leaf deterministically (numpy does not specify it for repeated fancy indices).
-        _, last = np.unique(nodes[::-1], return_index=True)
-        keep = nodes.size - 1 - last
-        self.nodes[nodes[keep]] = priorities[keep]
-        # Climb one level per pass for the whole batch. Leaves sit at two depths, so a node can be refreshed more
-        # than once (and the root is refreshed again once reached); its last refresh follows the last change of
-        # its children. Repeated parents get the same value, so no deduplication is needed.
+        # Sorted unique leaves, each with the last value given for it (numpy leaves repeated fancy-index
+        # assignment unspecified).
+        nodes, last = np.unique(self._first_leaf + indices[::-1], return_index=True)
+        self.nodes[nodes] = priorities[::-1][last]
         for _ in range(self.depth):
-            nodes = np.maximum(nodes // 2, 1)
+            # parents of sorted nodes are sorted: dropping repeats is one comparison, no sort
+            nodes = nodes // 2
+            nodes = nodes[np.concatenate(([True], nodes[1:] != nodes[:-1]))]
             self.nodes[nodes] = self.nodes[2 * nodes] + self.nodes[2 * nodes + 1]
 
     def find_prefix_sum(self, values: np.ndarray) -> np.ndarray:
@@ -78,18 +76,13 @@ class SumTree:
         """
         values = np.array(values, dtype=np.float64, copy=True).reshape(-1)
         node = np.ones(values.shape, dtype=np.int64)
-        while True:
-            inner = node < self.capacity
-            if not inner.any():
-                break
-            parent = node[inner]
-            left_sum = self.nodes[2 * parent]
-            right_sum = self.nodes[2 * parent + 1]
-            value = values[inner]
-            go_right = ((value >= left_sum) & (right_sum > 0)) | (left_sum <= 0)
-            values[inner] = np.where(go_right, value - left_sum, value)
-            node[inner] = 2 * parent + go_right
-        return node - self.capacity
+        for _ in range(self.depth):
+            left_sum = self.nodes[2 * node]
+            right_sum = self.nodes[2 * node + 1]
+            go_right = ((values >= left_sum) & (right_sum > 0)) | (left_sum <= 0)
+            values = np.where(go_right, values - left_sum, values)
+            node = 2 * node + go_right
+        return node - self._first_leaf
 
     def sample(self, batch_size: int, rng: np.random.Generator | None = None) -> np.ndarray:
         """Draw ``batch_size`` leaf indices independently, each with probability ``priority / total``.
