@@ -112,3 +112,17 @@ def test_two_seed_comparison_end_to_end_and_resume(tmp_path, config_dir, capsys)
     assert main(argv) == 0
     assert [path.stat().st_mtime_ns for path in models] == mtimes
     assert (out / "summary.md").read_text() == table
+
+
+@pytest.mark.slow
+def test_scripted_controller_is_evaluated_not_trained(tmp_path):
+    from sb3_rd2.compare import compare
+
+    result = compare("rd2_envs/LapJoint-L1-v0", ["scripted"], seeds=1, timesteps=1000, out_dir=tmp_path, jobs=1)
+    with result["csv"].open() as file:
+        rows = list(csv.DictReader(file))
+    assert [int(float(row["timesteps"])) for row in rows] == [0, 1000]  # a flat line over the budget
+    assert rows[0]["success_rate"] == rows[1]["success_rate"] and int(float(rows[0]["n_episodes"])) == 20
+    assert 0.0 <= float(rows[0]["success_rate"]) <= 1.0
+    assert "| scripted | 1 | 1000 |" in result["markdown"] and "n/a" not in result["markdown"]
+    assert not list(tmp_path.glob("scripted/seed_0/*.zip"))
