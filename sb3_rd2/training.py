@@ -24,7 +24,6 @@ import csv
 import dataclasses
 import difflib
 import importlib
-import importlib.util
 import inspect
 import io
 import json
@@ -462,8 +461,10 @@ def append_evaluation(path: Path, row: dict[str, float]) -> None:
 
 
 def tensorboard_available() -> bool:
-    """SB3 writes TensorBoard logs only when the ``tensorboard`` package is installed."""
-    return importlib.util.find_spec("tensorboard") is not None
+    """Whether SB3's logger can write TensorBoard logs (it looked for ``tensorboard`` when it was imported)."""
+    from stable_baselines3.common import logger
+
+    return logger.SummaryWriter is not None
 
 
 def is_finished(run_dir: str | Path) -> bool:
