@@ -248,7 +248,7 @@ def plot_curves(rows: Sequence[dict[str, Any]], path: Path, title: str) -> None:
     import matplotlib.pyplot as plt
 
     metrics = [("mean_return", "mean evaluation return"), ("success_rate", "evaluation success rate")]
-    figure, axes = plt.subplots(1, 2, figsize=(12, 4.5))
+    figure, axes = plt.subplots(1, 2, figsize=(12, 4.5), sharex=True)
     for axis, (metric, label) in zip(axes, metrics, strict=True):
         for algo, points in band(rows, metric).items():
             steps, mean, low, high = (list(column) for column in zip(*points, strict=True))
