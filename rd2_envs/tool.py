@@ -163,7 +163,13 @@ class Tool:
         Called every physics substep, so the weight is computed with plain floats (equal to
         :meth:`gravity_wrench`, which is the readable version).
         """
-        reaction = self._joint_state(self.body, self.sensor_joint)[2]
+        return self.wrench_from_reaction(self._joint_state(self.body, self.sensor_joint)[2])
+
+    def wrench_from_reaction(self, reaction: Any) -> FloatArray:
+        """:meth:`read_wrench` for a given raw joint reading (6,), e.g. the mean over a control step's substeps.
+
+        The weight is compensated with the tool's current orientation.
+        """
         x, y, z, w = self._base_pose(self.body)[1]
         # gravity (0, 0, -g) in the sensor frame is -g times the third row of R_world_sensor
         mg = -self.payload_mass * 9.81
@@ -171,7 +177,7 @@ class Tool:
         cx, cy, cz = self._com
         weight = (fx, fy, fz, cy * fz - cz * fy, cz * fx - cx * fz, cx * fy - cy * fx)
         # equilibrium of the payload: reaction + weight + external = 0
-        return self._X_reading @ reaction - np.array(weight)
+        return self._X_reading @ np.asarray(reaction, dtype=np.float64) - np.array(weight)
 
 
 def _shape_ids(client: Any, part: PartSpec) -> tuple[int, int]:

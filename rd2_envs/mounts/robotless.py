@@ -145,6 +145,7 @@ class RobotlessMount(Mount):
         self._w = np.zeros(3)
         self._base_p_piece = np.zeros(3)  # piece centre in the base's inertial frame (constant)
         self._base_p_com = np.zeros(3)  # tool centre of mass in the base's inertial frame (constant)
+        self._reactions: list[tuple[float, ...]] = []  # raw sensor joint readings of this control step
         self.inertia = np.eye(6)  # spatial inertia at the piece centre, base frame
         self.frequencies = np.zeros(6)
 
@@ -162,17 +163,19 @@ class RobotlessMount(Mount):
         # per-axis natural frequencies giving the requested stiffness on the inertia's diagonal, capped for stability
         k = np.concatenate([self.stiffness, self.angular_stiffness])
         self.frequencies = np.minimum(np.sqrt(k / np.diag(self.inertia)), self.max_frequency)
-        self._M = tuple(tuple(float(x) for x in row) for row in self.inertia)
-        self._kp = tuple(float(x) for x in self.frequencies**2)
-        self._kd = tuple(float(x) for x in 2.0 * self.damping_ratio * self.frequencies)
+        # wrench = M (kp * err - kd * vel) as one 6 x 12 matrix on (err, vel)
+        kp, kd = self.frequencies**2, 2.0 * self.damping_ratio * self.frequencies
+        self._gain = np.hstack([self.inertia * kp, -self.inertia * kd])
         self._lead = tuple(float(x) for x in self.max_lead)
         # bound once: BulletClient builds a new partial on every attribute access
         cid = {"physicsClientId": client._client}
         self._body = tool.body
+        self._sensor_joint = tool.sensor_joint
         self._get_pose = functools.partial(pybullet.getBasePositionAndOrientation, **cid)
         self._get_vel = functools.partial(pybullet.getBaseVelocity, **cid)
         self._apply_force = functools.partial(pybullet.applyExternalForce, **cid)
         self._apply_torque = functools.partial(pybullet.applyExternalTorque, **cid)
+        self._joint_state = functools.partial(pybullet.getJointState, **cid)
         self._world_frame = pybullet.WORLD_FRAME
         self.reset(piece_pose)
 
@@ -282,10 +285,7 @@ class RobotlessMount(Mount):
             r01 * wx + r11 * wy + r21 * wz,
             r02 * wx + r12 * wy + r22 * wz,
         )
-        kp, kd = self._kp, self._kd
-        acc = [kp[i] * err[i] - kd[i] * vel[i] for i in range(6)]
-        wrench = [sum(row[j] * acc[j] for j in range(6)) for row in self._M]
-        fbx, fby, fbz, tbx, tby, tbz = wrench
+        fbx, fby, fbz, tbx, tby, tbz = self._gain.dot(err + vel).tolist()
         # back to world: force at the piece centre, torque about it
         fx, fy, fz = r00 * fbx + r01 * fby + r02 * fbz, r10 * fbx + r11 * fby + r12 * fbz, r20 * fbx + r21 * fby + r22 * fbz
         tqx = r00 * tbx + r01 * tby + r02 * tbz
@@ -300,6 +300,28 @@ class RobotlessMount(Mount):
         tqz += lx * fy - ly * fx - (mx * gy - my * gx)
         self._apply_force(self._body, -1, (fx - gx, fy - gy, fz - gz), (px, py, pz), self._world_frame)
         self._apply_torque(self._body, -1, (tqx, tqy, tqz), self._world_frame)
+
+    def sense(self) -> None:
+        """Keep the raw joint reading of this substep; :meth:`wrench` averages and compensates once per step.
+
+        Equal to the base class's per-sample compensation up to the change of the tool's orientation within one
+        control step (at most 0.2 degrees, i.e. under 0.2 N of the weight), at a fraction of the cost.
+        """
+        self._reactions.append(self._joint_state(self._body, self._sensor_joint)[2])
+
+    def wrench(self) -> FloatArray:
+        """Mean wrench over this control step's substeps (see :meth:`Mount.wrench`)."""
+        if not self._reactions:
+            return super().wrench()
+        assert self.tool is not None
+        mean = np.mean(self._reactions, axis=0)
+        self._reactions = []
+        return self.tool.wrench_from_reaction(mean)
+
+    def clear_samples(self) -> None:
+        """Drop the accumulated sensor samples (at reset)."""
+        super().clear_samples()
+        self._reactions = []
 
     def piece_pose(self) -> Pose:
         """Pose of the piece centre from the base pose (the piece is rigidly fixed to the base)."""
