@@ -5,6 +5,14 @@ in processes) each carry their own LSTM state and their own exploration scale. T
 windows that never cross an episode boundary and replayed by priority; the learner unrolls each window from a
 zero LSTM state, fits the critic to n-step targets of the target networks with importance weights, improves the
 actor through the critic, and writes the new priorities back.
+
+CPU regime. One gradient step on 32 windows of 16 (+5 look-ahead) costs about 100 ms on one core with Table I's
+256-unit networks and about 11 ms with 64 units (``benchmarks/bench_rd2_learner.py``). The defaults keep the
+paper's networks; for learning in minutes on a laptop or a 2-core CI machine use
+``policy_kwargs=dict(net_arch=[64], lstm_hidden_size=64, head_net_arch=[64])`` with the default
+``train_freq=4`` (steps per env) and ``gradient_steps=1``, one gradient step per 4 steps of each actor:
+PendulumNoVel-v1 then
+reaches a mean return of about -200 within 10 000 to 30 000 steps (``benchmarks/pendulum_novel.py``).
 """
 
 from __future__ import annotations
@@ -89,7 +97,7 @@ class RD2(OffPolicyAlgorithm):
         batch_size: int = 32,
         tau: float = 0.005,
         gamma: float = 0.99,
-        train_freq: int | tuple[int, str] = 8,
+        train_freq: int | tuple[int, str] = 4,
         gradient_steps: int = 1,
         action_noise: ActionNoise | None = None,
         replay_buffer_class: type[ReplayBuffer] | None = None,
