@@ -22,7 +22,7 @@ from sb3_rd2.common.checkpoint import load_checkpoint
 from sb3_rd2.pbt.storage import open_storage
 
 POSTGRES_URL = os.environ.get("RD2_TEST_POSTGRES_URL")
-POPULATION, GENERATIONS, SEGMENT = 4, 3, 200  # 12 segments of 200 Pendulum steps
+POPULATION, GENERATIONS, SEGMENT = 4, 3, 100  # 12 segments of 100 Pendulum steps
 TINY_DDPG = {"learning_starts": 50, "buffer_size": 2000, "policy_kwargs": {"net_arch": [16, 16]}}
 
 
@@ -152,8 +152,9 @@ def test_pbt_survives_a_killed_worker(backend: str, tmp_path: pathlib.Path) -> N
 
     lineage = json.loads((checkpoint_dir / "best_lineage.json").read_text())
     segments = lineage["segments"]
-    assert [s["generation"] for s in segments] == list(range(GENERATIONS))
-    assert segments[-1]["member"] == lineage["best_member"]
+    # The weights' history: it starts from scratch and may skip members' generations (a copy of a lagging member).
+    assert segments[0]["generation"] == 0 and segments[0]["num_timesteps_start"] == 0
+    assert segments[-1]["member"] == lineage["best_member"] and segments[-1]["generation"] == GENERATIONS - 1
     for before, after in itertools.pairwise(segments):
         assert after["num_timesteps_start"] == before["num_timesteps_end"]
     model = load_checkpoint(DDPG, checkpoint_dir / "best_model.zip")

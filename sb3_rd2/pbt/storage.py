@@ -29,6 +29,10 @@ except ImportError:  # pragma: no cover - older Optuna
     _CALLBACK_ARGUMENT = "failed_trial_callback"
 
 
+#: What a lost race to create the tables of a new database looks like (SQLite, PostgreSQL).
+_CREATION_RACE = ("already exists", "UNIQUE constraint failed", "duplicate key", "database is locked")
+
+
 def _engine_kwargs(url: str) -> dict[str, Any]:
     if url.startswith("sqlite"):
         # Several workers and their heartbeat threads write to one file: wait for the lock instead of failing.
@@ -80,8 +84,8 @@ def open_storage(
                     heartbeat_kwargs[_CALLBACK_ARGUMENT] = _RetryCallback(max_retry=max_retry)
                 return RDBStorage(_with_installed_driver(url), engine_kwargs=_engine_kwargs(url), **heartbeat_kwargs)
         except Exception as error:  # SQLAlchemy, driver and OS errors all mean the same here
-            # Two processes creating the tables of a new database at once: the loser sees "already exists".
-            if "already exists" in str(error) and attempt < 2:
+            # Two processes creating the tables of a new database at once: the loser's CREATE or INSERT fails.
+            if any(text in str(error) for text in _CREATION_RACE) and attempt < 2:
                 time.sleep(0.5)
                 continue
             raise ValueError(f"cannot open the storage {url!r}: {type(error).__name__}: {error}") from error

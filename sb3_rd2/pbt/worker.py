@@ -186,7 +186,9 @@ def train_segment(config: PBTConfig, trial_number: int, attrs: Mapping[str, Any]
             fixed = {**SPACE_DEFAULTS.get(config.space_name, {}), **dict(config.algo_kwargs)}
             model = algo_class(policy, env, seed=seed, device=config.device, verbose=0, **fixed, **kwargs)
         start = model.num_timesteps
+        learn_started = time.perf_counter()
         model.learn(steps, reset_num_timesteps=False)
+        learn_seconds = time.perf_counter() - learn_started
         stem = pathlib.Path(config.checkpoint_dir) / f"member_{member:02d}" / f"trial_{trial_number:05d}"
         buffer_path = None
         if isinstance(model, OffPolicyAlgorithm) and model.replay_buffer is not None:
@@ -207,6 +209,7 @@ def train_segment(config: PBTConfig, trial_number: int, attrs: Mapping[str, Any]
         "mean_return": float(evaluation["mean_return"]),
         "success_rate": None if math.isnan(success) else float(success),
         "replay_buffer_kept": buffer_kept,
+        "learn_seconds": learn_seconds,
     }
 
 
