@@ -39,7 +39,8 @@ PendulumNoVel-v1:
   buffer_size: 200000           # holds the whole run
   train_freq: 1                 # as RD2
   n_step: 3                     # as RD2
-  policy_kwargs: "dict(net_arch=[400, 300])"  # rl-zoo's tuned Pendulum-v1 DDPG network
+  policy_kwargs: "dict(net_arch=[64, 64])"  # as on the assembly tasks: RD2's width with the LSTM replaced by FC
+                                #   (rl-zoo's DDPG uses [400, 300], about 20x the compute per gradient step)
 
 default:
   n_timesteps: !!float 1e5

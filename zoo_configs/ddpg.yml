@@ -39,7 +39,8 @@ PendulumNoVel-v1:
   noise_std: 0.1
   learning_rate: !!float 1e-3   # rl-zoo's tuned value
   train_freq: 4                 # one gradient step per 4 transitions, as RD2 and Ape-X DDPG (rl-zoo: 1, 4x the compute)
-  policy_kwargs: "dict(net_arch=[400, 300])"  # rl-zoo's tuned value
+  policy_kwargs: "dict(net_arch=[64, 64])"  # as Ape-X DDPG: RD2's width with the LSTM replaced by FC
+                                #   (rl-zoo's tuned [400, 300] costs about 20x the compute per gradient step)
 
 # Any other id: SB3's defaults with rl-zoo's usual exploration.
 default:
