@@ -29,6 +29,7 @@ def small_rd2(env, **kwargs):
     return RD2("LSTMPolicy", env, **settings)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("vec_env_cls", [DummyVecEnv, SubprocVecEnv])
 @pytest.mark.parametrize("n_envs", [1, 2])
 def test_run(vec_env_cls, n_envs):

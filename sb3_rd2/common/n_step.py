@@ -62,20 +62,27 @@ def n_step_returns(
     terminations = np.asarray(terminations, dtype=bool)
     batch, length = rewards.shape
     starts = length if starts is None else starts
-    positions = np.arange(starts)
+    # Step k of every start is the column slice [k, k + starts): pad the row so that it always exists; padding
+    # counts as "not stored" and closes the sum where the row ends.
+    padding = max(0, starts + n_step - 1 - length)
+    stored = np.ones((batch, length + padding), dtype=bool)
+    if padding:
+        stored[:, length:] = False
+        rewards, episode_ends, terminations = (
+            np.concatenate([array, np.zeros((batch, padding), dtype=array.dtype)], axis=1)
+            for array in (rewards, episode_ends, terminations)
+        )
 
     returns = np.zeros((batch, starts), dtype=np.float32)
     n_steps = np.zeros((batch, starts), dtype=np.int64)
     terminated = np.zeros((batch, starts), dtype=bool)
     open_ = np.ones((batch, starts), dtype=bool)  # still summing for this start
     for k in range(n_step):
-        index = positions + k
-        in_row = index < length
-        index = np.minimum(index, length - 1)
-        open_ &= in_row[None, :]
-        returns += np.where(open_, gamma**k * rewards[:, index], 0.0).astype(np.float32)
+        step = slice(k, k + starts)
+        open_ &= stored[:, step]
+        returns += np.float32(gamma**k) * rewards[:, step] * open_
         n_steps += open_
-        terminated |= open_ & terminations[:, index]
-        open_ &= ~episode_ends[:, index]
+        terminated |= open_ & terminations[:, step]
+        open_ &= ~episode_ends[:, step]
     discounts = np.where(terminated, 0.0, gamma**n_steps).astype(np.float32)
-    return NStepReturns(returns, discounts, positions[None, :] + n_steps, n_steps)
+    return NStepReturns(returns, discounts, np.arange(starts)[None, :] + n_steps, n_steps)
