@@ -4,9 +4,12 @@ It reads only what a learned policy reads, the 6-D scaled F/T observation (plus 
 a classical baseline for the same problem and proves that each level is physically solvable:
 
 1. **Approach**: move down at full speed until the contact force exceeds ``contact_force``.
-2. **Search** (on the surface): hold ``press_force`` along -z with a force loop, follow an Archimedean spiral
-   sideways (pitch ``spiral_pitch``, less than the capture width of the joint's clearance or taper), comply
-   with sideways forces and with torques about the piece (align with what it touches).
+2. **Search** (on the surface): hold ``press_force`` along -z with a force loop and comply with sideways
+   forces and with torques about the piece (align with what it touches). Where the contact's centre of
+   pressure (from the torques) lies off the piece axis, slide towards the entry, on the side given by
+   ``cop_sign`` (a property of the joint's geometry: a peg touches the surface on the side away from the hole;
+   the lap member's legs touch the fixed member on the side it must move to); where it is centred, follow an
+   Archimedean spiral (pitch ``spiral_pitch``, less than the capture width of the clearance or taper).
 3. **Insert**: once the dead-reckoned depth has dropped ``drop_depth`` below the first contact (the piece
    found the entry), stop the spiral and push with ``insert_force`` while complying sideways and in tilt.
    If it stalls there (pressing with most of ``insert_force`` for ``stall_steps``), it has met the next
@@ -35,6 +38,8 @@ from rd2_envs.assembly_env import CONTROL_HZ, FORCE_SCALE, MAX_LINEAR_SPEED, TOR
 from rd2_envs.spatial import FloatArray
 
 APPROACH, SEARCH, INSERT = "approach", "search", "insert"
+#: which way the entry lies from the centre of pressure, per task (see ``ScriptedController.cop_sign``)
+COP_SIGNS = {"peg_in_hole": (-1.0, -1.0), "lap_joint": (-1.0, 1.0)}
 
 
 @dataclass
@@ -51,6 +56,9 @@ class ScriptedController:
     :param torque_gain: angular speed fraction per Nm of torque about the piece (turns to relieve it).
     :param spiral_pitch: radial growth of the spiral per turn (m).
     :param spiral_speed: speed (m/s) along the spiral.
+    :param cop_sign: per lateral axis, +1 to move towards the centre of pressure, -1 to move away from it.
+    :param cop_min: centre-of-pressure offset (m) from the piece axis that counts as a direction.
+    :param cop_speed: sliding speed (m/s) towards the entry.
     :param drop_depth: dead-reckoned depth below the first contact (m) that means the entry is found.
     :param stall_steps: steps of pressing without progress after which an insertion searches again.
     """
@@ -64,6 +72,9 @@ class ScriptedController:
     torque_gain: float = 0.5
     spiral_pitch: float = 1.5e-3
     spiral_speed: float = 0.012
+    cop_sign: tuple[float, float] = (-1.0, -1.0)
+    cop_min: float = 3e-3
+    cop_speed: float = 0.01
     drop_depth: float = 1.5e-3
     stall_steps: int = 5
     phase: str = field(default=APPROACH, init=False)
@@ -78,6 +89,7 @@ class ScriptedController:
         """A controller configured with the env's tool geometry (``env`` may be wrapped)."""
         tool = env.unwrapped.tool
         x, y, z = (float(v) for v in tool.sensor_T_piece[0])
+        kwargs.setdefault("cop_sign", COP_SIGNS.get(env.unwrapped.task.name, (-1.0, -1.0)))
         return cls(sensor_to_piece=(x, y, z), **kwargs)
 
     def reset(self) -> None:
@@ -104,7 +116,7 @@ class ScriptedController:
             action[:2] = self.lateral_gain * f[:2]
             action[3:] = self.torque_gain * tau
             if self.phase == SEARCH:
-                action[:2] += self._spiral_step()
+                action[:2] += self._search_step(f, tau)
                 if self._z < self._z_contact - self.drop_depth:
                     self.phase, self._stalled = INSERT, 0
             else:
@@ -117,6 +129,18 @@ class ScriptedController:
 
     def _search_from_here(self) -> None:
         self.phase, self._z_contact, self._theta, self._xy = SEARCH, self._z, 0.0, np.zeros(2)
+
+    def _search_step(self, f: FloatArray, tau: FloatArray) -> FloatArray:
+        """Speed fraction (2,): towards the entry if the centre of pressure tells where it is, else the spiral."""
+        if f[2] > self.contact_force:
+            # vertical load f_z at (x, y) about the piece centre: tau_x = y f_z, tau_y = -x f_z
+            cop = np.array([-tau[1], tau[0]]) / f[2]
+            if np.linalg.norm(cop) > self.cop_min:
+                direction = np.asarray(self.cop_sign) * cop / np.linalg.norm(cop)
+                self._theta = 0.0  # restart the spiral where the directed slide ends
+                self._xy = np.zeros(2)
+                return direction * (self.cop_speed / MAX_LINEAR_SPEED)
+        return self._spiral_step()
 
     def _spiral_step(self) -> FloatArray:
         """Speed fraction (2,) that moves the dead-reckoned lateral position along the spiral."""

@@ -25,7 +25,7 @@ PEG_HALF_LENGTH = 0.03
 CHAMFER = 0.002
 HOLE_DEPTH = 0.02
 #: hole walls extend this far from the centre (m): room for the peg to land on the surface at every level
-WALL_HALF = 0.035
+WALL_HALF = 0.05
 #: PyBullet's collision margin around convex hulls (measured in PyBullet 3.2.7)
 HULL_MARGIN = 0.001
 #: steel on steel, lubricated-to-dry range 0.15-0.5
