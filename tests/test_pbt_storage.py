@@ -127,3 +127,26 @@ def test_existing_study_with_other_configuration(tmp_path: pathlib.Path, capsys)
     assert "exists with another configuration (population: stored 3, given 4)" in capsys.readouterr().err
     assert main(["pbt", "worker", "--storage", f"sqlite:///{tmp_path / 'pbt.db'}", "--study", "other"]) == 2
     assert "no study 'other'" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_a_lease_without_a_live_worker_is_requeued(backend: str, tmp_path: pathlib.Path) -> None:
+    """A worker that dies right after leasing (no beat of its own) still loses its segment to the retry."""
+    import time
+
+    from sb3_rd2.pbt.worker import fail_stale_trials
+
+    url = storage_url(backend, tmp_path)
+    storage = open_storage(url, heartbeat_interval=1, grace_period=2, max_retry=1)
+    study = optuna.create_study(study_name=f"stale-{uuid.uuid4().hex}", storage=storage)
+    study.enqueue_trial({"x": 1.0}, user_attrs={"member": 3, "generation": 2})
+    trial_id = study.get_trials()[0]._trial_id
+    assert claim(storage, trial_id)
+    fail_stale_trials(study)
+    assert [trial.state for trial in study.get_trials()] == [TrialState.RUNNING]  # still inside the grace period
+    time.sleep(3.5)
+    fail_stale_trials(study)
+    failed, retry = study.get_trials()
+    assert failed.state == TrialState.FAIL and retry.state == TrialState.WAITING
+    assert retry.user_attrs == {"member": 3, "generation": 2}
+    assert retry.system_attrs["failed_trial"] == failed.number

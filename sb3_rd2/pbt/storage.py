@@ -96,23 +96,26 @@ def claim(storage: RDBStorage, trial_id: int) -> bool:
     """Move a WAITING trial to RUNNING if nobody else did: the lease that keeps two workers off one member.
 
     ``RDBStorage.set_trial_state_values`` reads the state and then writes it, which SQLite does not isolate;
-    a single conditional UPDATE is atomic on every database, and exactly one caller sees one changed row.
+    a single conditional UPDATE is atomic on every database, and exactly one caller sees one changed row. The
+    first heartbeat is written in the same transaction: a RUNNING trial without any heartbeat would never be
+    detected as stale if the worker died right after leasing it.
     """
     from optuna.storages._rdb import models
-    from sqlalchemy import update
+    from sqlalchemy import insert, update
 
-    table = models.TrialModel.__table__
-    statement = (
-        update(table)
-        .where(table.c.trial_id == trial_id, table.c.state == TrialState.WAITING)
-        .values(state=TrialState.RUNNING, datetime_start=datetime.datetime.now(datetime.timezone.utc).replace(tzinfo=None))
+    trials = models.TrialModel.__table__
+    now = datetime.datetime.now(datetime.timezone.utc).replace(tzinfo=None)
+    lease = (
+        update(trials)
+        .where(trials.c.trial_id == trial_id, trials.c.state == TrialState.WAITING)
+        .values(state=TrialState.RUNNING, datetime_start=now)
     )
     with storage.engine.begin() as connection:
-        changed = connection.execute(statement).rowcount
-    if changed == 1 and storage.get_heartbeat_interval() is not None:
-        # The first beat at once: a RUNNING trial without any heartbeat is never detected as stale.
-        storage.record_heartbeat(trial_id)
-    return changed == 1
+        if connection.execute(lease).rowcount != 1:
+            return False
+        if storage.get_heartbeat_interval() is not None:
+            connection.execute(insert(models.TrialHeartbeatModel.__table__).values(trial_id=trial_id))
+    return True
 
 
 @contextlib.contextmanager
