@@ -1,9 +1,10 @@
 """Env stepping speed against raw PyBullet stepping of the same scene with the same substeps, in the same run.
 
 For each task and two situations (free space; pressing on the fixture, the contact-rich case) it times
-``env.step`` and, on the same world in the same state, ``SUBSTEPS`` bare ``stepSimulation`` calls per control
-step. The ratio (env / raw control steps per second) is the env's own overhead: the drive, the F/T sampling,
-the reward. Rounds alternate env and raw timing and the median ratio is reported (the machine is shared).
+``env.step`` and, on the same world restored to the same state, ``SUBSTEPS`` bare ``stepSimulation`` calls per
+control step (with gravity off, so that the undriven tool stays in that state). The ratio (env / raw control
+steps per second) measures the env's own overhead: the drive, the F/T sampling, the reward. Rounds alternate
+env and raw timing and the median ratio is reported (the machine is shared).
 
 Run: ``python benchmarks/bench_envs.py [--steps 300] [--rounds 5]``
 """
@@ -47,13 +48,19 @@ def _time_env(env: AssemblyEnv, state: int, action: np.ndarray, steps: int) -> f
 
 
 def _time_raw(env: AssemblyEnv, state: int, steps: int) -> float:
+    """Bare stepping from the same state. Gravity is switched off so that the undriven tool stays where the env
+    held it (in free space, or in the same contacts), and sleeping is disabled so Bullet cannot skip it."""
     env.client.restoreState(stateId=state)
+    env.client.changeDynamics(env.tool.body, -1, activationState=env.client.ACTIVATION_STATE_DISABLE_SLEEPING)
+    env.client.setGravity(0.0, 0.0, 0.0)
     step = env.client.stepSimulation
     start = time.perf_counter()
     for _ in range(steps):
         for _ in range(SUBSTEPS):
             step()
-    return steps / (time.perf_counter() - start)
+    rate = steps / (time.perf_counter() - start)
+    env.client.setGravity(0.0, 0.0, -9.81)
+    return rate
 
 
 def bench(task: str, situation: str, steps: int, rounds: int) -> tuple[float, float, float]:

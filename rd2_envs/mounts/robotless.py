@@ -108,8 +108,10 @@ class RobotlessMount(Mount):
         (about 10 Nm per degree) in tilt keeps a piece square to a 0 mm hole; 50 Nm/rad about the insertion axis
         lets the hole's walls turn a square peg into line.
     :param damping_ratio: fraction of critical damping of each decoupled mode (1 = no overshoot).
-    :param max_lead: how far (m) the target may run ahead of the piece, per axis: 0.5 mm sideways bounds the
-        sideways push to about 5 N, so a chamfer moves the piece rather than fighting the drive; 2.5 mm along z.
+    :param max_lead: how far (m) the target may run ahead of the piece, per axis: 1 mm sideways bounds the
+        sideways spring to about 10 N, so a chamfer still moves the piece rather than fighting the drive while
+        the drive can slide a piece pressed onto a surface (at 0.5 mm the scripted lap-joint search stalled on
+        the fixed member's edge: 0.35 vs 0.80 success at level 2); 2.5 mm along z (about 50 N).
     :param max_lead_angle: the same bound for the orientation (rad, norm of the rotation-vector error).
     :param max_frequency: cap on each mode's natural frequency (rad/s); ``max_frequency * dt`` must stay below
         about 0.5 for the explicit drive (200 rad/s at 500 Hz is 0.4). Stiffer settings are lowered to this cap.
@@ -122,7 +124,7 @@ class RobotlessMount(Mount):
         stiffness: tuple[float, float, float] = (1e4, 1e4, 2e4),
         angular_stiffness: tuple[float, float, float] = (600.0, 600.0, 50.0),
         damping_ratio: float = 1.0,
-        max_lead: tuple[float, float, float] = (0.5e-3, 0.5e-3, 2.5e-3),
+        max_lead: tuple[float, float, float] = (1e-3, 1e-3, 2.5e-3),
         max_lead_angle: float = float(np.deg2rad(1.0)),
         max_frequency: float = 200.0,
     ) -> None:
