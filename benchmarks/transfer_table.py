@@ -12,7 +12,7 @@ from __future__ import annotations
 import argparse
 import time
 
-from sb3_rd2.evaluation import ROBOTS, evaluate_transfer, markdown_table
+from sb3_rd2.evaluation import ROBOTS, evaluate_transfer, format_cell, markdown_table
 
 CONDITIONS = {
     "lap-joint": ("nominal", "offset-3mm", "rot-5deg", "offset-5mm", "rot-10deg", "moved-assembly"),
@@ -27,11 +27,15 @@ def main() -> None:
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--tasks", nargs="+", default=list(CONDITIONS), choices=list(CONDITIONS))
     args = parser.parse_args()
+
+    def progress(c):
+        print(f"  {c.robot} {c.condition}: {format_cell(c)} ({c.seconds:.0f} s)", flush=True)
+
     for task in args.tasks:
         started = time.perf_counter()
         cells = evaluate_transfer(
             "scripted", task=task, robots=ROBOTS, conditions=CONDITIONS[task], episodes=args.episodes, level=args.level,
-            jobs=args.jobs,
+            jobs=args.jobs, on_cell=progress,
         )  # fmt: skip
         print(markdown_table(cells, title=f"scripted controller, {task}"))
         print(f"({time.perf_counter() - started:.0f} s with {args.jobs} workers)\n")

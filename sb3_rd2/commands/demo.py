@@ -46,11 +46,11 @@ def run(args: argparse.Namespace) -> int:
             model, episodes = SCRIPTED, min(args.episodes, 5)
             print(
                 f"rd2 demo: no shipped policy sb3_rd2/policies/{SHIPPED[task]}; running the scripted force-guided "
-                f"controller (rd2_envs.scripted, no learning) with {episodes} episodes per cell instead, so Table "
+                f"controller (rd2_envs.scripted, no learning) instead, {episodes} episode(s) per cell, so Table "
                 f"{number} shows the transfer gap without learning."
             )
         else:
-            print(f"rd2 demo: running the shipped policy {model} ({episodes} episodes per cell).")
+            print(f"rd2 demo: running the shipped policy {model}, {episodes} episode(s) per cell.")
         cells = evaluate_transfer(model, task=task, robots=ROBOTS, conditions=conditions, episodes=episodes, jobs=args.jobs)
         title = f"Table {number} ({task}): {os.path.basename(model)} on four mounts"
         print(markdown_table(cells, title=title))
