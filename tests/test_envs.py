@@ -79,8 +79,30 @@ def test_offsets_are_drawn_within_the_level_ranges():
             offsets.append(env.piece_pose_task()[0] - start)
         offsets = np.array(offsets)
         assert (np.abs(offsets) <= np.asarray(level.linear) + 1e-9).all()
+        assert (offsets[:, 2] >= 0).all(), "z is extra height: never closer than the approach height"
         # a fixed offset could be solved open loop: the draws must spread over the range
-        assert (offsets.std(axis=0) > 0.3 * np.asarray(level.linear)).all()
+        assert (offsets.std(axis=0) > 0.2 * np.asarray(level.linear)).all()
+    finally:
+        env.close()
+
+
+@pytest.mark.parametrize("task", ["lap_joint", "peg_in_hole"])
+def test_no_start_pose_of_any_level_touches_the_fixture(task):
+    env = AssemblyEnv(task=task)
+    try:
+        for level in range(1, 6):
+            ranges = env.task.levels[level]
+            corners = [
+                (np.array(ranges.linear) * [sx, sy, 0.0], np.array(ranges.angular) * [ax, ay, az])
+                for sx in (-1, 1)
+                for sy in (-1, 1)
+                for ax in (-1, 1)
+                for ay in (-1, 1)
+                for az in (-1, 1)
+            ]
+            for lin, ang in corners:
+                env.reset(seed=0, options={"linear_offset": lin, "angular_offset": ang})
+                assert not env.client.getClosestPoints(env.tool.body, env.fixture, 0.0005), (level, lin, ang)
     finally:
         env.close()
 

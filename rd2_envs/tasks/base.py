@@ -28,9 +28,10 @@ DISTANCE_ANGLE_DEG = 10.0
 
 @dataclass(frozen=True)
 class Level:
-    """Half ranges of the uniform initial offset of the piece from the start pose, per axis of the task frame.
+    """Ranges of the uniform initial offset of the piece from the start pose, per axis of the task frame.
 
-    :param linear: (x, y, z) half ranges in metres.
+    :param linear: (x, y, z) in metres: x and y are drawn in ``[-x, x]``, ``[-y, y]``; z is extra height, drawn
+        in ``[0, z]``, so that no start is closer to the fixture than the task's approach height.
     :param angular: (x, y, z) half ranges of the rotation vector components in radians.
     """
 
@@ -46,7 +47,7 @@ class Level:
 
     def sample(self, rng: np.random.Generator) -> tuple[FloatArray, FloatArray]:
         """Draw ``(linear_offset, rotation_vector)`` uniformly within the ranges."""
-        lin = rng.uniform(-1.0, 1.0, 3) * np.asarray(self.linear)
+        lin = rng.uniform([-1.0, -1.0, 0.0], 1.0) * np.asarray(self.linear)
         ang = rng.uniform(-1.0, 1.0, 3) * np.asarray(self.angular)
         return lin, ang
 

@@ -9,7 +9,8 @@ collision shape is a box (exact box-box contacts in Bullet), never one convex hu
 
 The moving member's legs reach half a thickness below its notch, so the first possible contact (a leg on the
 fixed member's top when the y offset exceeds the clearance) is a full thickness (30 mm) above the goal; episodes
-start 3 mm above that, 33 mm above the goal, so that no start pose of any level intersects the fixed member.
+start 6 mm above that, 36 mm above the goal, so that no start pose of any level touches the fixed member (a
+level-5 tilt lowers the member's edges by up to 4.3 mm; ``tests/test_envs.py`` checks every corner of every level).
 """
 
 from __future__ import annotations
@@ -88,7 +89,7 @@ class LapJoint(Task):
     piece = _notched(1, notch_on_top=False, rgba=(0.85, 0.7, 0.5, 1.0), mass=0.42)
     fixture = _fixed_member()
     goal_position = (0.0, 0.0, THICKNESS / 2)
-    approach_height = THICKNESS + 0.003
+    approach_height = THICKNESS + 0.006
     #: seated anywhere within the 2 mm clearance (lateral error up to 1.4 mm, a degree of yaw) is d <= 0.25; a
     #: centred member still 2.5 mm above its seat also passes (87 % inserted)
     eps = 0.3
