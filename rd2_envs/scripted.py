@@ -86,10 +86,15 @@ class ScriptedController:
 
     @classmethod
     def for_env(cls, env: Any, **kwargs: Any) -> ScriptedController:
-        """A controller configured with the env's tool geometry (``env`` may be wrapped)."""
-        tool = env.unwrapped.tool
-        x, y, z = (float(v) for v in tool.sensor_T_piece[0])
-        kwargs.setdefault("cop_sign", COP_SIGNS.get(env.unwrapped.task.name, (-1.0, -1.0)))
+        """A controller configured for the env's task and tool geometry (``env`` may be wrapped)."""
+        unwrapped = env.unwrapped
+        return cls.for_task(unwrapped.task.name, unwrapped.tool.sensor_T_piece[0], **kwargs)
+
+    @classmethod
+    def for_task(cls, task: str, sensor_to_piece: Any, **kwargs: Any) -> ScriptedController:
+        """A controller for task ``task`` (its ``cop_sign``) on a tool with the piece at ``sensor_to_piece`` (m)."""
+        x, y, z = (float(v) for v in sensor_to_piece)
+        kwargs.setdefault("cop_sign", COP_SIGNS.get(task, (-1.0, -1.0)))
         return cls(sensor_to_piece=(x, y, z), **kwargs)
 
     def reset(self) -> None:
