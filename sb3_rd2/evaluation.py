@@ -198,27 +198,27 @@ def detect_algorithm(path: str | os.PathLike[str]) -> str:
 class ScriptedPolicy:
     """The scripted controller of :mod:`rd2_envs.scripted` behind SB3's recurrent ``predict`` interface.
 
-    One controller per environment of a batch, reset where ``episode_start`` is true, so it runs under
-    :func:`evaluate_policy`, :func:`run_episodes` and the comparisons exactly like a trained model.
+    One controller per environment of a batch (made by ``ScriptedController.for_env``, so it is configured for the
+    env's tool and task), reset where ``episode_start`` is true, so it runs under :func:`evaluate_policy`,
+    :func:`run_episodes` and the comparisons exactly like a trained model.
 
-    :param sensor_to_piece: the piece centre in the sensor frame (m), the one tool fact the controller uses.
+    :param env: the environment (possibly wrapped) whose tool and task configure the controllers.
     """
 
-    def __init__(self, sensor_to_piece: Sequence[float]) -> None:
-        x, y, z = (float(v) for v in sensor_to_piece)
-        self.sensor_to_piece = (x, y, z)
+    def __init__(self, env: Any) -> None:
+        from rd2_envs.scripted import ScriptedController
+
+        self._make = lambda: ScriptedController.for_env(env)
         self.controllers: list[Any] = []
 
     def predict(
         self, observation: np.ndarray, state: Any = None, episode_start: np.ndarray | None = None, deterministic: bool = True
     ) -> tuple[np.ndarray, Any]:
         """Actions for a batch ``(n, 6)`` (or one ``(6,)``) of observations; ``state`` passes through unused."""
-        from rd2_envs.scripted import ScriptedController
-
         obs = np.asarray(observation, dtype=np.float32)
         batch = obs.reshape(-1, obs.shape[-1])
         while len(self.controllers) < len(batch):
-            self.controllers.append(ScriptedController(sensor_to_piece=self.sensor_to_piece))
+            self.controllers.append(self._make())
             self.controllers[-1].reset()
         starts = np.zeros(len(batch), dtype=bool) if episode_start is None else np.asarray(episode_start, dtype=bool)
         actions = np.zeros((len(batch), 6), dtype=np.float32)
@@ -229,11 +229,13 @@ class ScriptedPolicy:
         return (actions[0] if obs.ndim == 1 else actions), state
 
 
-def _task_of(env: Any) -> Any:
-    """The Task of an assembly env, a wrapped one, or the first env of a VecEnv."""
-    if hasattr(env, "get_attr") and hasattr(env, "num_envs"):  # a VecEnv (Dummy or Subproc): the Task pickles
-        return env.get_attr("task", indices=[0])[0]
-    return env.unwrapped.task
+def _single_env(env: Any) -> Any:
+    """The env itself, or the first env of a DummyVecEnv (the scripted controller reads the env's tool)."""
+    if hasattr(env, "num_envs"):
+        if not hasattr(env, "envs"):
+            raise ValueError("the scripted controller needs a gymnasium env or a DummyVecEnv (it reads the env's tool)")
+        return env.envs[0]
+    return env
 
 
 def load_policy(model: str, env: Any, algo: str | None = None) -> Any:
@@ -241,11 +243,11 @@ def load_policy(model: str, env: Any, algo: str | None = None) -> Any:
 
     :param model: ``"scripted"`` (the env's scripted controller, see :class:`ScriptedPolicy`) or the path of a
         saved model zip.
-    :param env: an environment (or VecEnv) of the evaluation: the scripted controller reads its tool geometry.
+    :param env: an environment (or DummyVecEnv) of the evaluation: the scripted controller reads its tool.
     :param algo: the registered algorithm that saved the zip; ``None`` detects it.
     """
     if model == SCRIPTED:
-        return ScriptedPolicy(_task_of(env).gripper.piece_pos)
+        return ScriptedPolicy(_single_env(env))
     if not os.path.isfile(model):
         raise ValueError(f"MODEL must be {SCRIPTED!r} or the path of a saved model zip, got {model!r}")
     from sb3_rd2.algorithms import get_algorithm
