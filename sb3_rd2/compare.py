@@ -168,15 +168,20 @@ def run_one(spec: RunSpec | ScriptedSpec) -> str:
 
     :return: the run directory
     """
+    import time
+
     import torch
 
     torch.set_num_threads(1)  # one core per run: runs, not threads, are the parallel unit
+    start = time.perf_counter()
+    print(f"rd2 compare: {spec.run_dir} started", flush=True)
     if isinstance(spec, ScriptedSpec):
         run_scripted(spec)
     else:
         from sb3_rd2.training import train
 
         train(spec)
+    print(f"rd2 compare: {spec.run_dir} finished in {time.perf_counter() - start:.0f} s", flush=True)
     return str(spec.run_dir)
 
 
