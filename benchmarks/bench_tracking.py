@@ -62,8 +62,8 @@ def free_motion(robot):
 
 def press(robot):
     env = make(robot)
-    env.reset(seed=0, options={"linear_offset": [0.008, 0.004, 0.0], "angular_offset": np.deg2rad([2.0, -1.0, 3.0])})
-    hold(env, [0.0, 0.0, -0.5, 0.0, 0.0, 0.0], 30)
+    env.reset(seed=0, options={"linear_offset": [0.04, 0.0, 0.0], "angular_offset": np.deg2rad([1.0, 0.0, 0.0])})
+    hold(env, [0.0, 0.0, -0.5, 0.0, 0.0, 0.0], 60)  # about 24 mm down: onto the edge, then blocked
     wrench = hold(env, np.zeros(6), 5)["wrench"]
     env.close()
     return wrench

@@ -79,9 +79,9 @@ def test_held_piece_at_rest_reads_zero(env):
 
 
 def press(env):
-    """Land the member off-centre on the fixed member's edge, tilted, press down, then hold still."""
-    env.reset(seed=0, options={"linear_offset": [0.008, 0.004, 0.0], "angular_offset": np.deg2rad([2.0, -1.0, 3.0])})
-    hold(env, [0.0, 0.0, -0.5, 0.0, 0.0, 0.0], 30)
+    """Land the member 40 mm off the notch on the fixed member, tilted 1 degree (an edge contact), hold still."""
+    env.reset(seed=0, options={"linear_offset": [0.04, 0.0, 0.0], "angular_offset": np.deg2rad([1.0, 0.0, 0.0])})
+    hold(env, [0.0, 0.0, -0.5, 0.0, 0.0, 0.0], 60)  # about 24 mm down: onto the edge, then blocked
     return hold(env, np.zeros(6), 5)["wrench"]
 
 
@@ -121,8 +121,8 @@ def test_arm_reading_is_the_tool_reading_carried_through_the_flange_frame(arm_en
     from its joint angles, not with the tool's true orientation (about 1 degree under this contact).
     """
     env = arm_env
-    env.reset(seed=0, options={"linear_offset": [0.008, 0.004, 0.0], "angular_offset": np.deg2rad([2.0, -1.0, 3.0])})
-    hold(env, [0.0, 0.0, -0.5, 0.0, 0.0, 0.0], 25)
+    env.reset(seed=0, options={"linear_offset": [0.04, 0.0, 0.0], "angular_offset": np.deg2rad([1.0, 0.0, 0.0])})
+    hold(env, [0.0, 0.0, -0.5, 0.0, 0.0, 0.0], 55)
     mount, tool = env.mount, env.tool
     R_ab, t_ab = mount.flange_T_sensor
     assert np.allclose(R_ab[:, 2], [0.0, 0.0, -1.0], atol=1e-9)  # coaxial, facing the flange
