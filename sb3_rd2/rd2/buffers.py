@@ -235,26 +235,26 @@ class RecurrentPrioritizedReplayBuffer(ReplayBuffer):
         vec_env: VecNormalize | None,
     ) -> RecurrentReplaySamples:
         m, horizon = self.sequence_length, self.sequence_length + self.n_step
-        grid_rows = (rows[:, None] + np.arange(horizon)) % self.buffer_size
-        grid_envs = np.broadcast_to(envs[:, None], grid_rows.shape)
-        dones = self.dones[grid_rows, grid_envs]
+        # flat indices row * n_envs + env of the window and its look-ahead: 1-D takes are the cheapest gathers
+        flat = ((rows[:, None] + np.arange(horizon)) % self.buffer_size) * self.n_envs + envs[:, None]
+        dones = self.dones.reshape(-1).take(flat)
         # A step belongs to the window's episode while no episode end came before it.
         in_episode = (np.cumsum(dones, axis=1) - dones) == 0
         episode_ends = dones & in_episode
-        terminations = episode_ends & ~self.timeouts[grid_rows, grid_envs]
+        terminations = episode_ends & ~self.timeouts.reshape(-1).take(flat)
 
         observations = np.zeros((len(rows), horizon + 1, *self.obs_shape), dtype=np.float32)
-        observations[:, :horizon] = np.asarray(self._normalize_obs(self.observations[grid_rows, grid_envs], vec_env))
-        observations[:, :horizon][~in_episode] = 0.0
+        stored = self.observations.reshape(-1, *self.obs_shape).take(flat, axis=0)
+        observations[:, :horizon] = np.asarray(self._normalize_obs(stored, vec_env)) * in_episode[..., None]
         for b, j in zip(*np.nonzero(episode_ends), strict=True):
-            terminal = self.terminal_observations[int(grid_rows[b, j] * self.n_envs + envs[b])]
+            terminal = self.terminal_observations[int(flat[b, j])]
             observations[b, j + 1] = np.asarray(self._normalize_obs(terminal, vec_env))
 
-        rewards = self._normalize_reward(self.rewards[grid_rows, grid_envs], vec_env) * in_episode
+        rewards = self._normalize_reward(self.rewards.reshape(-1).take(flat), vec_env) * in_episode
         targets = n_step_returns(rewards, episode_ends, terminations, self.gamma, self.n_step, starts=m)
         mask = in_episode[:, :m]
-        actions = self.actions[grid_rows[:, :m], grid_envs[:, :m]] * mask[..., None]
-        transition_indices = grid_rows[:, :m] * self.n_envs + envs[:, None]
+        transition_indices = flat[:, :m]
+        actions = self.actions.reshape(-1, self.action_dim).take(transition_indices, axis=0) * mask[..., None]
         weights = self._importance_weights(transition_indices, mask, beta)
 
         def to_tensor(array: np.ndarray, dtype: th.dtype = th.float32) -> th.Tensor:
