@@ -104,6 +104,15 @@ def test_save_load_same_actions_and_continue_training(tmp_path):
     assert loaded._n_updates > updates and loaded.num_timesteps >= 300
 
 
+def test_load_with_new_replay_settings_builds_a_matching_buffer(tmp_path):
+    model = small_rd2("Pendulum-v1")
+    model.save(tmp_path / "rd2.zip")
+    loaded = RD2.load(tmp_path / "rd2.zip", sequence_length=4, n_step=2, env=make_vec_env("Pendulum-v1"))
+    assert (loaded.replay_buffer.sequence_length, loaded.replay_buffer.n_step) == (4, 2)
+    loaded.learn(120)
+    assert loaded.replay_buffer.sample(2).mask.shape == (2, 4)
+
+
 def test_corrupt_checkpoint_is_a_clear_error(tmp_path):
     path = tmp_path / "broken.zip"
     path.write_bytes(b"PK\x03\x04 this is not a model")

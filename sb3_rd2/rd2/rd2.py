@@ -164,8 +164,9 @@ class RD2(OffPolicyAlgorithm):
         if self.replay_buffer_class is None:
             self.replay_buffer_class = RecurrentPrioritizedReplayBuffer
         if issubclass(self.replay_buffer_class, RecurrentPrioritizedReplayBuffer):
-            for key, value in self._replay_settings().items():
-                self.replay_buffer_kwargs.setdefault(key, value)
+            # RD2's own parameters win, also over kwargs saved with a model: RD2.load(path, sequence_length=32)
+            # (as PBT does after a mutation) must build the buffer for the new value.
+            self.replay_buffer_kwargs.update(self._replay_settings())
         super()._setup_model()
         self.actor, self.actor_target = self.policy.actor, self.policy.actor_target
         self.critic, self.critic_target = self.policy.critic, self.policy.critic_target
