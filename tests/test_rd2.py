@@ -130,6 +130,13 @@ def test_logger_keys_success_rate_and_progress_bar(tmp_path):
         assert key in header
 
 
+def test_is_beta_annealing_stays_in_range():
+    model = small_rd2("Pendulum-v1", is_beta=0.4, is_beta_final=1.0, train_freq=(1, "episode"), gradient_steps=2)
+    assert model._current_is_beta() == pytest.approx(0.4)
+    model.learn(250)  # whole episodes of 200: the run overshoots its budget
+    assert model._current_is_beta() == pytest.approx(1.0)
+
+
 def test_target_update_interval_copies_by_tau():
     model = small_rd2("Pendulum-v1", tau=1.0, target_update_interval=1000, learning_starts=60)
     model.learn(200)

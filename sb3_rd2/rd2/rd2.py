@@ -306,7 +306,8 @@ class RD2(OffPolicyAlgorithm):
     def _current_is_beta(self) -> float:
         if self.is_beta_final is None:
             return self.is_beta
-        progress = 1.0 - self._current_progress_remaining
+        # clipped: the last rollout may overshoot total_timesteps, which pushes SB3's progress below zero
+        progress = float(np.clip(1.0 - self._current_progress_remaining, 0.0, 1.0))
         return self.is_beta + progress * (self.is_beta_final - self.is_beta)
 
     # ------------------------------------------------------------ persistence
