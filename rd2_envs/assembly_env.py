@@ -173,6 +173,8 @@ class AssemblyEnv(gym.Env):
             (self.tool.body, link) for link in range(1, self.client.getNumJoints(self.tool.body))
         ]
         self._bias = np.zeros(6)
+        #: the friction coefficient of this episode (randomised at reset when ``friction_noise > 0``)
+        self.friction = self.task.friction
         self._steps = 0
         self._needs_reset = True
 
