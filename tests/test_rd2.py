@@ -109,6 +109,9 @@ def test_load_with_new_replay_settings_builds_a_matching_buffer(tmp_path):
     model.save(tmp_path / "rd2.zip")
     loaded = RD2.load(tmp_path / "rd2.zip", sequence_length=4, n_step=2, env=make_vec_env("Pendulum-v1"))
     assert (loaded.replay_buffer.sequence_length, loaded.replay_buffer.n_step) == (4, 2)
+    three_actors = RD2.load(tmp_path / "rd2.zip", exploration_sigma=0.05, env=make_vec_env("Pendulum-v1", n_envs=3))
+    three_actors.learn(10)
+    np.testing.assert_allclose(three_actors.action_noise.scales, 0.05 ** (1 + 7.0 * np.arange(3) / 2))
     loaded.learn(120)
     assert loaded.replay_buffer.sample(2).mask.shape == (2, 4)
 

@@ -153,6 +153,8 @@ class RD2(OffPolicyAlgorithm):
         self.exploration_sigma = exploration_sigma
         self.exploration_alpha = exploration_alpha
         self.target_update_interval = target_update_interval
+        # exploration comes from exploration_sigma / exploration_alpha unless an action noise was given
+        self._noise_from_settings = action_noise is None
         self._last_lstm_states: tuple[np.ndarray, ...] | None = None
         if self.env is not None:
             _check_spaces(self.observation_space, self.action_space)
@@ -182,10 +184,9 @@ class RD2(OffPolicyAlgorithm):
         )
 
     def _setup_exploration(self) -> None:
-        # Ape-X: one fixed noise scale per actor; rebuilt when the number of envs changes (set_env, load).
-        if self.action_noise is not None and not isinstance(self.action_noise, PerActorGaussianNoise):
-            return
-        if self.action_noise is not None and self.action_noise.n_envs == self.n_envs:
+        # Ape-X: one fixed noise scale per actor, rebuilt at each setup so that it follows the number of envs
+        # (set_env, load) and the settings (changed by load kwargs or PBT); the noise itself has no state.
+        if not self._noise_from_settings:
             return
         action_dim = int(np.prod(self.action_space.shape or ()))
         scales = actor_noise_scales(self.n_envs, self.exploration_sigma, self.exploration_alpha)
