@@ -211,6 +211,7 @@ def prepare_run(
     if n_envs is not None:
         entry["n_envs"] = n_envs
     check_hyperparams(algo, algo_class, entry, f"{config_path} [{env_id}]")
+    check_values(entry, f"{config_path} [{env_id}]")
     budget = total_timesteps if total_timesteps is not None else entry.get("n_timesteps")
     if not isinstance(budget, (int, float)) or budget < 1:
         raise ValueError(f"total_timesteps must be a positive number (or n_timesteps in the config), got {budget!r}")
@@ -229,6 +230,30 @@ def prepare_run(
         verbose=verbose,
         device=device,
     )
+
+
+#: noise_type values (rl-zoo's names) and the SB3 noises they make
+NOISE_TYPES = ("normal", "ornstein-uhlenbeck")
+
+
+def check_values(entry: dict[str, Any], source: str) -> None:
+    """Raise a ``ValueError`` for a value that could only fail later, when the run is built.
+
+    Python expressions (``policy_kwargs`` ...) are evaluated, wrapper classes imported, ``noise_type`` checked.
+    """
+    for key in ("policy_kwargs", "replay_buffer_kwargs", "monitor_kwargs", "normalize"):
+        if isinstance(entry.get(key), str):
+            try:
+                eval_expression(entry[key])
+            except Exception as error:
+                raise ValueError(f"{source}: {key} {entry[key]!r} is not a valid expression: {error}") from error
+    for key in ("env_wrapper", "vec_env_wrapper"):
+        try:
+            _wrapper_chain(entry.get(key))
+        except ValueError as error:
+            raise ValueError(f"{source}: {key}: {error}") from error
+    if entry.get("noise_type") is not None and entry["noise_type"] not in NOISE_TYPES:
+        raise ValueError(f"{source}: noise_type must be one of {', '.join(NOISE_TYPES)}, got {entry['noise_type']!r}")
 
 
 # --- building ---------------------------------------------------------------------------------------------------
@@ -345,9 +370,7 @@ def model_kwargs(spec: RunSpec, n_actions: int) -> dict[str, Any]:
     noise_type = spec.hyperparams.get("noise_type")
     if noise_type is not None:
         sigma = float(spec.hyperparams.get("noise_std", 0.1)) * np.ones(n_actions)
-        noises = {"normal": NormalActionNoise, "ornstein-uhlenbeck": OrnsteinUhlenbeckActionNoise}
-        if noise_type not in noises:
-            raise ValueError(f"noise_type must be one of {sorted(noises)}, got {noise_type!r}")
+        noises = dict(zip(NOISE_TYPES, (NormalActionNoise, OrnsteinUhlenbeckActionNoise), strict=True))
         kwargs["action_noise"] = noises[noise_type](mean=np.zeros(n_actions), sigma=sigma)
     return kwargs
 

@@ -63,6 +63,20 @@ def test_unknown_config_keys_are_named(tmp_path):
         prepare_run("ddpg", "Pendulum-v1", tmp_path, config=config)
 
 
+@pytest.mark.parametrize(
+    "values, message",
+    [
+        ({"policy_kwargs": "dict(net_arch=[64"}, "policy_kwargs .* is not a valid expression"),
+        ({"env_wrapper": "gymnasium.wrappers.NoSuchWrapper"}, "env_wrapper: cannot import"),
+        ({"noise_type": "pink"}, "noise_type must be one of normal, ornstein-uhlenbeck"),
+    ],
+)
+def test_values_that_would_fail_later_fail_now(tmp_path, values, message):
+    config = write_config(tmp_path / "c.yml", {"Pendulum-v1": {**TINY_DDPG, **values}})
+    with pytest.raises(ValueError, match=message):
+        prepare_run("ddpg", "Pendulum-v1", tmp_path, config=config)
+
+
 def test_override_keys_are_checked_too(tmp_path, ddpg_config):
     with pytest.raises(ValueError, match="sequence_length"):
         prepare_run("ddpg", "Pendulum-v1", tmp_path, config=ddpg_config, hyperparams={"sequence_length": 16})
