@@ -138,7 +138,8 @@ def test_pbt_survives_a_killed_worker(backend: str, tmp_path: pathlib.Path) -> N
         if coordinator.poll() is None:
             coordinator.kill()
     assert coordinator.returncode == 0, output
-    assert "exit codes [-9, 0]" in output or "exit codes [0, -9]" in output, output
+    # The coordinator saw the kill and started a replacement worker.
+    assert "worker exit codes [-9, 0, 0], 1 restarted" in output, output
 
     trials = study.get_trials()
     assert trials[killed].state == TrialState.FAIL

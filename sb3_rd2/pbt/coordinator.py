@@ -8,6 +8,7 @@ import pathlib
 import subprocess
 import sys
 import tempfile
+import time
 from collections.abc import Mapping
 from typing import Any
 
@@ -158,6 +159,34 @@ def prepare_study(storage_url: str, study_name: str, options: Mapping[str, Any])
     return config, True
 
 
+def supervise_workers(
+    storage_url: str, study_name: str, config: PBTConfig, study: optuna.Study, workers: int, poll_interval: float = 0.5
+) -> tuple[list[int], int]:
+    """Run ``workers`` worker processes until all exit; restart one killed by a signal while work remains.
+
+    A worker that exits with an error is not restarted (the error would repeat); one killed from outside (the
+    OOM killer, a lost node) is, at most ``workers * max_retry`` times.
+
+    :return: the exit codes of all worker processes, and how many were restarted
+    """
+    command = [sys.executable, "-m", "sb3_rd2.cli", "pbt", "worker", "--storage", storage_url, "--study", study_name]
+    if is_finished(config, study.get_trials()):
+        return [], 0
+    running = [subprocess.Popen(command) for _ in range(workers)]
+    codes: list[int] = []
+    restarts = 0
+    while running:
+        time.sleep(poll_interval)
+        for process in [process for process in running if process.poll() is not None]:
+            running.remove(process)
+            codes.append(process.returncode)
+            killed = process.returncode < 0
+            if killed and restarts < workers * config.max_retry and not is_finished(config, study.get_trials()):
+                running.append(subprocess.Popen(command))
+                restarts += 1
+    return codes, restarts
+
+
 def run_pbt(storage_url: str, study_name: str, options: Mapping[str, Any], workers: int = 2, verbose: int = 1) -> int:
     """Create or resume a population, train it with ``workers`` worker processes, write the outputs.
 
@@ -176,11 +205,9 @@ def run_pbt(storage_url: str, study_name: str, options: Mapping[str, Any], worke
         repaired = repair(study, config)
         if verbose:
             print(f"rd2 pbt: resuming study {study_name!r}" + (f"; re-queued members {repaired}" if repaired else ""))
-    command = [sys.executable, "-m", "sb3_rd2.cli", "pbt", "worker", "--storage", storage_url, "--study", study_name]
-    processes = [subprocess.Popen(command) for _ in range(workers) if not is_finished(config, study.get_trials())]
-    codes = [process.wait() for process in processes]
+    codes, restarts = supervise_workers(storage_url, study_name, config, study, workers)
     if any(code != 0 for code in codes) and verbose:
-        print(f"rd2 pbt: worker exit codes {codes} (a killed worker loses at most its segment)", file=sys.stderr)
+        print(f"rd2 pbt: worker exit codes {codes}, {restarts} restarted (a killed worker loses at most its segment)")
     trials = study.get_trials()
     if not is_finished(config, trials):
         print(f"rd2 pbt: study {study_name!r} is unfinished; run the same command again to resume it", file=sys.stderr)
