@@ -133,6 +133,12 @@ def test_logger_keys_success_rate_and_progress_bar(tmp_path):
         assert key in header
 
 
+def test_tensorboard_log(tmp_path):
+    model = small_rd2("Pendulum-v1", tensorboard_log=str(tmp_path))
+    model.learn(150)
+    assert list(tmp_path.glob("RD2_1/events.out.tfevents.*"))
+
+
 def test_is_beta_annealing_stays_in_range():
     model = small_rd2("Pendulum-v1", is_beta=0.4, is_beta_final=1.0, train_freq=(1, "episode"), gradient_steps=2)
     assert model._current_is_beta() == pytest.approx(0.4)
