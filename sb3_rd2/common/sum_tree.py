@@ -55,14 +55,14 @@ class SumTree:
             raise IndexError(f"leaf indices must be in [0, {self.capacity}), got {indices.min()}..{indices.max()}")
         if np.any(priorities < 0) or not np.all(np.isfinite(priorities)):
             raise ValueError("priorities must be finite and >= 0")
-        # Sorted unique leaves, each with the last value given for it (numpy leaves repeated fancy-index
-        # assignment unspecified).
+        # Unique leaves, each with the last value given for it (numpy leaves repeated fancy-index assignment
+        # with different values unspecified).
         nodes, last = np.unique(self._first_leaf + indices[::-1], return_index=True)
         self.nodes[nodes] = priorities[::-1][last]
+        # Climb one level per pass for the whole batch (all leaves share one depth). Shared parents repeat in
+        # ``nodes`` and get the same value, which is cheaper than deduplicating them at every level.
         for _ in range(self.depth):
-            # parents of sorted nodes are sorted: dropping repeats is one comparison, no sort
-            nodes = nodes // 2
-            nodes = nodes[np.concatenate(([True], nodes[1:] != nodes[:-1]))]
+            nodes >>= 1
             self.nodes[nodes] = self.nodes[2 * nodes] + self.nodes[2 * nodes + 1]
 
     def find_prefix_sum(self, values: np.ndarray) -> np.ndarray:
