@@ -270,7 +270,12 @@ class RD2(OffPolicyAlgorithm):
         self.logger.record("train/is_beta", beta)
 
     def _update(self, batch: RecurrentReplaySamples) -> tuple[float, float, np.ndarray]:
-        """One gradient step on a batch of windows; returns the losses and the TD errors (B, m)."""
+        """One gradient step on a batch of windows; returns the losses and the TD errors (B, m).
+
+        The critic reads an action at every step of its input (Table I: the action joins the observation).
+        It is fitted on the actions taken; for the targets and the actor loss it reads the (target) policy's
+        action at every step of the window, so each unroll is one pass of the LSTM over the whole window.
+        """
         m = batch.mask.shape[1]
         observations = batch.observations[:, :m]
         n_valid = batch.mask.sum()
