@@ -171,6 +171,14 @@ def test_reward_and_success_follow_the_formula_up_to_the_threshold(env):
     assert distances[0] > 1.0, "episodes start centimetres away (per-step reward of order one)"
 
 
+def test_level_table_lists_every_level_in_mm_and_degrees():
+    from rd2_envs.tasks import level_table
+
+    rows = level_table().splitlines()[2:]
+    assert len(rows) == 10
+    assert rows[4] == "| lap_joint | 5 | +-12, +-12 | 0..6 | +-4, +-4 | +-8 |"
+
+
 def test_task_distance_at_the_threshold():
     from rd2_envs.tasks import make_task
 
