@@ -80,11 +80,12 @@ class Mount(abc.ABC):
 
     @abc.abstractmethod
     def reset(self, piece_pose: Pose) -> None:
-        """Place the mount so that the piece centre is at ``piece_pose`` with zero velocities, then tare.
+        """Place the mount so that the piece centre is at ``piece_pose`` with zero velocities, then clear the sensor.
 
         Called by the env at every episode start, after the task has reset the fixture. Must not step the
         simulation with contacts pending unless it settles them (the env does not step before the first action).
-        Implementations call :meth:`clear_samples` (done here by :meth:`_tare`).
+        Implementations call :meth:`clear_samples`. There is nothing to tare: the sensor model compensates the
+        payload's weight from the known tool mass and centre of mass in every orientation.
         """
 
     @abc.abstractmethod
