@@ -167,3 +167,13 @@ def test_commanded_twist_is_tracked(robot, robotless_motion):
     angle = np.degrees(np.arccos(np.clip((np.trace(dR @ dR_ref.T) - 1) / 2, -1, 1)))
     assert angle < 0.05
     assert np.abs(wrench[:3]).max() < 0.5  # free motion reads no contact
+
+
+def test_a_start_out_of_reach_is_a_clear_error():
+    """An assembly moved 1.5 m away from where the Panda was installed: reset says so instead of starting wrong."""
+    e = make("panda")
+    try:
+        with pytest.raises(RuntimeError, match="panda: start pose out of reach"):
+            e.reset(seed=0, options={"target_position": [1.5, 0.0, 0.0]})
+    finally:
+        e.close()
