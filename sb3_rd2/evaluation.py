@@ -409,7 +409,8 @@ def markdown_table(cells: Iterable[Cell], title: str | None = None) -> str:
         lines.append(f"| {ROBOT_TITLES.get(robot, robot)} | " + " | ".join(entries) + " |")
     if cells:
         first = cells[0]
-        lines += ["", f"{first.task}, level {first.level}, {first.episodes} episodes per cell; Wilson 95 % intervals."]
+        plural = "s" if first.episodes != 1 else ""
+        lines += ["", f"{first.task}, level {first.level}, {first.episodes} episode{plural} per cell; Wilson 95 % intervals."]
     return "\n".join(lines) + "\n"
 
 
