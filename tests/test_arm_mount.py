@@ -177,3 +177,17 @@ def test_a_start_out_of_reach_is_a_clear_error():
             e.reset(seed=0, options={"target_position": [1.5, 0.0, 0.0]})
     finally:
         e.close()
+
+
+@pytest.mark.parametrize("robot", ARMS)
+def test_peg_in_hole_tool_at_rest_reads_zero_on_every_arm(robot):
+    """The lighter Panda-hand tool of the peg task: the same zero reading, the same start pose."""
+    e = make(robot, task="PegInHole")
+    try:
+        e.reset(seed=3)
+        p0, _ = e.piece_pose_task()
+        info = hold(e, np.zeros(6), 10)
+        assert np.abs(info["wrench"][:3]).max() < 0.05 and np.abs(info["wrench"][3:]).max() < 0.005
+        assert np.linalg.norm(e.piece_pose_task()[0] - p0) < 1e-4
+    finally:
+        e.close()
