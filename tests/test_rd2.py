@@ -88,7 +88,9 @@ def test_save_load_same_actions_and_continue_training(tmp_path):
     model.save(tmp_path / "rd2.zip")
     model.save_replay_buffer(tmp_path / "buffer.pkl")
     loaded = RD2.load(tmp_path / "rd2.zip", env=make_vec_env("Pendulum-v1", n_envs=2, seed=1))
-    assert loaded.policy.head_net_arch == [8] and len(loaded.critic.head) == 4  # ReLU, Linear(16, 8), ReLU, Linear(8, 1)
+    assert loaded.policy.head_net_arch == [8]
+    shapes = {name: tensor.shape for name, tensor in model.policy.state_dict().items()}
+    assert shapes == {name: tensor.shape for name, tensor in loaded.policy.state_dict().items()}
     obs = np.random.default_rng(1).uniform(-1, 1, (6, 2, 3)).astype(np.float32)
     state_a = state_b = None
     for step in range(6):
