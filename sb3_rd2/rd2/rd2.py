@@ -272,9 +272,9 @@ class RD2(OffPolicyAlgorithm):
     def _update(self, batch: RecurrentReplaySamples) -> tuple[float, float, np.ndarray]:
         """One gradient step on a batch of windows; returns the losses and the TD errors (B, m).
 
-        The critic reads an action at every step of its input (Table I: the action joins the observation).
-        It is fitted on the actions taken; for the targets and the actor loss it reads the (target) policy's
-        action at every step of the window, so each unroll is one pass of the LSTM over the whole window.
+        The critic is fitted on the actions taken; the targets and the actor loss query it with the (target)
+        policy's action at every step of the window, one unroll of the LSTM per query. Where the critic reads
+        the action (after its LSTM, or at its input as Table I) is the policy's choice, see ``RecurrentCritic``.
         """
         m = batch.mask.shape[1]
         observations = batch.observations[:, :m]
