@@ -1,7 +1,8 @@
 """RD2's networks (Table I of the paper) and the policy that holds them with their targets.
 
 Actor: FC(obs -> 256, ReLU) -> LSTM(256) -> ReLU -> FC(256 -> actions, tanh).
-Critic: the same trunk on ``concat(observation, action)`` -> FC(256 -> 1).
+Critic: the same trunk on the observations, the action joined after the LSTM -> FC(256, ReLU) -> FC(-> 1);
+``critic_action_input="lstm"`` puts the action with the observation at the input instead (see RecurrentCritic).
 Both consume whole sequences ``(batch, time, features)`` and return their final LSTM state, so the same module
 steps one observation at a time while acting and unrolls a sampled window from a zero state while learning.
 """
@@ -65,17 +66,66 @@ class RecurrentActor(RecurrentNetwork):
         super().__init__(obs_dim, action_dim, net_arch, lstm_hidden_size, squash_output=True, **kwargs)
 
 
-class RecurrentCritic(RecurrentNetwork):
-    """Q(h_t, a_t): the action joins the observation at the input of every step."""
+#: where the critic reads the action: after the LSTM (default) or with the observation at its input (Table I, literally)
+CRITIC_ACTION_INPUTS = ("head", "lstm")
 
-    def __init__(self, obs_dim: int, action_dim: int, net_arch: list[int], lstm_hidden_size: int, **kwargs: Any) -> None:
-        super().__init__(obs_dim + action_dim, 1, net_arch, lstm_hidden_size, **kwargs)
 
-    def forward(  # type: ignore[override]
+class RecurrentCritic(nn.Module):
+    """Q(h_t, a_t) over sequences.
+
+    ``action_input="head"`` (default): the LSTM reads the observations and the action joins its output,
+    ``Q = MLP([lstm(o_1..o_t), a_t])``. Evaluating ``Q(h, a)`` for another action (the target policy's, the
+    actor's) then changes only that step's action, never the history the LSTM summarised, and the action reaches
+    Q through fully-connected layers only. ``action_input="lstm"``: the action joins the observation at the
+    input of every step (the literal reading of Table I); a query with the policy's actions then replaces the
+    actions of the whole window. On LapJoint-L1 the "lstm" critic's action gradient decayed to ~0 within 1 200
+    updates while the "head" critic's grew to the size the rewards imply (benchmarks/RESULTS.md).
+
+    :param obs_dim: observation features
+    :param action_dim: action features
+    :param net_arch: fully-connected layers before the LSTM
+    :param lstm_hidden_size: LSTM units
+    :param activation_fn: activation of the fully-connected layers
+    :param head_net_arch: fully-connected layers between the LSTM and the Q output; with ``"head"`` and none
+        given, one layer of ``lstm_hidden_size`` units (a Q linear in the action would drive the actor to the
+        bounds of the action space)
+    :param action_input: ``"head"`` or ``"lstm"``
+    """
+
+    optimizer: th.optim.Optimizer  # set on the trained critic by LSTMPolicy
+
+    def __init__(
+        self,
+        obs_dim: int,
+        action_dim: int,
+        net_arch: list[int],
+        lstm_hidden_size: int,
+        activation_fn: type[nn.Module] = nn.ReLU,
+        head_net_arch: list[int] | None = None,
+        action_input: str = "head",
+    ) -> None:
+        super().__init__()
+        if action_input not in CRITIC_ACTION_INPUTS:
+            raise ValueError(f"action_input must be one of {CRITIC_ACTION_INPUTS}, got {action_input!r}")
+        self.action_input = action_input
+        if action_input == "lstm":
+            self.trunk = RecurrentNetwork(
+                obs_dim + action_dim, 1, net_arch, lstm_hidden_size, activation_fn, False, head_net_arch
+            )
+            return
+        self.encoder = nn.Sequential(*create_mlp(obs_dim, -1, net_arch, activation_fn))
+        self.lstm = nn.LSTM(net_arch[-1] if net_arch else obs_dim, lstm_hidden_size, batch_first=True)
+        hidden = list(head_net_arch) if head_net_arch else [lstm_hidden_size]
+        self.q_net = nn.Sequential(*create_mlp(lstm_hidden_size + action_dim, 1, hidden, activation_fn))
+
+    def forward(
         self, observations: th.Tensor, actions: th.Tensor, state: LSTMState | None = None
     ) -> tuple[th.Tensor, LSTMState]:
         """Q-values of shape (batch, time, 1) for the (observation, action) sequence."""
-        return super().forward(th.cat([observations, actions], dim=-1), state)
+        if self.action_input == "lstm":
+            return self.trunk(th.cat([observations, actions], dim=-1), state)
+        latent, state = self.lstm(self.encoder(observations), state)
+        return self.q_net(th.cat([latent, actions], dim=-1)), state
 
 
 class LSTMPolicy(BasePolicy):
@@ -89,6 +139,8 @@ class LSTMPolicy(BasePolicy):
     :param head_net_arch: fully-connected layers between the LSTM and the output layers (default none, as
         Table I). The LSTM's output is bounded in [-1, 1], so with no such layer the critic's last layer must
         grow large weights to reach returns of a few hundred; one layer lets it do so much sooner.
+    :param critic_action_input: where the critic reads the action: ``"head"`` (after the LSTM, default) or
+        ``"lstm"`` (with the observation at the LSTM's input); see :class:`RecurrentCritic`
     :param activation_fn: activation function
     :param optimizer_class: optimiser (Adam)
     :param optimizer_kwargs: extra optimiser arguments
@@ -102,6 +154,7 @@ class LSTMPolicy(BasePolicy):
         net_arch: list[int] | None = None,
         lstm_hidden_size: int = 256,
         head_net_arch: list[int] | None = None,
+        critic_action_input: str = "head",
         activation_fn: type[nn.Module] = nn.ReLU,
         optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
         optimizer_kwargs: dict[str, Any] | None = None,
@@ -126,8 +179,12 @@ class LSTMPolicy(BasePolicy):
         head = self.head_net_arch
         self.actor = RecurrentActor(*sizes, activation_fn=activation_fn, head_net_arch=head)
         self.actor_target = RecurrentActor(*sizes, activation_fn=activation_fn, head_net_arch=head)
-        self.critic = RecurrentCritic(*sizes, activation_fn=activation_fn, head_net_arch=head)
-        self.critic_target = RecurrentCritic(*sizes, activation_fn=activation_fn, head_net_arch=head)
+        if critic_action_input not in CRITIC_ACTION_INPUTS:
+            raise ValueError(f"critic_action_input must be one of {CRITIC_ACTION_INPUTS}, got {critic_action_input!r}")
+        self.critic_action_input = critic_action_input
+        critic_kwargs = dict(activation_fn=activation_fn, head_net_arch=head, action_input=critic_action_input)
+        self.critic = RecurrentCritic(*sizes, **critic_kwargs)  # type: ignore[arg-type]
+        self.critic_target = RecurrentCritic(*sizes, **critic_kwargs)  # type: ignore[arg-type]
         self.actor_target.load_state_dict(self.actor.state_dict())
         self.critic_target.load_state_dict(self.critic.state_dict())
         self.actor_target.requires_grad_(False)
@@ -141,6 +198,7 @@ class LSTMPolicy(BasePolicy):
             net_arch=self.net_arch,
             lstm_hidden_size=self.lstm_hidden_size,
             head_net_arch=self.head_net_arch,
+            critic_action_input=self.critic_action_input,
             activation_fn=self.activation_fn,
             optimizer_class=self.optimizer_class,
             optimizer_kwargs=self.optimizer_kwargs,
