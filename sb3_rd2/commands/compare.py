@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-HELP = "compare algorithms over seeds on one env: CSV, plot with 95 %% bands, table of final success rates"
+HELP = "compare algorithms over seeds on one env: CSV, plot with 95 % bands, table of final success rates"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
