@@ -44,10 +44,13 @@ RD2_SETTINGS = dict(
 )
 
 
-def make_model(algo: str, seed: int, overrides: dict):
+def make_model(algo: str, seed: int, overrides: dict, critic_action_input: str | None = None):
     env = make_vec_env(ENV_ID, n_envs=1, seed=seed)
     if algo == "rd2":
-        return RD2("LSTMPolicy", env, seed=seed, **{**RD2_SETTINGS, **overrides})
+        settings = {**RD2_SETTINGS, **overrides}
+        if critic_action_input is not None:
+            settings["policy_kwargs"] = {**settings["policy_kwargs"], "critic_action_input": critic_action_input}
+        return RD2("LSTMPolicy", env, seed=seed, **settings)
     # the memoryless floor: rl-zoo's DDPG settings for Pendulum
     noise = NormalActionNoise(np.zeros(1), 0.1 * np.ones(1))
     return DDPG(
@@ -72,6 +75,7 @@ def main() -> None:
     parser.add_argument("--eval-episodes", type=int, default=10)
     parser.add_argument("--set", type=json.loads, default={}, help='RD2 settings to override, JSON: {"n_step": 5}')
     parser.add_argument("--tag", default="", help="suffix of the CSV name")
+    parser.add_argument("--critic-action-input", choices=["head", "lstm"], help="where the critic reads the action")
     parser.add_argument("--out", type=pathlib.Path, default=pathlib.Path(__file__).parent / "results")
     args = parser.parse_args()
     th.set_num_threads(1)
@@ -79,7 +83,7 @@ def main() -> None:
     out_file = args.out / f"pendulum_novel_{args.algo}{args.tag}.csv"
     rows = []
     for seed in args.seeds:
-        model = make_model(args.algo, seed, args.set)
+        model = make_model(args.algo, seed, args.set, args.critic_action_input)
         eval_env = make_vec_env(ENV_ID, n_envs=1, seed=1000 + seed)
         start = time.time()
         while model.num_timesteps < args.timesteps:
