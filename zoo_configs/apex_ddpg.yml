@@ -32,12 +32,12 @@ rd2_envs/PegInHole-L5-v0: *assembly
 PendulumNoVel-v1:
   n_timesteps: !!float 5e4      # the budget of the comparison in benchmarks/RESULTS.md
   policy: MlpPolicy
-  n_envs: 4                     # as RD2
+  n_envs: 1                     # as RD2: one actor with sigma 0.3
   gamma: 0.98                   # rl-zoo's tuned Pendulum-v1 value, as RD2
   learning_rate: !!float 1e-3   # rl-zoo's tuned Pendulum-v1 DDPG value, as RD2
   learning_starts: 1000         # as RD2
   buffer_size: 200000           # holds the whole run
-  train_freq: 1                 # as RD2
+  train_freq: 4                 # as RD2: one gradient step per 4 transitions
   n_step: 3                     # as RD2
   policy_kwargs: "dict(net_arch=[64, 64])"  # as on the assembly tasks: RD2's width with the LSTM replaced by FC
                                 #   (rl-zoo's DDPG uses [400, 300], about 20x the compute per gradient step)

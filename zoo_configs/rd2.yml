@@ -34,12 +34,13 @@ rd2_envs/PegInHole-L5-v0: *assembly
 PendulumNoVel-v1:
   n_timesteps: !!float 5e4      # the budget of the comparison in benchmarks/RESULTS.md
   policy: LSTMPolicy
-  n_envs: 4                     # four actors, as on the assembly tasks
+  n_envs: 1                     # one actor with sigma 0.3: with 4 actors the Ape-X schedule (alpha 7) left three
+                                #   almost noise-free (0.018, 0.001, 7e-5) and returns stayed near -1000 (RESULTS.md)
   gamma: 0.98                   # rl-zoo's tuned Pendulum-v1 value (DDPG, TD3): 200-step episodes, dense reward
   learning_rate: !!float 1e-3   # rl-zoo's tuned Pendulum-v1 DDPG value
   learning_starts: 1000         # 5 random episodes
   buffer_size: 200000           # holds the whole run
-  train_freq: 1                 # one gradient step per 4 transitions (one per actor and step)
+  train_freq: 4                 # one gradient step per 4 transitions
   n_step: 3                     # the low end of the paper's PBT range: short episodes, a dense reward
   policy_kwargs: "dict(net_arch=[64], lstm_hidden_size=64)"  # as on the assembly tasks (CPU regime)
 
