@@ -40,7 +40,9 @@ RD2_SETTINGS = dict(
     train_freq=4,
     gradient_steps=1,
     exploration_sigma=0.3,
-    policy_kwargs=dict(net_arch=[64], lstm_hidden_size=64, head_net_arch=[64]),
+    # the critic reads the action at its LSTM input: on this task it learns several times faster than with the
+    # action after the LSTM (benchmarks/RESULTS.md, RD2 section)
+    policy_kwargs=dict(net_arch=[64], lstm_hidden_size=64, head_net_arch=[64], critic_action_input="lstm"),
 )
 
 
