@@ -3,6 +3,7 @@
 import gymnasium as gym
 import numpy as np
 import pytest
+import torch as th
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.logger import configure
@@ -116,6 +117,21 @@ def test_load_with_new_replay_settings_builds_a_matching_buffer(tmp_path):
     np.testing.assert_allclose(three_actors.action_noise.scales, 0.05 ** (1 + 7.0 * np.arange(3) / 2))
     loaded.learn(120)
     assert loaded.replay_buffer.sample(2).mask.shape == (2, 4)
+
+
+@pytest.mark.parametrize("critic_action_input", ["head", "lstm"])
+def test_both_critic_layouts_train_and_reload(tmp_path, critic_action_input):
+    model = small_rd2("Pendulum-v1", policy_kwargs={**SMALL, "critic_action_input": critic_action_input})
+    model.learn(150)
+    obs = model.replay_buffer.sample(2).observations[:, :8]
+    q_before, _ = model.critic(obs, th.zeros(2, 8, 1))
+    model.save(tmp_path / "rd2.zip")
+    loaded = RD2.load(tmp_path / "rd2.zip")
+    assert loaded.policy.critic_action_input == critic_action_input
+    q_after, _ = loaded.critic(obs, th.zeros(2, 8, 1))
+    th.testing.assert_close(q_before, q_after)
+    with pytest.raises(ValueError, match="critic_action_input"):
+        small_rd2("Pendulum-v1", policy_kwargs={**SMALL, "critic_action_input": "middle"})
 
 
 def test_corrupt_checkpoint_is_a_clear_error(tmp_path):
