@@ -1,8 +1,8 @@
 """RD2's networks (Table I of the paper) and the policy that holds them with their targets.
 
 Actor: FC(obs -> 256, ReLU) -> LSTM(256) -> ReLU -> FC(256 -> actions, tanh).
-Critic: the same trunk on the observations, the action joined after the LSTM -> FC(256, ReLU) -> FC(-> 1);
-``critic_action_input="lstm"`` puts the action with the observation at the input instead (see RecurrentCritic).
+Critic: the same trunk on ``concat(observation, action)`` -> FC(256 -> 1); ``critic_action_input="head"`` joins
+the action after the LSTM instead (see RecurrentCritic).
 Both consume whole sequences ``(batch, time, features)`` and return their final LSTM state, so the same module
 steps one observation at a time while acting and unrolls a sampled window from a zero state while learning.
 """
@@ -66,20 +66,21 @@ class RecurrentActor(RecurrentNetwork):
         super().__init__(obs_dim, action_dim, net_arch, lstm_hidden_size, squash_output=True, **kwargs)
 
 
-#: where the critic reads the action: after the LSTM (default) or with the observation at its input (Table I, literally)
-CRITIC_ACTION_INPUTS = ("head", "lstm")
+#: where the critic reads the action: with the observation at the LSTM's input (Table I, default) or after the LSTM
+CRITIC_ACTION_INPUTS = ("lstm", "head")
 
 
 class RecurrentCritic(nn.Module):
     """Q(h_t, a_t) over sequences.
 
-    ``action_input="head"`` (default): the LSTM reads the observations and the action joins its output,
+    ``action_input="lstm"`` (default): the action joins the observation at the input of every step (Table I).
+    ``action_input="head"``: the LSTM reads the observations and the action joins its output,
     ``Q = MLP([lstm(o_1..o_t), a_t])``. Evaluating ``Q(h, a)`` for another action (the target policy's, the
     actor's) then changes only that step's action, never the history the LSTM summarised, and the action reaches
-    Q through fully-connected layers only. ``action_input="lstm"``: the action joins the observation at the
-    input of every step (the literal reading of Table I); a query with the policy's actions then replaces the
-    actions of the whole window. On LapJoint-L1 the "lstm" critic's action gradient decayed to ~0 within 1 200
-    updates while the "head" critic's grew to the size the rewards imply (benchmarks/RESULTS.md).
+    Q through fully-connected layers only; with "lstm" a query with the policy's actions replaces the actions of
+    the whole window. Measured (benchmarks/RESULTS.md): on LapJoint-L1 the "lstm" critic's action gradient
+    decayed to ~0 within 1 200 updates while the "head" critic's grew, but neither layout learned the task; on
+    PendulumNoVel-v1 "lstm" reached -163 and "head" -494 after 60 000 steps, hence the default.
 
     :param obs_dim: observation features
     :param action_dim: action features
@@ -89,7 +90,7 @@ class RecurrentCritic(nn.Module):
     :param head_net_arch: fully-connected layers between the LSTM and the Q output; with ``"head"`` and none
         given, one layer of ``lstm_hidden_size`` units (a Q linear in the action would drive the actor to the
         bounds of the action space)
-    :param action_input: ``"head"`` or ``"lstm"``
+    :param action_input: ``"lstm"`` or ``"head"``
     """
 
     optimizer: th.optim.Optimizer  # set on the trained critic by LSTMPolicy
@@ -102,7 +103,7 @@ class RecurrentCritic(nn.Module):
         lstm_hidden_size: int,
         activation_fn: type[nn.Module] = nn.ReLU,
         head_net_arch: list[int] | None = None,
-        action_input: str = "head",
+        action_input: str = "lstm",
     ) -> None:
         super().__init__()
         if action_input not in CRITIC_ACTION_INPUTS:
@@ -139,8 +140,8 @@ class LSTMPolicy(BasePolicy):
     :param head_net_arch: fully-connected layers between the LSTM and the output layers (default none, as
         Table I). The LSTM's output is bounded in [-1, 1], so with no such layer the critic's last layer must
         grow large weights to reach returns of a few hundred; one layer lets it do so much sooner.
-    :param critic_action_input: where the critic reads the action: ``"head"`` (after the LSTM, default) or
-        ``"lstm"`` (with the observation at the LSTM's input); see :class:`RecurrentCritic`
+    :param critic_action_input: where the critic reads the action: ``"lstm"`` (with the observation at the
+        LSTM's input, Table I, default) or ``"head"`` (after the LSTM); see :class:`RecurrentCritic`
     :param activation_fn: activation function
     :param optimizer_class: optimiser (Adam)
     :param optimizer_kwargs: extra optimiser arguments
@@ -154,7 +155,7 @@ class LSTMPolicy(BasePolicy):
         net_arch: list[int] | None = None,
         lstm_hidden_size: int = 256,
         head_net_arch: list[int] | None = None,
-        critic_action_input: str = "head",
+        critic_action_input: str = "lstm",
         activation_fn: type[nn.Module] = nn.ReLU,
         optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
         optimizer_kwargs: dict[str, Any] | None = None,
