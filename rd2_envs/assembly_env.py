@@ -27,6 +27,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from rd2_envs.console import quiet_stdout
 from rd2_envs.mounts import Mount, make_mount
 from rd2_envs.spatial import FloatArray, matrix_to_quat, quat_to_matrix, rotvec_to_matrix
 from rd2_envs.tasks import Task, make_task
@@ -186,7 +187,8 @@ class AssemblyEnv(gym.Env):
         mode = pybullet.GUI if self.render_mode == "human" and has_display() else pybullet.DIRECT
         if self.render_mode == "human" and mode == pybullet.DIRECT:
             warnings.warn("render_mode='human' needs a display (DISPLAY is not set): running headless", stacklevel=3)
-        client = BulletClient(connection_mode=mode)
+        with quiet_stdout():  # PyBullet prints "argv[0]=" on every connection
+            client = BulletClient(connection_mode=mode)
         client.setGravity(0.0, 0.0, -9.81)
         # deterministicOverlappingPairs: the same seed and actions give the same contacts (seeded determinism)
         client.setPhysicsEngineParameter(

@@ -28,9 +28,11 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-import pybullet
 
+from rd2_envs.console import quiet_import
 from rd2_envs.spatial import FloatArray, quat_to_matrix, wrench_transform
+
+pybullet = quiet_import("pybullet")
 
 IDENTITY_Q = np.array([0.0, 0.0, 0.0, 1.0])
 GRAVITY = np.array([0.0, 0.0, -9.81])

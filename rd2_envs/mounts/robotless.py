@@ -26,11 +26,13 @@ import math
 from typing import Any
 
 import numpy as np
-import pybullet
 
+from rd2_envs.console import quiet_import
 from rd2_envs.mounts.base import Mount, Pose
 from rd2_envs.spatial import FloatArray, quat_to_matrix, skew
 from rd2_envs.tool import GRAVITY, Tool
+
+pybullet = quiet_import("pybullet")
 
 
 def _quat_mul(a: FloatArray, b: FloatArray) -> FloatArray:
