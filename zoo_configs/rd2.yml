@@ -14,8 +14,10 @@ rd2_envs/LapJoint-L1-v0: &assembly
   buffer_size: 200000           # holds the whole run: no forgetting within the budget
   sequence_length: 32           # in the paper's PBT range {16..128}; spans the contact phase of a search
   train_freq: 1                 # one gradient step per 4 transitions (one per actor and step)
-  policy_kwargs: "dict(net_arch=[64], lstm_hidden_size=64)"  # Table I's layout at 64 units: a 256-unit LSTM step
-                                #   costs about 10x more on one core; set 256 for the paper's sizes
+  policy_kwargs: "dict(net_arch=[64], lstm_hidden_size=64, head_net_arch=[64])"  # Table I's layout at 64 units
+                                #   (a 256-unit LSTM step costs about 10x more on one core; set 256 for the paper's
+                                #   sizes) plus one 64-unit layer after the LSTM, without which the critic's bounded
+                                #   LSTM output reaches returns of -1000 only slowly (PendulumNoVel: -1523 vs -295 at 10k)
   monitor_kwargs: "dict(info_keywords=('is_success',))"  # keep success in rl-zoo's monitor files (plot_train -y success)
 
 rd2_envs/LapJoint-v0: *assembly
@@ -42,7 +44,8 @@ PendulumNoVel-v1:
   buffer_size: 200000           # holds the whole run
   train_freq: 4                 # one gradient step per 4 transitions
   n_step: 3                     # the low end of the paper's PBT range: short episodes, a dense reward
-  policy_kwargs: "dict(net_arch=[64], lstm_hidden_size=64)"  # as on the assembly tasks (CPU regime)
+  policy_kwargs: "dict(net_arch=[64], lstm_hidden_size=64, head_net_arch=[64])"  # as on the assembly tasks; the
+                                #   settings of benchmarks/pendulum_novel.py (-145 over 3 seeds at 60k)
 
 # Any other id: RD2's defaults.
 default:
