@@ -130,13 +130,11 @@ def twist_transform(R_ab: ArrayLike, t_ab: ArrayLike) -> FloatArray:
 
 
 def adjoint(R_ab: ArrayLike, t_ab: ArrayLike) -> FloatArray:
-    """Adjoint ``Ad_T`` of ``T_ab`` in Lynch & Park's ``(w, v)`` twist order: ``V_a = Ad_T V_b``."""
-    R = np.asarray(R_ab, dtype=np.float64)
-    Ad = np.zeros((6, 6))
-    Ad[:3, :3] = R
-    Ad[3:, :3] = skew(t_ab) @ R
-    Ad[3:, 3:] = R
-    return Ad
+    """Adjoint ``Ad_T`` of ``T_ab`` in Lynch & Park's ``(w, v)`` twist order: ``V_a = Ad_T V_b``.
+
+    It is the same block matrix as the paper's wrench matrix in ``(f, tau)`` order, so it is built by it.
+    """
+    return wrench_transform(R_ab, t_ab)
 
 
 def transform_wrench(h_b: ArrayLike, R_ab: ArrayLike, t_ab: ArrayLike) -> FloatArray:
