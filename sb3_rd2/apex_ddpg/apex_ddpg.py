@@ -23,6 +23,7 @@ from stable_baselines3.td3.td3 import TD3
 
 from sb3_rd2.apex_ddpg.buffers import PrioritizedNStepReplayBuffer
 from sb3_rd2.common.exploration import PerActorGaussianNoise, actor_noise_scales
+from sb3_rd2.common.validation import check_fraction, check_int, check_non_negative
 
 SelfApeXDDPG = TypeVar("SelfApeXDDPG", bound="ApeXDDPG")
 
@@ -204,14 +205,12 @@ def check_apex_parameters(
     n_step: int, priority_alpha: float, is_beta: float, batch_size: int, target_update_interval: int, sigma: float
 ) -> None:
     """Raise a ``ValueError`` naming the first parameter outside its allowed values."""
-    for name, value in (("n_step", n_step), ("batch_size", batch_size), ("target_update_interval", target_update_interval)):
-        if not isinstance(value, (int, np.integer)) or value < 1:
-            raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
-    for name, fraction in (("priority_alpha", priority_alpha), ("is_beta", is_beta)):
-        if not 0.0 <= fraction <= 1.0:
-            raise ValueError(f"{name} must be in [0, 1], got {fraction!r}")
-    if sigma < 0:
-        raise ValueError(f"exploration_sigma must be >= 0, got {sigma!r}")
+    check_int("n_step", n_step)
+    check_int("batch_size", batch_size)
+    check_int("target_update_interval", target_update_interval, meaning="gradient steps")
+    check_fraction("priority_alpha", priority_alpha)
+    check_fraction("is_beta", is_beta)
+    check_non_negative("exploration_sigma", sigma)
 
 
 def check_spaces(env: Any) -> None:

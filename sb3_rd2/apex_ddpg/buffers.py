@@ -21,6 +21,7 @@ from stable_baselines3.common.vec_env import VecNormalize
 
 from sb3_rd2.common.n_step import n_step_returns
 from sb3_rd2.common.sum_tree import SumTree
+from sb3_rd2.common.validation import check_fraction, check_int
 
 
 class PrioritizedNStepSamples(NamedTuple):
@@ -77,11 +78,9 @@ class PrioritizedNStepReplayBuffer(ReplayBuffer):
     ) -> None:
         if optimize_memory_usage:
             raise ValueError("optimize_memory_usage is not supported: n-step targets read next_observations")
-        if not isinstance(n_step, (int, np.integer)) or n_step < 1:
-            raise ValueError(f"n_step must be an int >= 1, got {n_step!r}")
-        for name, value in (("priority_alpha", priority_alpha), ("gamma", gamma)):
-            if not 0.0 <= value <= 1.0:
-                raise ValueError(f"{name} must be in [0, 1], got {value}")
+        check_int("n_step", n_step)
+        check_fraction("priority_alpha", priority_alpha)
+        check_fraction("gamma", gamma)
         super().__init__(
             buffer_size, observation_space, action_space, device=device, n_envs=n_envs,
             handle_timeout_termination=handle_timeout_termination,

@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 from optuna.trial import FrozenTrial, TrialState
 
+from sb3_rd2.common.validation import check_int
 from sb3_rd2.pbt.space import PBT_KEYS, explore, get_space
 
 #: The study user attribute that holds :class:`PBTConfig` as a dict.
@@ -85,14 +86,14 @@ class PBTConfig:
     max_retry: int = 3
 
     def __post_init__(self) -> None:
-        _check_int("population", self.population, 2)
-        _check_int("budget", self.budget, 1)
-        _check_int("ready_every", self.ready_every, 1)
-        _check_int("iteration_steps", self.iteration_steps, 1)
-        _check_int("n_envs", self.n_envs, 1)
-        _check_int("eval_episodes", self.eval_episodes, 1)
-        _check_int("heartbeat_interval", self.heartbeat_interval, 1)
-        _check_int("max_retry", self.max_retry, 0)
+        check_int("population", self.population, 2)
+        check_int("budget", self.budget, 1)
+        check_int("ready_every", self.ready_every, 1)
+        check_int("iteration_steps", self.iteration_steps, 1)
+        check_int("n_envs", self.n_envs, 1)
+        check_int("eval_episodes", self.eval_episodes, 1)
+        check_int("heartbeat_interval", self.heartbeat_interval, 1)
+        check_int("max_retry", self.max_retry, 0)
         if not 0.0 < self.quantile <= 0.5:
             raise ValueError(f"quantile must be in (0, 0.5], got {self.quantile}")
         if not 0.0 <= self.resample_probability <= 1.0:
@@ -121,11 +122,6 @@ class PBTConfig:
         """Environment steps of a segment with ``params`` that starts at ``member_steps_start``."""
         iteration_steps = int(params.get("iteration_steps", self.iteration_steps))
         return min(self.ready_every * iteration_steps, self.budget - member_steps_start)
-
-
-def _check_int(name: str, value: Any, minimum: int) -> None:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
-        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
 
 
 def algorithm_kwargs(params: Mapping[str, Any]) -> dict[str, Any]:

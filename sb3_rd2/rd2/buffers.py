@@ -29,6 +29,7 @@ from stable_baselines3.common.vec_env import VecNormalize
 from sb3_rd2.common.n_step import n_step_returns
 from sb3_rd2.common.segmentation import OnlineSegmenter, check_sequence_length
 from sb3_rd2.common.sum_tree import SumTree
+from sb3_rd2.common.validation import check_fraction
 
 
 class RecurrentReplaySamples(NamedTuple):
@@ -308,6 +309,5 @@ def check_replay_parameters(sequence_length: int, n_step: int, priority_alpha: f
     check_sequence_length(sequence_length)
     if not isinstance(n_step, (int, np.integer)) or not 1 <= n_step < sequence_length:
         raise ValueError(f"n_step must be an integer with 1 <= n_step < sequence_length ({sequence_length}), got {n_step!r}")
-    for name, value in (("priority_alpha", priority_alpha), ("priority_eta", priority_eta)):
-        if not 0.0 <= value <= 1.0:
-            raise ValueError(f"{name} must be in [0, 1], got {value!r}")
+    check_fraction("priority_alpha", priority_alpha)
+    check_fraction("priority_eta", priority_eta)

@@ -34,6 +34,7 @@ from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedul
 from stable_baselines3.common.utils import polyak_update
 
 from sb3_rd2.common.exploration import PerActorGaussianNoise, actor_noise_scales, add_exploration_noise
+from sb3_rd2.common.validation import check_fraction, check_int, check_non_negative
 from sb3_rd2.rd2.buffers import RecurrentPrioritizedReplayBuffer, RecurrentReplaySamples, check_replay_parameters
 from sb3_rd2.rd2.policies import LSTMPolicy, RecurrentActor, RecurrentCritic
 
@@ -364,17 +365,13 @@ def _check_parameters(
     exploration_alpha: float,
     target_update_interval: int,
 ) -> None:
-    if not isinstance(batch_size, (int, np.integer)) or batch_size < 1:
-        raise ValueError(f"batch_size must be an integer >= 1 (windows per gradient step), got {batch_size!r}")
-    for name, value in (("is_beta", is_beta), ("is_beta_final", is_beta_final)):
-        if value is not None and not 0.0 <= value <= 1.0:
-            raise ValueError(f"{name} must be in [0, 1], got {value!r}")
-    if exploration_sigma < 0:
-        raise ValueError(f"exploration_sigma must be >= 0, got {exploration_sigma!r}")
-    if exploration_alpha < 0:
-        raise ValueError(f"exploration_alpha must be >= 0, got {exploration_alpha!r}")
-    if not isinstance(target_update_interval, (int, np.integer)) or target_update_interval < 1:
-        raise ValueError(f"target_update_interval must be an integer >= 1 (gradient steps), got {target_update_interval!r}")
+    check_int("batch_size", batch_size, meaning="windows per gradient step")
+    check_fraction("is_beta", is_beta)
+    if is_beta_final is not None:
+        check_fraction("is_beta_final", is_beta_final)
+    check_non_negative("exploration_sigma", exploration_sigma)
+    check_non_negative("exploration_alpha", exploration_alpha)
+    check_int("target_update_interval", target_update_interval, meaning="gradient steps")
 
 
 def _check_spaces(observation_space: spaces.Space, action_space: spaces.Space) -> None:
