@@ -119,19 +119,37 @@ def test_load_with_new_replay_settings_builds_a_matching_buffer(tmp_path):
     assert loaded.replay_buffer.sample(2).mask.shape == (2, 4)
 
 
-@pytest.mark.parametrize("critic_action_input", ["head", "lstm"])
-def test_both_critic_layouts_train_and_reload(tmp_path, critic_action_input):
+@pytest.mark.parametrize("critic_action_input", ["head", "lstm", "history"])
+def test_every_critic_layout_trains_and_reloads(tmp_path, critic_action_input):
     model = small_rd2("Pendulum-v1", policy_kwargs={**SMALL, "critic_action_input": critic_action_input})
     model.learn(150)
-    obs = model.replay_buffer.sample(2).observations[:, :8]
-    q_before, _ = model.critic(obs, th.zeros(2, 8, 1))
+    batch = model.replay_buffer.sample(2)
+    obs, previous = batch.observations[:, :8], batch.previous_actions[:, :8]
+    q_before, _ = model.critic(obs, th.zeros(2, 8, 1), previous_actions=previous)
     model.save(tmp_path / "rd2.zip")
     loaded = RD2.load(tmp_path / "rd2.zip")
     assert loaded.policy.critic_action_input == critic_action_input
-    q_after, _ = loaded.critic(obs, th.zeros(2, 8, 1))
+    q_after, _ = loaded.critic(obs, th.zeros(2, 8, 1), previous_actions=previous)
     th.testing.assert_close(q_before, q_after)
+    if critic_action_input == "history":  # the past actions reach Q
+        q_other, _ = loaded.critic(obs, th.zeros(2, 8, 1), previous_actions=previous + 0.5)
+        assert not th.allclose(q_other[:, 1:], q_after[:, 1:])
+        with pytest.raises(ValueError, match="previous_actions"):
+            loaded.critic(obs, th.zeros(2, 8, 1))
     with pytest.raises(ValueError, match="critic_action_input"):
         small_rd2("Pendulum-v1", policy_kwargs={**SMALL, "critic_action_input": "middle"})
+
+
+def test_actor_learning_rate_is_its_own_and_the_first_actions_are_small(tmp_path):
+    model = small_rd2("Pendulum-v1", learning_rate=1e-3, actor_learning_rate=lambda progress: 1e-4 * (1 + progress) / 2)
+    action, _ = model.predict(np.ones(3, dtype=np.float32))
+    assert np.abs(action).max() < 0.05 * 2.0  # near zero (Pendulum's bound is 2): DDPG's small output layer
+    model.learn(150)
+    actor_rate = model.actor.optimizer.param_groups[0]["lr"]
+    assert model.critic.optimizer.param_groups[0]["lr"] == pytest.approx(1e-3)
+    assert 4e-5 < actor_rate < 1e-4  # the schedule, not the critic's rate
+    model.save(tmp_path / "rd2.zip")
+    assert RD2.load(tmp_path / "rd2.zip").actor_learning_rate(0.0) == pytest.approx(5e-5)
 
 
 def test_corrupt_checkpoint_is_a_clear_error(tmp_path):
@@ -189,6 +207,7 @@ def test_target_update_interval_copies_by_tau():
         ({"is_beta": 2.0}, "is_beta"),
         ({"batch_size": 0}, "batch_size"),
         ({"target_update_interval": 0}, "target_update_interval"),
+        ({"actor_learning_rate": 0.0}, "actor_learning_rate"),
     ],
 )
 def test_bad_parameters_fail_in_the_constructor(kwargs, match):

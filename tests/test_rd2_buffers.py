@@ -18,8 +18,10 @@ def make_buffer(buffer_size=4000, n_envs=2, m=8, n=3, **kwargs):
     )
 
 
-def fill(buffer, steps, seed=0, p_end=0.08):
+def fill(buffer, steps, seed=0, p_end=0.08, labelled_actions=False):
     """Feed synthetic episodes: observation = (episode id, t, env); reward = t; half of the ends are time-outs.
+
+    :param labelled_actions: actions ``(episode id, t + 1)`` instead of random ones (never zero)
 
     :return: {episode id: (length, truncated)} of the finished episodes
     """
@@ -35,7 +37,8 @@ def fill(buffer, steps, seed=0, p_end=0.08):
         done = rng.random(n_envs) < p_end
         truncated = done & (rng.random(n_envs) < 0.5)
         infos = [{"TimeLimit.truncated": bool(truncated[i])} for i in range(n_envs)]
-        buffer.add(obs, next_obs, rng.uniform(-1, 1, (n_envs, 2)), t.astype(np.float32), done, infos)
+        actions = np.stack([episode, t + 1], axis=1) if labelled_actions else rng.uniform(-1, 1, (n_envs, 2))
+        buffer.add(obs, next_obs, actions, t.astype(np.float32), done, infos)
         for i in range(n_envs):
             if done[i]:
                 finished[int(episode[i])] = (int(t[i]) + 1, bool(truncated[i]))
@@ -98,6 +101,33 @@ def test_lookahead_targets_and_terminal_observations():
             assert j == i + steps
             # the bootstrap observation is o_{t+steps} of the same episode (the terminal one at the end)
             np.testing.assert_array_equal(obs[b, j, :2], [episode, t + steps])
+
+
+@pytest.mark.parametrize("buffer_size", [4000, 2 * 60])
+def test_previous_actions_are_the_actions_taken_before_each_step(buffer_size):
+    m, n = 8, 3
+    buffer = make_buffer(buffer_size=buffer_size, m=m, n=n)
+    finished = fill(buffer, 500, seed=5, labelled_actions=True)  # the small buffer wraps
+    batch = windows_of(buffer, live_windows(buffer))
+    obs, previous = batch.observations.numpy(), batch.previous_actions.numpy()
+    assert previous.shape == (obs.shape[0], m + n + 1, 2)
+    checked_first = 0
+    for b in range(obs.shape[0]):
+        episode, start = obs[b, 0, 0], int(obs[b, 0, 1])
+        rows, _ = divmod(int(batch.window_indices[b]), buffer.n_envs)
+        predecessor_stored = not (buffer.full and rows == buffer.pos)
+        if start == 0 or predecessor_stored:
+            # a_{t-1} of the window's first step: zero at the episode's start, else the action taken (episode, t)
+            expected = [0.0, 0.0] if start == 0 else [episode, start]
+            np.testing.assert_array_equal(previous[b, 0], expected)
+            checked_first += start > 0
+        for j in range(1, m + n + 1):
+            length = finished.get(int(episode), (np.inf, False))[0]
+            # o_{j-1} is a step of the episode (not its terminal observation) when t = start + j - 1 < length
+            step_before_in_episode = obs[b, j - 1, 0] == episode and obs[b, j - 1, 1] == start + j - 1 < length
+            expected = [episode, start + j] if step_before_in_episode else [0.0, 0.0]
+            np.testing.assert_array_equal(previous[b, j], expected)
+    assert checked_first > 0
 
 
 def test_importance_weights_equal_the_formula():

@@ -39,6 +39,9 @@ class RecurrentReplaySamples(NamedTuple):
     observations: th.Tensor
     #: (B, m, action_dim): the actions taken in the window (normalised), zero on padding
     actions: th.Tensor
+    #: (B, L + 1, action_dim): the action taken before each of ``observations`` (zero at an episode start and
+    #: after the episode's end)
+    previous_actions: th.Tensor
     #: (B, m): 1 for transitions of the window, 0 for the padding of a window longer than its episode
     mask: th.Tensor
     #: (B, m): n-step discounted reward sums
@@ -255,7 +258,12 @@ class RecurrentPrioritizedReplayBuffer(ReplayBuffer):
         targets = n_step_returns(rewards, episode_ends, terminations, self.gamma, self.n_step, starts=m)
         mask = in_episode[:, :m]
         transition_indices = flat[:, :m]
-        actions = self.actions.reshape(-1, self.action_dim).take(transition_indices, axis=0) * mask[..., None]
+        all_actions = self.actions.reshape(-1, self.action_dim)
+        actions = all_actions.take(transition_indices, axis=0) * mask[..., None]
+        previous_actions = np.zeros((len(rows), horizon + 1, self.action_dim), dtype=np.float32)
+        previous_actions[:, 1:] = all_actions.take(flat, axis=0) * in_episode[..., None]
+        before = self._previous_in_episode(rows, envs)
+        previous_actions[before, 0] = all_actions[((rows[before] - 1) % self.buffer_size) * self.n_envs + envs[before]]
         weights = self._importance_weights(transition_indices, mask, beta)
 
         def to_tensor(array: np.ndarray, dtype: th.dtype = th.float32) -> th.Tensor:
@@ -264,6 +272,7 @@ class RecurrentPrioritizedReplayBuffer(ReplayBuffer):
         return RecurrentReplaySamples(
             observations=to_tensor(observations),
             actions=to_tensor(actions),
+            previous_actions=to_tensor(previous_actions),
             mask=to_tensor(mask),
             returns=to_tensor(targets.returns),
             discounts=to_tensor(targets.discounts),
@@ -272,6 +281,16 @@ class RecurrentPrioritizedReplayBuffer(ReplayBuffer):
             window_indices=window_indices,
             transition_indices=transition_indices,
         )
+
+    def _previous_in_episode(self, rows: np.ndarray, envs: np.ndarray) -> np.ndarray:
+        """Per window, whether the transition before its first one is stored and of the same episode."""
+        if self.full:
+            # the oldest row's predecessor is the newest row, overwritten since
+            stored = rows != self.pos
+        else:
+            stored = rows > 0
+        previous = (rows - 1) % self.buffer_size
+        return stored & ~self.dones[previous, envs]
 
     def stored_transitions(self) -> int:
         """N: transitions currently stored, all actors together."""

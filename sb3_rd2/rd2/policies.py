@@ -2,7 +2,8 @@
 
 Actor: FC(obs -> 256, ReLU) -> LSTM(256) -> ReLU -> FC(256 -> actions, tanh).
 Critic: the same trunk on ``concat(observation, action)`` -> FC(256 -> 1); ``critic_action_input="head"`` joins
-the action after the LSTM instead (see RecurrentCritic).
+the action after the LSTM instead, and ``"history"`` also feeds the previous action to the LSTM (see
+RecurrentCritic).
 Both consume whole sequences ``(batch, time, features)`` and return their final LSTM state, so the same module
 steps one observation at a time while acting and unrolls a sampled window from a zero state while learning.
 """
@@ -59,38 +60,56 @@ class RecurrentNetwork(nn.Module):
         return self.head(latent), state
 
 
+#: half range of the uniform initial weights of the actor's output layer (DDPG, Lillicrap et al. 2016: 3e-3)
+ACTOR_OUTPUT_INIT = 3e-3
+
+
 class RecurrentActor(RecurrentNetwork):
-    """The deterministic policy mu(h_t): observations -> actions in [-1, 1]."""
+    """The deterministic policy mu(h_t): observations -> actions in [-1, 1].
+
+    The output layer starts near zero (:data:`ACTOR_OUTPUT_INIT`), as in DDPG, so that the first policy commands
+    almost no motion rather than a random twist the critic knows nothing about.
+    """
 
     def __init__(self, obs_dim: int, action_dim: int, net_arch: list[int], lstm_hidden_size: int, **kwargs: Any) -> None:
         super().__init__(obs_dim, action_dim, net_arch, lstm_hidden_size, squash_output=True, **kwargs)
+        output_layer = [module for module in self.head if isinstance(module, nn.Linear)][-1]
+        nn.init.uniform_(output_layer.weight, -ACTOR_OUTPUT_INIT, ACTOR_OUTPUT_INIT)
+        nn.init.uniform_(output_layer.bias, -ACTOR_OUTPUT_INIT, ACTOR_OUTPUT_INIT)
 
 
-#: where the critic reads the action: with the observation at the LSTM's input (Table I, default) or after the LSTM
-CRITIC_ACTION_INPUTS = ("lstm", "head")
+#: where the critic reads the action: with the observation at the LSTM's input (Table I), after the LSTM, or after
+#: the LSTM with the previous action at the LSTM's input
+CRITIC_ACTION_INPUTS = ("lstm", "head", "history")
 
 
 class RecurrentCritic(nn.Module):
     """Q(h_t, a_t) over sequences.
 
-    ``action_input="lstm"`` (default): the action joins the observation at the input of every step (Table I).
+    ``action_input="lstm"``: the action joins the observation at the input of every step (Table I). A query with
+    the policy's actions (targets, actor loss) then replaces the actions of the whole window, so the history the
+    critic summarises is not the one that produced the observations.
+
     ``action_input="head"``: the LSTM reads the observations and the action joins its output,
-    ``Q = MLP([lstm(o_1..o_t), a_t])``. Evaluating ``Q(h, a)`` for another action (the target policy's, the
-    actor's) then changes only that step's action, never the history the LSTM summarised, and the action reaches
-    Q through fully-connected layers only; with "lstm" a query with the policy's actions replaces the actions of
-    the whole window. Measured (benchmarks/RESULTS.md): on LapJoint-L1 the "lstm" critic's action gradient
-    decayed to ~0 within 1 200 updates while the "head" critic's grew, but neither layout learned the task; on
-    PendulumNoVel-v1 "lstm" reached -163 and "head" -494 after 60 000 steps, hence the default.
+    ``Q = MLP([lstm(o_1..o_t), a_t])``. A query changes only that step's action, and the action reaches Q through
+    fully-connected layers only; but the history holds no actions, so where the observations say nothing (a
+    piece in free space reads zero force) the critic cannot tell where the past actions have taken it.
+
+    ``action_input="history"``: as "head", with the previous action taken joining the observation at the LSTM's
+    input, ``Q = MLP([lstm((o_1, a_0)..(o_t, a_{t-1})), a_t])`` (as in R2D2 and recurrent off-policy baselines
+    for memory-based control). The history is the one that happened and the current action has a direct path.
+
+    Measured in benchmarks/RESULTS.md (section "Learnability of LapJoint-L1").
 
     :param obs_dim: observation features
     :param action_dim: action features
     :param net_arch: fully-connected layers before the LSTM
     :param lstm_hidden_size: LSTM units
     :param activation_fn: activation of the fully-connected layers
-    :param head_net_arch: fully-connected layers between the LSTM and the Q output; with ``"head"`` and none
-        given, one layer of ``lstm_hidden_size`` units (a Q linear in the action would drive the actor to the
+    :param head_net_arch: fully-connected layers between the LSTM and the Q output; with "head" or "history" and
+        none given, one layer of ``lstm_hidden_size`` units (a Q linear in the action would drive the actor to the
         bounds of the action space)
-    :param action_input: ``"lstm"`` or ``"head"``
+    :param action_input: ``"lstm"``, ``"head"`` or ``"history"``
     """
 
     optimizer: th.optim.Optimizer  # set on the trained critic by LSTMPolicy
@@ -114,18 +133,37 @@ class RecurrentCritic(nn.Module):
                 obs_dim + action_dim, 1, net_arch, lstm_hidden_size, activation_fn, False, head_net_arch
             )
             return
-        self.encoder = nn.Sequential(*create_mlp(obs_dim, -1, net_arch, activation_fn))
-        self.lstm = nn.LSTM(net_arch[-1] if net_arch else obs_dim, lstm_hidden_size, batch_first=True)
+        lstm_input_dim = obs_dim + action_dim if action_input == "history" else obs_dim
+        self.encoder = nn.Sequential(*create_mlp(lstm_input_dim, -1, net_arch, activation_fn))
+        self.lstm = nn.LSTM(net_arch[-1] if net_arch else lstm_input_dim, lstm_hidden_size, batch_first=True)
         hidden = list(head_net_arch) if head_net_arch else [lstm_hidden_size]
         self.q_net = nn.Sequential(*create_mlp(lstm_hidden_size + action_dim, 1, hidden, activation_fn))
 
+    @property
+    def needs_previous_actions(self) -> bool:
+        """Whether :meth:`forward` needs the previous actions taken (``action_input="history"``)."""
+        return self.action_input == "history"
+
     def forward(
-        self, observations: th.Tensor, actions: th.Tensor, state: LSTMState | None = None
+        self,
+        observations: th.Tensor,
+        actions: th.Tensor,
+        state: LSTMState | None = None,
+        previous_actions: th.Tensor | None = None,
     ) -> tuple[th.Tensor, LSTMState]:
-        """Q-values of shape (batch, time, 1) for the (observation, action) sequence."""
+        """Q-values of shape (batch, time, 1) for the (observation, action) sequence.
+
+        :param previous_actions: (batch, time, action_dim), the action taken before each step (zero at an
+            episode start); required by ``action_input="history"``, ignored otherwise
+        """
         if self.action_input == "lstm":
             return self.trunk(th.cat([observations, actions], dim=-1), state)
-        latent, state = self.lstm(self.encoder(observations), state)
+        inputs = observations
+        if self.action_input == "history":
+            if previous_actions is None:
+                raise ValueError('critic_action_input="history" needs the previous actions (previous_actions=...)')
+            inputs = th.cat([observations, previous_actions], dim=-1)
+        latent, state = self.lstm(self.encoder(inputs), state)
         return self.q_net(th.cat([latent, actions], dim=-1)), state
 
 
@@ -141,7 +179,8 @@ class LSTMPolicy(BasePolicy):
         Table I). The LSTM's output is bounded in [-1, 1], so with no such layer the critic's last layer must
         grow large weights to reach returns of a few hundred; one layer lets it do so much sooner.
     :param critic_action_input: where the critic reads the action: ``"lstm"`` (with the observation at the
-        LSTM's input, Table I, default) or ``"head"`` (after the LSTM); see :class:`RecurrentCritic`
+        LSTM's input, Table I, default), ``"head"`` (after the LSTM) or ``"history"`` (after the LSTM, the previous
+        action at the LSTM's input); see :class:`RecurrentCritic`
     :param activation_fn: activation function
     :param optimizer_class: optimiser (Adam)
     :param optimizer_kwargs: extra optimiser arguments

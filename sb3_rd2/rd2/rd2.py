@@ -31,7 +31,7 @@ from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
-from stable_baselines3.common.utils import polyak_update
+from stable_baselines3.common.utils import FloatSchedule, polyak_update, update_learning_rate
 
 from sb3_rd2.common.exploration import PerActorGaussianNoise, actor_noise_scales, add_exploration_noise
 from sb3_rd2.common.validation import check_fraction, check_int, check_non_negative
@@ -49,7 +49,13 @@ class RD2(OffPolicyAlgorithm):
 
     :param policy: ``"LSTMPolicy"`` or a policy class
     :param env: the environment (a VecEnv for parallel actors); a flat ``Box`` observation and ``Box`` action space
-    :param learning_rate: Adam learning rate of actor and critic (a constant or a schedule)
+    :param learning_rate: Adam learning rate of the critic, and of the actor unless ``actor_learning_rate`` is
+        given (a constant or a schedule)
+    :param actor_learning_rate: Adam learning rate of the actor (a constant or a schedule); ``None``: the same as
+        ``learning_rate``. Where observations carry little information (a piece in free space reads zero
+        force) every window gives the actor nearly the same gradient, Adam's steps add up coherently over all
+        weights of the output layer, and an actor at the critic's rate saturates its actions within a few hundred
+        updates, before the critic is any good (benchmarks/RESULTS.md, "Learnability of LapJoint-L1")
     :param buffer_size: replay capacity in transitions (all actors together)
     :param learning_starts: steps of uniformly random actions before learning starts
     :param batch_size: windows per gradient step (B)
@@ -93,6 +99,7 @@ class RD2(OffPolicyAlgorithm):
         policy: str | type[LSTMPolicy],
         env: GymEnv | str,
         learning_rate: float | Schedule = 3e-4,
+        actor_learning_rate: float | Schedule | None = None,
         buffer_size: int = 1_000_000,
         learning_starts: int = 1000,
         batch_size: int = 32,
@@ -122,6 +129,8 @@ class RD2(OffPolicyAlgorithm):
     ) -> None:
         check_replay_parameters(sequence_length, n_step, priority_alpha, priority_eta)
         _check_parameters(batch_size, is_beta, is_beta_final, exploration_sigma, exploration_alpha, target_update_interval)
+        if isinstance(actor_learning_rate, (int, float)) and not actor_learning_rate > 0:
+            raise ValueError(f"actor_learning_rate must be > 0, a schedule or None, got {actor_learning_rate!r}")
         super().__init__(
             policy,
             env,
@@ -145,6 +154,7 @@ class RD2(OffPolicyAlgorithm):
             sde_support=False,
             support_multi_env=True,
         )
+        self.actor_learning_rate = actor_learning_rate
         self.sequence_length = sequence_length
         self.n_step = n_step
         self.priority_eta = priority_eta
@@ -248,7 +258,7 @@ class RD2(OffPolicyAlgorithm):
     # ---------------------------------------------------------------- learner
     def train(self, gradient_steps: int, batch_size: int) -> None:
         self.policy.set_training_mode(True)
-        self._update_learning_rate([self.actor.optimizer, self.critic.optimizer])
+        self._update_learning_rates()
         beta = self._current_is_beta()
         critic_losses, actor_losses, priorities, min_weights = [], [], [], []
         for _ in range(gradient_steps):
@@ -279,17 +289,18 @@ class RD2(OffPolicyAlgorithm):
         """
         m = batch.mask.shape[1]
         observations = batch.observations[:, :m]
+        previous_actions = batch.previous_actions[:, :m]
         n_valid = batch.mask.sum()
 
         # n-step targets: the target nets unroll the window and its look-ahead from a zero state
         with th.no_grad():
             next_actions, _ = self.actor_target(batch.observations)
-            next_q, _ = self.critic_target(batch.observations, next_actions)
+            next_q, _ = self.critic_target(batch.observations, next_actions, previous_actions=batch.previous_actions)
             bootstrap_q = next_q.squeeze(-1).gather(1, batch.bootstrap_index)
             target_q = batch.returns + batch.discounts * bootstrap_q
 
         # critic: importance-weighted squared TD error over the window (BPTT from a zero state)
-        q, _ = self.critic(observations, batch.actions)
+        q, _ = self.critic(observations, batch.actions, previous_actions=previous_actions)
         td_errors = target_q - q.squeeze(-1)
         critic_loss = (batch.weights * td_errors.pow(2)).sum() / n_valid
         self.critic.optimizer.zero_grad()
@@ -298,7 +309,7 @@ class RD2(OffPolicyAlgorithm):
 
         # actor: deterministic policy gradient through the critic
         actions_pi, _ = self.actor(observations)
-        q_pi, _ = self.critic(observations, actions_pi)
+        q_pi, _ = self.critic(observations, actions_pi, previous_actions=previous_actions)
         actor_loss = -(q_pi.squeeze(-1) * batch.mask).sum() / n_valid
         self.actor.optimizer.zero_grad()
         actor_loss.backward()
@@ -309,6 +320,16 @@ class RD2(OffPolicyAlgorithm):
             polyak_update(self.critic.parameters(), self.critic_target.parameters(), self.tau)
             polyak_update(self.actor.parameters(), self.actor_target.parameters(), self.tau)
         return critic_loss.item(), actor_loss.item(), td_errors.detach().cpu().numpy()
+
+    def _update_learning_rates(self) -> None:
+        if self.actor_learning_rate is None:
+            self._update_learning_rate([self.actor.optimizer, self.critic.optimizer])
+            return
+        self._update_learning_rate(self.critic.optimizer)
+        schedule = FloatSchedule(self.actor_learning_rate)
+        actor_rate = schedule(self._current_progress_remaining)
+        self.logger.record("train/actor_learning_rate", actor_rate)
+        update_learning_rate(self.actor.optimizer, actor_rate)
 
     def _current_is_beta(self) -> float:
         if self.is_beta_final is None:
