@@ -86,3 +86,19 @@ def test_float32_tree_and_bad_input():
         tree.update([1000], [1.0])
     with pytest.raises(ValueError, match="all zero"):
         SumTree(3).sample(2)
+
+
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+def test_a_large_batch_with_repeats_equals_one_update_per_item(dtype):
+    # large enough that the top levels are refreshed whole and the lower ones leaf by leaf
+    rng = np.random.default_rng(1)
+    batched, one_by_one = SumTree(3000, dtype=dtype), SumTree(3000, dtype=dtype)
+    for _ in range(3):
+        indices = rng.integers(0, 3000, 1500)  # many repeats
+        priorities = rng.random(1500) * (rng.random(1500) < 0.8)
+        batched.update(indices, priorities)
+        for index, priority in zip(indices, priorities, strict=True):
+            one_by_one.update(index, priority)
+        np.testing.assert_array_equal(batched.nodes, one_by_one.nodes)
+    inner = np.arange(1, len(batched.nodes) // 2)
+    np.testing.assert_array_equal(batched.nodes[inner], batched.nodes[2 * inner] + batched.nodes[2 * inner + 1])

@@ -10,6 +10,10 @@ from __future__ import annotations
 
 import numpy as np
 
+#: :meth:`SumTree.update` refreshes whole levels from the one with at most this many nodes per updated leaf up
+_DENSE_LEVEL_FACTOR = 8
+_LEFT_RIGHT = np.array([[0], [1]])
+
 
 class SumTree:
     """Non-negative priorities over ``capacity`` slots with batched update and prefix-sum search.
@@ -47,23 +51,45 @@ class SumTree:
         :param indices: leaf indices; with duplicates, the last priority given for a leaf is kept
         :param priorities: non-negative values, one per index (or a scalar for all)
         """
-        indices = np.atleast_1d(np.asarray(indices, dtype=np.int64))
-        priorities = np.broadcast_to(np.asarray(priorities, dtype=self.nodes.dtype), indices.shape)
+        indices = np.asarray(indices, dtype=np.int64).reshape(-1)
+        priorities = np.asarray(priorities, dtype=self.nodes.dtype)
+        if priorities.shape != indices.shape:
+            priorities = np.broadcast_to(priorities, indices.shape)
         if indices.size == 0:
             return
-        if np.any(indices < 0) or np.any(indices >= self.capacity):
+        if indices.min() < 0 or indices.max() >= self.capacity:
             raise IndexError(f"leaf indices must be in [0, {self.capacity}), got {indices.min()}..{indices.max()}")
-        if np.any(priorities < 0) or not np.all(np.isfinite(priorities)):
+        # min >= 0 is False for NaN too
+        if not (priorities.min() >= 0 and priorities.max() < np.inf):
             raise ValueError("priorities must be finite and >= 0")
-        # Unique leaves, each with the last value given for it (numpy leaves repeated fancy-index assignment
-        # with different values unspecified).
-        nodes, last = np.unique(self._first_leaf + indices[::-1], return_index=True)
-        self.nodes[nodes] = priorities[::-1][last]
-        # Climb one level per pass for the whole batch (all leaves share one depth). Shared parents repeat in
-        # ``nodes`` and get the same value, which is cheaper than deduplicating them at every level.
-        for _ in range(self.depth):
-            nodes >>= 1
-            self.nodes[nodes] = self.nodes[2 * nodes] + self.nodes[2 * nodes + 1]
+        # Sort by slot with the position in the batch breaking ties (no stable argsort needed): the last of each
+        # run of one slot is the last value given for it (numpy leaves repeated fancy-index assignment with
+        # different values unspecified).
+        position_bits = (indices.size - 1).bit_length()
+        keys = np.sort((indices << position_bits) | np.arange(indices.size))
+        slots = keys >> position_bits
+        last = np.empty(slots.size, dtype=bool)
+        last[-1] = True
+        np.not_equal(slots[1:], slots[:-1], out=last[:-1])
+        nodes = slots[last] + self._first_leaf
+        self.nodes[nodes] = priorities[(keys & ((1 << position_bits) - 1))[last]]
+        # Climb one level per pass for the whole batch (all leaves share one depth). Far from the root the
+        # ancestors are scattered: their indices for all those levels come from two array operations, and shared
+        # parents repeat and get the same value, which is cheaper than deduplicating them. Near the root a level
+        # has few nodes per updated leaf: one contiguous pass refreshes all of it (untouched nodes keep their sums).
+        dense_levels = self.depth
+        while dense_levels > 0 and (1 << (dense_levels - 1)) > _DENSE_LEVEL_FACTOR * nodes.size:
+            dense_levels -= 1
+        if dense_levels < self.depth:
+            parents = nodes >> np.arange(1, self.depth - dense_levels + 1)[:, None]
+            children = (parents << 1)[:, None, :] + _LEFT_RIGHT
+            for parent, pair in zip(parents, children, strict=True):
+                sums = self.nodes.take(pair)
+                self.nodes[parent] = sums[0] + sums[1]
+        for level in range(dense_levels - 1, -1, -1):
+            first = 1 << level
+            level_children = self.nodes[2 * first : 4 * first]
+            np.add(level_children[0::2], level_children[1::2], out=self.nodes[first : 2 * first])
 
     def find_prefix_sum(self, values: np.ndarray) -> np.ndarray:
         """Leaf index for each value: the leaf where the running sum of priorities passes the value.
@@ -74,14 +100,21 @@ class SumTree:
         :param values: prefix sums in ``[0, total)``
         :return: leaf indices, same shape as ``values``
         """
-        values = np.array(values, dtype=np.float64, copy=True).reshape(-1)
+        values = np.asarray(values, dtype=np.float64).reshape(-1)
+        if not self.nodes[1] > 0:
+            # every node is empty: the descent goes right all the way
+            return np.full(values.shape, self._first_leaf - 1, dtype=np.int64)
+        # From here on values >= 0 and the descent only visits non-empty nodes, where an empty left child
+        # always sends it right (values >= 0 = its sum): a value below zero is the first leaf's.
+        values = np.maximum(values, 0.0)
         node = np.ones(values.shape, dtype=np.int64)
+        children = self.nodes.reshape(-1, 2)  # row k: the children 2k and 2k + 1 of node k
         for _ in range(self.depth):
-            left_sum = self.nodes[2 * node]
-            right_sum = self.nodes[2 * node + 1]
-            go_right = ((values >= left_sum) & (right_sum > 0)) | (left_sum <= 0)
-            values = np.where(go_right, values - left_sum, values)
-            node = 2 * node + go_right
+            pair = children.take(node, axis=0)
+            left_sum = pair[:, 0]
+            go_right = (values >= left_sum) & (pair[:, 1] > 0)
+            np.subtract(values, left_sum, out=values, where=go_right)
+            node += node + go_right
         return node - self._first_leaf
 
     def sample(self, batch_size: int, rng: np.random.Generator | None = None) -> np.ndarray:
