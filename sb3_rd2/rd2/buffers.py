@@ -239,35 +239,53 @@ class RecurrentPrioritizedReplayBuffer(ReplayBuffer):
         vec_env: VecNormalize | None,
     ) -> RecurrentReplaySamples:
         m, horizon = self.sequence_length, self.sequence_length + self.n_step
-        # flat indices row * n_envs + env of the window and its look-ahead: 1-D takes are the cheapest gathers
-        flat = ((rows[:, None] + np.arange(horizon)) % self.buffer_size) * self.n_envs + envs[:, None]
+        batch_size = len(rows)
+        # Flat indices row * n_envs + env (1-D takes are the cheapest gathers) of the step before the window,
+        # the window, its look-ahead and the step after: column k + 1 is o_{s+k}'s transition.
+        around = ((rows[:, None] + np.arange(-1, horizon + 1)) % self.buffer_size) * self.n_envs + envs[:, None]
+        flat = around[:, 1:-1]
         dones = self.dones.reshape(-1).take(flat)
         # A step belongs to the window's episode while no episode end came before it.
-        in_episode = (np.cumsum(dones, axis=1) - dones) == 0
+        in_episode = np.empty((batch_size, horizon), dtype=bool)
+        in_episode[:, 0] = True
+        np.logical_not(np.logical_or.accumulate(dones[:, :-1], axis=1), out=in_episode[:, 1:])
+        outside = ~in_episode
         episode_ends = dones & in_episode
         terminations = episode_ends & ~self.timeouts.reshape(-1).take(flat)
 
-        observations = np.zeros((len(rows), horizon + 1, *self.obs_shape), dtype=np.float32)
-        stored = self.observations.reshape(-1, *self.obs_shape).take(flat, axis=0)
-        observations[:, :horizon] = np.asarray(self._normalize_obs(stored, vec_env)) * in_episode[..., None]
-        for b, j in zip(*np.nonzero(episode_ends), strict=True):
-            terminal = self.terminal_observations[int(flat[b, j])]
-            observations[b, j + 1] = np.asarray(self._normalize_obs(terminal, vec_env))
+        # Gather straight into the batch arrays, then zero what is not of the window's episode.
+        observations = np.empty((batch_size, horizon + 1, *self.obs_shape), dtype=np.float32)
+        if vec_env is None and self.observations.dtype == np.float32:
+            self.observations.reshape(-1, *self.obs_shape).take(around[:, 1:], axis=0, out=observations, mode="wrap")
+        else:
+            stored = self.observations.reshape(-1, *self.obs_shape).take(around[:, 1:], axis=0)
+            observations[:] = np.asarray(self._normalize_obs(stored, vec_env))
+        observations[:, :horizon][outside] = 0.0
+        observations[:, horizon] = 0.0
+        ends_b, ends_j = np.nonzero(episode_ends)
+        if len(ends_b):
+            terminal = np.array([self.terminal_observations[index] for index in flat[ends_b, ends_j].tolist()])
+            observations[ends_b, ends_j + 1] = np.asarray(self._normalize_obs(terminal, vec_env))
 
         rewards = self._normalize_reward(self.rewards.reshape(-1).take(flat), vec_env) * in_episode
         targets = n_step_returns(rewards, episode_ends, terminations, self.gamma, self.n_step, starts=m)
         mask = in_episode[:, :m]
         transition_indices = flat[:, :m]
+        # previous_actions[:, j] is a_{s+j-1}: the window's actions are previous_actions[:, 1 : m + 1]
+        previous_actions = np.empty((batch_size, horizon + 1, self.action_dim), dtype=np.float32)
         all_actions = self.actions.reshape(-1, self.action_dim)
-        actions = all_actions.take(transition_indices, axis=0) * mask[..., None]
-        previous_actions = np.zeros((len(rows), horizon + 1, self.action_dim), dtype=np.float32)
-        previous_actions[:, 1:] = all_actions.take(flat, axis=0) * in_episode[..., None]
-        before = self._previous_in_episode(rows, envs)
-        previous_actions[before, 0] = all_actions[((rows[before] - 1) % self.buffer_size) * self.n_envs + envs[before]]
+        if all_actions.dtype == np.float32:
+            all_actions.take(around[:, :-1], axis=0, out=previous_actions, mode="wrap")
+        else:
+            previous_actions[:] = all_actions.take(around[:, :-1], axis=0)
+        previous_actions[:, 1:][outside] = 0.0
+        previous_actions[~self._previous_in_episode(rows, around[:, 0]), 0] = 0.0
+        actions = np.ascontiguousarray(previous_actions[:, 1 : m + 1])
         weights = self._importance_weights(transition_indices, mask, beta)
 
         def to_tensor(array: np.ndarray, dtype: th.dtype = th.float32) -> th.Tensor:
-            return th.as_tensor(array, device=self.device).to(dtype)
+            # shares the (fresh) array's memory where neither device nor dtype changes
+            return th.from_numpy(array).to(device=self.device, dtype=dtype)
 
         return RecurrentReplaySamples(
             observations=to_tensor(observations),
@@ -282,15 +300,18 @@ class RecurrentPrioritizedReplayBuffer(ReplayBuffer):
             transition_indices=transition_indices,
         )
 
-    def _previous_in_episode(self, rows: np.ndarray, envs: np.ndarray) -> np.ndarray:
-        """Per window, whether the transition before its first one is stored and of the same episode."""
+    def _previous_in_episode(self, rows: np.ndarray, previous_flat: np.ndarray) -> np.ndarray:
+        """Per window, whether the transition before its first one is stored and of the same episode.
+
+        :param rows: the windows' first rows
+        :param previous_flat: flat index of the transition before each window's first one (the row before)
+        """
         if self.full:
             # the oldest row's predecessor is the newest row, overwritten since
             stored = rows != self.pos
         else:
             stored = rows > 0
-        previous = (rows - 1) % self.buffer_size
-        return stored & ~self.dones[previous, envs]
+        return stored & ~self.dones.reshape(-1).take(previous_flat)
 
     def stored_transitions(self) -> int:
         """N: transitions currently stored, all actors together."""
