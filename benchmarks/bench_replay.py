@@ -52,7 +52,7 @@ def fill_sb3(buffer: ReplayBuffer, seed: int = 0) -> None:
 
 def rd2_bytes(buffer: RecurrentPrioritizedReplayBuffer) -> int:
     arrays = [buffer.observations, buffer.actions, buffer.rewards, buffer.dones, buffer.timeouts, buffer.window_lengths]
-    arrays += [buffer.window_tree.nodes, buffer.transition_tree.nodes]
+    arrays += [buffer.window_tree.nodes, buffer.transition_priorities.values]
     terminal = sum(o.nbytes + 100 for o in buffer.terminal_observations.values())  # ~100 B of dict entry and header
     return sum(a.nbytes for a in arrays) + terminal
 

@@ -137,7 +137,7 @@ def test_importance_weights_equal_the_formula():
     rng = np.random.default_rng(0)
     n_stored = buffer.stored_transitions()
     priorities = rng.uniform(0.1, 5.0, n_stored)
-    buffer.transition_tree.update(np.arange(n_stored), priorities**alpha)
+    buffer.transition_priorities.update(np.arange(n_stored), priorities**alpha)
     batch = buffer.sample(16, beta=beta)
     probabilities = priorities**alpha / np.sum(priorities**alpha)
     mask = batch.mask.numpy() > 0
@@ -165,7 +165,7 @@ def test_priority_write_back_and_new_items_at_max_priority():
     # overlapping windows share transitions: the last write of a transition is kept
     last_error = dict(zip(batch.transition_indices[mask].tolist(), errors[mask].tolist(), strict=True))
     indices = np.array(list(last_error))
-    np.testing.assert_allclose(buffer.transition_tree[indices], np.array(list(last_error.values())) ** alpha, rtol=1e-5)
+    np.testing.assert_allclose(buffer.transition_priorities[indices], np.array(list(last_error.values())) ** alpha, rtol=1e-5)
     assert buffer.max_priority == pytest.approx(errors[mask].max())
     before = set(live_windows(buffer))
     fill(buffer, 40, seed=9)
@@ -213,7 +213,7 @@ def test_save_and_load_keep_priorities(tmp_path):
     save_to_pkl(tmp_path / "buffer.pkl", buffer)
     loaded = load_from_pkl(tmp_path / "buffer.pkl")
     np.testing.assert_array_equal(loaded.window_tree.nodes, buffer.window_tree.nodes)
-    np.testing.assert_array_equal(loaded.transition_tree.nodes, buffer.transition_tree.nodes)
+    np.testing.assert_array_equal(loaded.transition_priorities.values, buffer.transition_priorities.values)
     assert loaded.max_priority == buffer.max_priority and loaded.n_windows == buffer.n_windows
 
 

@@ -1,11 +1,11 @@
-"""The sum tree against a brute-force reference, and its sampling frequencies against its priorities."""
+"""The sum tree (and the flat priority sum) against a brute-force reference; sampling frequencies against priorities."""
 
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from sb3_rd2.common.sum_tree import SumTree
+from sb3_rd2.common.sum_tree import PrioritySum, SumTree
 
 
 def brute_force_prefix(priorities: np.ndarray, value: float) -> int:
@@ -102,3 +102,25 @@ def test_a_large_batch_with_repeats_equals_one_update_per_item(dtype):
         np.testing.assert_array_equal(batched.nodes, one_by_one.nodes)
     inner = np.arange(1, len(batched.nodes) // 2)
     np.testing.assert_array_equal(batched.nodes[inner], batched.nodes[2 * inner] + batched.nodes[2 * inner + 1])
+
+
+def test_priority_sum_keeps_values_and_total_of_a_sum_tree():
+    rng = np.random.default_rng(2)
+    flat, tree = PrioritySum(500, dtype=np.float32), SumTree(500, dtype=np.float32)
+    for _ in range(400):  # more writes than slots: the total is summed afresh on the way
+        size = int(rng.integers(1, 300))
+        indices = rng.integers(0, 500, size)
+        priorities = rng.random(size) * (rng.random(size) < 0.9)
+        flat.update(indices, priorities)
+        tree.update(indices, priorities)
+        np.testing.assert_array_equal(flat.leaves(), tree.leaves())
+        np.testing.assert_array_equal(flat[indices], tree[indices])
+        assert flat.total == pytest.approx(float(flat.leaves().sum(dtype=np.float64)), rel=1e-12)
+    flat.update(np.arange(500), 0.0)  # a total that collapses is summed afresh, not left as rounding noise
+    assert flat.total == 0.0
+    with pytest.raises(ValueError, match="priorities"):
+        flat.update([0], [np.nan])
+    with pytest.raises(IndexError):
+        flat.update([500], [1.0])
+    with pytest.raises(ValueError, match="capacity"):
+        PrioritySum(0)

@@ -51,28 +51,11 @@ class SumTree:
         :param indices: leaf indices; with duplicates, the last priority given for a leaf is kept
         :param priorities: non-negative values, one per index (or a scalar for all)
         """
-        indices = np.asarray(indices, dtype=np.int64).reshape(-1)
-        priorities = np.asarray(priorities, dtype=self.nodes.dtype)
-        if priorities.shape != indices.shape:
-            priorities = np.broadcast_to(priorities, indices.shape)
-        if indices.size == 0:
+        slots, values = last_value_per_slot(indices, priorities, self.capacity, self.nodes.dtype)
+        if slots.size == 0:
             return
-        if indices.min() < 0 or indices.max() >= self.capacity:
-            raise IndexError(f"leaf indices must be in [0, {self.capacity}), got {indices.min()}..{indices.max()}")
-        # min >= 0 is False for NaN too
-        if not (priorities.min() >= 0 and priorities.max() < np.inf):
-            raise ValueError("priorities must be finite and >= 0")
-        # Sort by slot with the position in the batch breaking ties (no stable argsort needed): the last of each
-        # run of one slot is the last value given for it (numpy leaves repeated fancy-index assignment with
-        # different values unspecified).
-        position_bits = (indices.size - 1).bit_length()
-        keys = np.sort((indices << position_bits) | np.arange(indices.size))
-        slots = keys >> position_bits
-        last = np.empty(slots.size, dtype=bool)
-        last[-1] = True
-        np.not_equal(slots[1:], slots[:-1], out=last[:-1])
-        nodes = slots[last] + self._first_leaf
-        self.nodes[nodes] = priorities[(keys & ((1 << position_bits) - 1))[last]]
+        nodes = slots + self._first_leaf
+        self.nodes[nodes] = values
         # Climb one level per pass for the whole batch (all leaves share one depth). Far from the root the
         # ancestors are scattered: their indices for all those levels come from two array operations, and shared
         # parents repeat and get the same value, which is cheaper than deduplicating them. Near the root a level
@@ -129,3 +112,89 @@ class SumTree:
             raise ValueError("cannot sample from a sum tree whose priorities are all zero")
         uniform = rng.random(batch_size) if rng is not None else np.random.random(batch_size)  # noqa: NPY002
         return self.find_prefix_sum(uniform * total)
+
+
+def last_value_per_slot(
+    indices: np.ndarray | int, priorities: np.ndarray | float, capacity: int, dtype: np.dtype
+) -> tuple[np.ndarray, np.ndarray]:
+    """Check a batch of priority writes; return its distinct slots, sorted, each with the last value given for it.
+
+    :param indices: slots in ``[0, capacity)``
+    :param priorities: non-negative finite values, one per index (or a scalar for all)
+    :param capacity: number of slots
+    :param dtype: dtype of the stored priorities
+    :raises IndexError: for a slot outside ``[0, capacity)``
+    :raises ValueError: for a negative or non-finite priority
+    """
+    indices = np.asarray(indices, dtype=np.int64).reshape(-1)
+    priorities = np.asarray(priorities, dtype=dtype)
+    if priorities.shape != indices.shape:
+        priorities = np.broadcast_to(priorities, indices.shape)
+    if indices.size == 0:
+        return indices, priorities
+    if indices.min() < 0 or indices.max() >= capacity:
+        raise IndexError(f"leaf indices must be in [0, {capacity}), got {indices.min()}..{indices.max()}")
+    # min >= 0 is False for NaN too
+    if not (priorities.min() >= 0 and priorities.max() < np.inf):
+        raise ValueError("priorities must be finite and >= 0")
+    # Sort by slot with the position in the batch breaking ties (no stable argsort needed): the last of each run
+    # of one slot is the last value given for it (numpy leaves repeated fancy-index assignment with different
+    # values unspecified).
+    position_bits = (indices.size - 1).bit_length()
+    keys = np.sort((indices << position_bits) | np.arange(indices.size))
+    slots = keys >> position_bits
+    last = np.empty(slots.size, dtype=bool)
+    last[-1] = True
+    np.not_equal(slots[1:], slots[:-1], out=last[:-1])
+    return slots[last], priorities[(keys & ((1 << position_bits) - 1))[last]]
+
+
+class PrioritySum:
+    """Non-negative priorities over ``capacity`` slots with their total, for readers of values and total only.
+
+    What importance weights need from a sum tree without its prefix search: a write costs one array store and a
+    float64 correction of the total instead of a climb to the root. The total is summed afresh after every
+    ``capacity`` writes and whenever it drops below a millionth of its last value, so rounding cannot build up.
+
+    :param capacity: number of slots
+    :param dtype: float dtype of the stored priorities
+    """
+
+    def __init__(self, capacity: int, dtype: type[np.floating] | np.dtype = np.float64) -> None:
+        if capacity < 1:
+            raise ValueError(f"capacity must be >= 1, got {capacity}")
+        self.capacity = int(capacity)
+        self.values = np.zeros(self.capacity, dtype=dtype)
+        self._total = 0.0
+        self._writes_since_sum = 0
+
+    @property
+    def total(self) -> float:
+        """Sum of all priorities."""
+        return self._total
+
+    def __getitem__(self, indices: np.ndarray | int) -> np.ndarray:
+        """Priorities of the given slots."""
+        return self.values[indices]
+
+    def leaves(self) -> np.ndarray:
+        """A view of all priorities, in slot order."""
+        return self.values
+
+    def update(self, indices: np.ndarray | int, priorities: np.ndarray | float) -> None:
+        """Set the priorities of some slots and correct the total.
+
+        :param indices: slots; with duplicates, the last priority given for a slot is kept
+        :param priorities: non-negative values, one per index (or a scalar for all)
+        """
+        slots, values = last_value_per_slot(indices, priorities, self.capacity, self.values.dtype)
+        if slots.size == 0:
+            return
+        change = values.sum(dtype=np.float64) - self.values[slots].sum(dtype=np.float64)
+        self.values[slots] = values
+        previous = self._total
+        self._total = previous + float(change)
+        self._writes_since_sum += slots.size
+        if self._writes_since_sum >= self.capacity or (previous > 0 and self._total <= 1e-6 * previous):
+            self._total = float(self.values.sum(dtype=np.float64))
+            self._writes_since_sum = 0

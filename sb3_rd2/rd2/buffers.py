@@ -1,4 +1,4 @@
-"""Recurrent prioritised sequence replay: transitions stored once, windows as index ranges, two sum trees.
+"""Recurrent prioritised sequence replay: transitions stored once, windows as index ranges, a sum tree.
 
 Layout (SB3's): every array is ``(buffer_size // n_envs, n_envs, ...)``, one column per actor, so consecutive
 rows of a column are consecutive steps of that actor. A transition's flat index is ``row * n_envs + env``.
@@ -10,9 +10,10 @@ rows of a column are consecutive steps of that actor. A transition's flat index 
   paper's segmentation with the dynamic last overlap); a window is identified by the flat index of its first
   transition, so overlapping windows cost no memory. It is released once ``n_step`` transitions follow it (its
   targets need them) or its episode has ended, and it dies when its first transition is overwritten.
-- **Priorities**: one sum tree over windows (sampling, ``P(w) ∝ p_w^alpha``), one over transitions
-  (importance weights ``w_i = (N P(i))^-beta`` normalised by the batch maximum). New windows and transitions get
-  the largest priority seen so far; after each update the learner writes back
+- **Priorities**: one sum tree over windows (sampling, ``P(w) ∝ p_w^alpha``), one array with its total over
+  transitions (importance weights ``w_i = (N P(i))^-beta`` normalised by the batch maximum; no prefix search, so
+  no tree). New windows and transitions get the largest priority seen so far; after each update the learner
+  writes back
   ``p_w = eta * max|delta| + (1 - eta) * mean|delta|`` per window and ``|delta|`` per transition.
 """
 
@@ -28,7 +29,7 @@ from stable_baselines3.common.vec_env import VecNormalize
 
 from sb3_rd2.common.n_step import n_step_returns
 from sb3_rd2.common.segmentation import OnlineSegmenter, check_sequence_length
-from sb3_rd2.common.sum_tree import SumTree
+from sb3_rd2.common.sum_tree import PrioritySum, SumTree
 from sb3_rd2.common.validation import check_fraction
 
 
@@ -128,8 +129,9 @@ class RecurrentPrioritizedReplayBuffer(ReplayBuffer):
 
         capacity = self.buffer_size * self.n_envs
         self.window_tree = SumTree(capacity)
-        # Transition priorities only feed totals and leaf values (importance weights): float32 is enough.
-        self.transition_tree = SumTree(capacity, dtype=np.float32)
+        # Transition priorities only feed their total and their values (importance weights): no prefix search,
+        # and float32 is enough.
+        self.transition_priorities = PrioritySum(capacity, dtype=np.float32)
         self.window_lengths = np.zeros((self.buffer_size, self.n_envs), dtype=np.int16)
         self.n_windows = 0
         self.max_priority = 1.0
@@ -160,7 +162,7 @@ class RecurrentPrioritizedReplayBuffer(ReplayBuffer):
         else:
             self.timeouts[row] = False
         flat = row * self.n_envs + np.arange(self.n_envs)
-        self.transition_tree.update(flat, self.max_priority**self.priority_alpha)
+        self.transition_priorities.update(flat, self.max_priority**self.priority_alpha)
         next_obs = np.array(next_obs).reshape((self.n_envs, *self.obs_shape))
         self.last_next_observations[:] = next_obs
 
@@ -251,7 +253,11 @@ class RecurrentPrioritizedReplayBuffer(ReplayBuffer):
         np.logical_not(np.logical_or.accumulate(dones[:, :-1], axis=1), out=in_episode[:, 1:])
         outside = ~in_episode
         episode_ends = dones & in_episode
-        terminations = episode_ends & ~self.timeouts.reshape(-1).take(flat)
+        ends_b, ends_j = np.nonzero(episode_ends)
+        end_indices = flat[ends_b, ends_j]
+        # only an episode's end can be a termination: read the time-out flags there alone
+        terminations = np.zeros_like(episode_ends)
+        terminations[ends_b, ends_j] = ~self.timeouts.reshape(-1).take(end_indices)
 
         # Gather straight into the batch arrays, then zero what is not of the window's episode.
         observations = np.empty((batch_size, horizon + 1, *self.obs_shape), dtype=np.float32)
@@ -262,9 +268,8 @@ class RecurrentPrioritizedReplayBuffer(ReplayBuffer):
             observations[:] = np.asarray(self._normalize_obs(stored, vec_env))
         observations[:, :horizon][outside] = 0.0
         observations[:, horizon] = 0.0
-        ends_b, ends_j = np.nonzero(episode_ends)
-        if len(ends_b):
-            terminal = np.array([self.terminal_observations[index] for index in flat[ends_b, ends_j].tolist()])
+        if len(end_indices):
+            terminal = np.array([self.terminal_observations[index] for index in end_indices.tolist()])
             observations[ends_b, ends_j + 1] = np.asarray(self._normalize_obs(terminal, vec_env))
 
         rewards = self._normalize_reward(self.rewards.reshape(-1).take(flat), vec_env) * in_episode
@@ -319,7 +324,7 @@ class RecurrentPrioritizedReplayBuffer(ReplayBuffer):
 
     def _importance_weights(self, transition_indices: np.ndarray, mask: np.ndarray, beta: float) -> np.ndarray:
         # w_i = (N P(i))^-beta with P(i) from the transition tree; normalised by the batch maximum (Schaul et al.).
-        probabilities = self.transition_tree[transition_indices].astype(np.float64) / self.transition_tree.total
+        probabilities = self.transition_priorities[transition_indices].astype(np.float64) / self.transition_priorities.total
         weights = np.where(mask, (self.stored_transitions() * np.maximum(probabilities, 1e-12)) ** -beta, 0.0)
         return weights / weights.max()
 
@@ -337,10 +342,14 @@ class RecurrentPrioritizedReplayBuffer(ReplayBuffer):
         window_priorities = self.priority_eta * masked.max(axis=1) + (1 - self.priority_eta) * masked.sum(axis=1) / np.maximum(
             mask.sum(axis=1), 1
         )
-        alive = self.window_lengths.reshape(-1)[samples.window_indices] > 0
-        self.window_tree.update(samples.window_indices[alive], window_priorities[alive] ** self.priority_alpha)
-        self.transition_tree.update(samples.transition_indices[mask], errors[mask] ** self.priority_alpha)
-        self.max_priority = max(self.max_priority, float(errors[mask].max()))
+        alive = self.window_lengths.reshape(-1).take(samples.window_indices) > 0
+        if alive.all():
+            self.window_tree.update(samples.window_indices, window_priorities**self.priority_alpha)
+        else:
+            self.window_tree.update(samples.window_indices[alive], window_priorities[alive] ** self.priority_alpha)
+        transition_errors = errors[mask]
+        self.transition_priorities.update(samples.transition_indices[mask], transition_errors**self.priority_alpha)
+        self.max_priority = max(self.max_priority, float(transition_errors.max()))
         return float(window_priorities.mean())
 
 
