@@ -5,12 +5,18 @@ multi-seed comparisons are ``benchmarks/compare_learners.py``. Writes ``benchmar
 and ``.png``.
 
     OMP_NUM_THREADS=1 nice -n 10 .venv/bin/python benchmarks/bench_rd2_lapjoint.py --timesteps 30000
+    OMP_NUM_THREADS=1 nice -n 10 .venv/bin/python benchmarks/bench_rd2_lapjoint.py --critic-action-input history \
+        --set '{"actor_learning_rate": 1e-4}'
+
+Each evaluation line also prints the deterministic policy's first action, the quickest sign of a drifting actor
+(a straight insertion is ``(0, 0, -1, 0, 0, 0)``).
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
+import json
 import pathlib
 import time
 
@@ -37,14 +43,15 @@ SETTINGS = dict(
 )
 
 
-def evaluate(model: RD2, env, episodes: int) -> tuple[float, float]:
-    """Mean return and success rate of the deterministic policy over ``episodes`` episodes."""
-    returns, successes = [], []
+def evaluate(model: RD2, env, episodes: int) -> tuple[float, float, np.ndarray]:
+    """Mean return, success rate and first action of the deterministic policy over ``episodes`` episodes."""
+    returns, successes, first_action = [], [], None
     obs = env.reset()
     state, starts = None, np.ones(env.num_envs, dtype=bool)
     episode_return = np.zeros(env.num_envs)
     while len(returns) < episodes:
         action, state = model.predict(obs, state=state, episode_start=starts, deterministic=True)
+        first_action = action[0] if first_action is None else first_action
         obs, rewards, dones, infos = env.step(action)
         episode_return += rewards
         for i in np.nonzero(dones)[0]:
@@ -52,7 +59,7 @@ def evaluate(model: RD2, env, episodes: int) -> tuple[float, float]:
             successes.append(bool(infos[i].get("is_success", False)))
             episode_return[i] = 0.0
         starts = dones
-    return float(np.mean(returns)), float(np.mean(successes))
+    return float(np.mean(returns)), float(np.mean(successes)), np.asarray(first_action)
 
 
 def main() -> None:
@@ -61,28 +68,37 @@ def main() -> None:
     parser.add_argument("--eval-every", type=int, default=5_000)
     parser.add_argument("--eval-episodes", type=int, default=10)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--env", default=ENV_ID)
+    parser.add_argument("--critic-action-input", choices=["lstm", "head", "history"], default="lstm")
+    parser.add_argument("--set", type=json.loads, default={}, help="RD2 keyword overrides as JSON")
     parser.add_argument("--out", type=pathlib.Path, default=pathlib.Path(__file__).parent / "results")
     args = parser.parse_args()
     th.set_num_threads(1)
     args.out.mkdir(parents=True, exist_ok=True)
-    env = make_vec_env(ENV_ID, n_envs=2, seed=args.seed, vec_env_cls=SubprocVecEnv)
-    eval_env = make_vec_env(ENV_ID, n_envs=1, seed=10_000 + args.seed)
-    model = RD2("LSTMPolicy", env, seed=args.seed, **SETTINGS)
+    env = make_vec_env(args.env, n_envs=2, seed=args.seed, vec_env_cls=SubprocVecEnv)
+    eval_env = make_vec_env(args.env, n_envs=1, seed=10_000 + args.seed)
+    settings = {**SETTINGS, **args.set}
+    settings["policy_kwargs"] = {**SETTINGS["policy_kwargs"], "critic_action_input": args.critic_action_input}
+    model = RD2("LSTMPolicy", env, seed=args.seed, **settings)
+    name = args.env.split("/")[-1].lower().replace("-v0", "").replace("-", "_")
     rows, start = [], time.time()
     while model.num_timesteps < args.timesteps:
         model.learn(args.eval_every, reset_num_timesteps=False)
-        mean_return, success = evaluate(model, eval_env, args.eval_episodes)
+        mean_return, success, first_action = evaluate(model, eval_env, args.eval_episodes)
         rows.append(dict(timesteps=model.num_timesteps, mean_return=mean_return, success_rate=success))
-        print(f"steps {model.num_timesteps} return {mean_return:.1f} success {success:.2f} ({time.time() - start:.0f} s)")
-        with (args.out / "lapjoint_l1_rd2.csv").open("w", newline="") as file:
+        print(
+            f"steps {model.num_timesteps} return {mean_return:.1f} success {success:.2f} "
+            f"first action {np.round(first_action, 2)} ({time.time() - start:.0f} s)"
+        )
+        with (args.out / f"{name}_rd2.csv").open("w", newline="") as file:
             writer = csv.DictWriter(file, fieldnames=list(rows[0]))
             writer.writeheader()
             writer.writerows(rows)
     env.close()
-    plot(rows, args.out / "lapjoint_l1_rd2.png")
+    plot(rows, args.out / f"{name}_rd2.png", args.env)
 
 
-def plot(rows: list[dict], path: pathlib.Path) -> None:
+def plot(rows: list[dict], path: pathlib.Path, env_id: str) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -91,7 +107,7 @@ def plot(rows: list[dict], path: pathlib.Path) -> None:
     steps = [row["timesteps"] for row in rows]
     figure, (left, right) = plt.subplots(1, 2, figsize=(9, 3.2))
     left.plot(steps, [row["mean_return"] for row in rows], marker="o")
-    left.set(xlabel="env steps", ylabel="mean return", title=f"RD2 on {ENV_ID.split('/')[1]}")
+    left.set(xlabel="env steps", ylabel="mean return", title=f"RD2 on {env_id.split('/')[-1]}")
     right.plot(steps, [row["success_rate"] for row in rows], marker="o")
     right.set(xlabel="env steps", ylabel="success rate", ylim=(-0.05, 1.05))
     figure.tight_layout()

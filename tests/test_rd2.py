@@ -152,6 +152,29 @@ def test_actor_learning_rate_is_its_own_and_the_first_actions_are_small(tmp_path
     assert RD2.load(tmp_path / "rd2.zip").actor_learning_rate(0.0) == pytest.approx(5e-5)
 
 
+def test_td3_learner_twin_critics_delay_and_target_smoothing(tmp_path):
+    policy_kwargs = {**SMALL, "n_critics": 2, "critic_action_input": "history"}
+    model = small_rd2("Pendulum-v1", policy_kwargs=policy_kwargs, policy_delay=2, target_policy_noise=0.2)
+    model.learn(150)
+    batch = model.replay_buffer.sample(3)
+    q, _ = model.critic(batch.observations[:, :8], batch.actions, previous_actions=batch.previous_actions[:, :8])
+    assert q.shape == (3, 8, 2) and not th.allclose(q[..., 0], q[..., 1])  # two independent critics
+    actor_before = [p.detach().clone() for p in model.actor.parameters()]
+    critic_before = [p.detach().clone() for p in model.critic.parameters()]
+    model._n_updates = 0  # the next update is the first of a pair: critics only
+    model._update(model.replay_buffer.sample(4))
+    assert all(th.equal(a, b) for a, b in zip(actor_before, model.actor.parameters(), strict=True))
+    assert not all(th.equal(a, b) for a, b in zip(critic_before, model.critic.parameters(), strict=True))
+    model._n_updates = 1
+    model._update(model.replay_buffer.sample(4))
+    assert not all(th.equal(a, b) for a, b in zip(actor_before, model.actor.parameters(), strict=True))
+    model.save(tmp_path / "rd2.zip")
+    loaded = RD2.load(tmp_path / "rd2.zip")
+    assert loaded.policy.n_critics == 2 and loaded.policy_delay == 2 and loaded.target_policy_noise == 0.2
+    with pytest.raises(ValueError, match="n_critics"):
+        small_rd2("Pendulum-v1", policy_kwargs={**SMALL, "n_critics": 0})
+
+
 def test_corrupt_checkpoint_is_a_clear_error(tmp_path):
     path = tmp_path / "broken.zip"
     path.write_bytes(b"PK\x03\x04 this is not a model")
@@ -208,6 +231,8 @@ def test_target_update_interval_copies_by_tau():
         ({"batch_size": 0}, "batch_size"),
         ({"target_update_interval": 0}, "target_update_interval"),
         ({"actor_learning_rate": 0.0}, "actor_learning_rate"),
+        ({"policy_delay": 0}, "policy_delay"),
+        ({"target_policy_noise": -0.1}, "target_policy_noise"),
     ],
 )
 def test_bad_parameters_fail_in_the_constructor(kwargs, match):

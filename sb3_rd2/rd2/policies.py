@@ -139,11 +139,6 @@ class RecurrentCritic(nn.Module):
         hidden = list(head_net_arch) if head_net_arch else [lstm_hidden_size]
         self.q_net = nn.Sequential(*create_mlp(lstm_hidden_size + action_dim, 1, hidden, activation_fn))
 
-    @property
-    def needs_previous_actions(self) -> bool:
-        """Whether :meth:`forward` needs the previous actions taken (``action_input="history"``)."""
-        return self.action_input == "history"
-
     def forward(
         self,
         observations: th.Tensor,
@@ -167,6 +162,42 @@ class RecurrentCritic(nn.Module):
         return self.q_net(th.cat([latent, actions], dim=-1)), state
 
 
+class RecurrentCritics(nn.Module):
+    """Several independent :class:`RecurrentCritic` (TD3's clipped double Q); Q-values stacked on the last axis.
+
+    :param n_critics: number of critics (>= 2; one critic is a plain :class:`RecurrentCritic`)
+    :param kwargs: the arguments of :class:`RecurrentCritic`
+    """
+
+    optimizer: th.optim.Optimizer
+
+    def __init__(self, n_critics: int, **kwargs: Any) -> None:
+        super().__init__()
+        self.critics = nn.ModuleList(RecurrentCritic(**kwargs) for _ in range(n_critics))
+
+    def forward(
+        self,
+        observations: th.Tensor,
+        actions: th.Tensor,
+        state: list[LSTMState] | None = None,
+        previous_actions: th.Tensor | None = None,
+    ) -> tuple[th.Tensor, list[LSTMState]]:
+        """Q-values of shape (batch, time, n_critics), and each critic's final state."""
+        states: list[LSTMState | None] = list(state) if state is not None else [None] * len(self.critics)
+        outputs = [
+            critic(observations, actions, critic_state, previous_actions=previous_actions)
+            for critic, critic_state in zip(self.critics, states, strict=True)
+        ]
+        return th.cat([q for q, _ in outputs], dim=-1), [critic_state for _, critic_state in outputs]
+
+
+def make_critic(n_critics: int, **kwargs: Any) -> RecurrentCritic | RecurrentCritics:
+    """One critic, or ``n_critics`` of them behind one module; Q-values have ``n_critics`` columns either way."""
+    if not isinstance(n_critics, int) or n_critics < 1:
+        raise ValueError(f"n_critics must be an integer >= 1 (2: TD3's clipped double Q), got {n_critics!r}")
+    return RecurrentCritic(**kwargs) if n_critics == 1 else RecurrentCritics(n_critics, **kwargs)
+
+
 class LSTMPolicy(BasePolicy):
     """Actor and critic of RD2 with their target networks and optimisers.
 
@@ -181,6 +212,8 @@ class LSTMPolicy(BasePolicy):
     :param critic_action_input: where the critic reads the action: ``"lstm"`` (with the observation at the
         LSTM's input, Table I, default), ``"head"`` (after the LSTM) or ``"history"`` (after the LSTM, the previous
         action at the LSTM's input); see :class:`RecurrentCritic`
+    :param n_critics: number of critics; with 2 or more the targets take their minimum and the actor follows the
+        first (TD3's clipped double Q; the paper's DDPG has one)
     :param activation_fn: activation function
     :param optimizer_class: optimiser (Adam)
     :param optimizer_kwargs: extra optimiser arguments
@@ -195,6 +228,7 @@ class LSTMPolicy(BasePolicy):
         lstm_hidden_size: int = 256,
         head_net_arch: list[int] | None = None,
         critic_action_input: str = "lstm",
+        n_critics: int = 1,
         activation_fn: type[nn.Module] = nn.ReLU,
         optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
         optimizer_kwargs: dict[str, Any] | None = None,
@@ -209,7 +243,7 @@ class LSTMPolicy(BasePolicy):
         )
         self.net_arch = [256] if net_arch is None else list(net_arch)
         self.actor: RecurrentActor
-        self.critic: RecurrentCritic
+        self.critic: RecurrentCritic | RecurrentCritics
         self.lstm_hidden_size = lstm_hidden_size
         self.head_net_arch = list(head_net_arch or [])
         self.activation_fn = activation_fn
@@ -222,9 +256,13 @@ class LSTMPolicy(BasePolicy):
         if critic_action_input not in CRITIC_ACTION_INPUTS:
             raise ValueError(f"critic_action_input must be one of {CRITIC_ACTION_INPUTS}, got {critic_action_input!r}")
         self.critic_action_input = critic_action_input
-        critic_kwargs = dict(activation_fn=activation_fn, head_net_arch=head, action_input=critic_action_input)
-        self.critic = RecurrentCritic(*sizes, **critic_kwargs)  # type: ignore[arg-type]
-        self.critic_target = RecurrentCritic(*sizes, **critic_kwargs)  # type: ignore[arg-type]
+        self.n_critics = n_critics
+        critic_kwargs: dict[str, Any] = dict(
+            obs_dim=obs_dim, action_dim=action_dim, net_arch=self.net_arch, lstm_hidden_size=lstm_hidden_size,
+            activation_fn=activation_fn, head_net_arch=head, action_input=critic_action_input,
+        )  # fmt: skip
+        self.critic = make_critic(n_critics, **critic_kwargs)
+        self.critic_target = make_critic(n_critics, **critic_kwargs)
         self.actor_target.load_state_dict(self.actor.state_dict())
         self.critic_target.load_state_dict(self.critic.state_dict())
         self.actor_target.requires_grad_(False)
@@ -239,6 +277,7 @@ class LSTMPolicy(BasePolicy):
             lstm_hidden_size=self.lstm_hidden_size,
             head_net_arch=self.head_net_arch,
             critic_action_input=self.critic_action_input,
+            n_critics=self.n_critics,
             activation_fn=self.activation_fn,
             optimizer_class=self.optimizer_class,
             optimizer_kwargs=self.optimizer_kwargs,

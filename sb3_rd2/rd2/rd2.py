@@ -36,7 +36,7 @@ from stable_baselines3.common.utils import FloatSchedule, polyak_update, update_
 from sb3_rd2.common.exploration import PerActorGaussianNoise, actor_noise_scales, add_exploration_noise
 from sb3_rd2.common.validation import check_fraction, check_int, check_non_negative
 from sb3_rd2.rd2.buffers import RecurrentPrioritizedReplayBuffer, RecurrentReplaySamples, check_replay_parameters
-from sb3_rd2.rd2.policies import LSTMPolicy, RecurrentActor, RecurrentCritic
+from sb3_rd2.rd2.policies import LSTMPolicy, RecurrentActor, RecurrentCritic, RecurrentCritics
 
 SelfRD2 = TypeVar("SelfRD2", bound="RD2")
 
@@ -76,7 +76,12 @@ class RD2(OffPolicyAlgorithm):
     :param exploration_sigma: largest std of the Gaussian action noise (normalised actions), given to actor 0
     :param exploration_alpha: Ape-X exponent: actor i of N gets ``sigma ** (1 + alpha * i / (N - 1))``
     :param target_update_interval: update the targets (by ``tau``) every this many gradient steps
+    :param policy_delay: update the actor every this many critic updates (TD3: 2; DDPG and the paper: 1)
+    :param target_policy_noise: std of the Gaussian noise on the target policy's actions (TD3's target policy
+        smoothing: 0.2; DDPG and the paper: 0)
+    :param target_noise_clip: bound of that noise
     :param policy_kwargs: ``net_arch`` (FC sizes before the LSTM, default ``[256]``), ``lstm_hidden_size`` (256),
+        ``head_net_arch``, ``critic_action_input``, ``n_critics`` (2 with the two settings above: TD3's learner),
         ``activation_fn``, ``optimizer_class``, ``optimizer_kwargs``
     :param stats_window_size: episodes averaged in the rollout logs
     :param tensorboard_log: TensorBoard log directory
@@ -90,8 +95,8 @@ class RD2(OffPolicyAlgorithm):
     policy: LSTMPolicy
     actor: RecurrentActor
     actor_target: RecurrentActor
-    critic: RecurrentCritic
-    critic_target: RecurrentCritic
+    critic: RecurrentCritic | RecurrentCritics
+    critic_target: RecurrentCritic | RecurrentCritics
     replay_buffer: RecurrentPrioritizedReplayBuffer  # type: ignore[assignment]
 
     def __init__(
@@ -119,6 +124,9 @@ class RD2(OffPolicyAlgorithm):
         exploration_sigma: float = 0.3,
         exploration_alpha: float = 7.0,
         target_update_interval: int = 1,
+        policy_delay: int = 1,
+        target_policy_noise: float = 0.0,
+        target_noise_clip: float = 0.5,
         policy_kwargs: dict[str, Any] | None = None,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
@@ -129,6 +137,9 @@ class RD2(OffPolicyAlgorithm):
     ) -> None:
         check_replay_parameters(sequence_length, n_step, priority_alpha, priority_eta)
         _check_parameters(batch_size, is_beta, is_beta_final, exploration_sigma, exploration_alpha, target_update_interval)
+        check_int("policy_delay", policy_delay, meaning="critic updates per actor update")
+        check_non_negative("target_policy_noise", target_policy_noise)
+        check_non_negative("target_noise_clip", target_noise_clip)
         if isinstance(actor_learning_rate, (int, float)) and not actor_learning_rate > 0:
             raise ValueError(f"actor_learning_rate must be > 0, a schedule or None, got {actor_learning_rate!r}")
         super().__init__(
@@ -164,6 +175,9 @@ class RD2(OffPolicyAlgorithm):
         self.exploration_sigma = exploration_sigma
         self.exploration_alpha = exploration_alpha
         self.target_update_interval = target_update_interval
+        self.policy_delay = policy_delay
+        self.target_policy_noise = target_policy_noise
+        self.target_noise_clip = target_noise_clip
         # exploration comes from exploration_sigma / exploration_alpha unless an action noise was given
         self._noise_from_settings = action_noise is None
         self._last_lstm_states: tuple[np.ndarray, ...] | None = None
@@ -268,19 +282,21 @@ class RD2(OffPolicyAlgorithm):
             critic_loss, actor_loss, td_errors = self._update(batch)
             priorities.append(self.replay_buffer.update_priorities(batch, td_errors))
             critic_losses.append(critic_loss)
-            actor_losses.append(actor_loss)
+            if actor_loss is not None:
+                actor_losses.append(actor_loss)
             min_weights.append(batch.weights[batch.mask > 0].min().item())
 
         if not critic_losses:
             return
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
         self.logger.record("train/critic_loss", np.mean(critic_losses))
-        self.logger.record("train/actor_loss", np.mean(actor_losses))
+        if actor_losses:
+            self.logger.record("train/actor_loss", np.mean(actor_losses))
         self.logger.record("train/priority_mean", np.mean(priorities))
         self.logger.record("train/is_weight_min", np.min(min_weights))
         self.logger.record("train/is_beta", beta)
 
-    def _update(self, batch: RecurrentReplaySamples) -> tuple[float, float, np.ndarray]:
+    def _update(self, batch: RecurrentReplaySamples) -> tuple[float, float | None, np.ndarray]:
         """One gradient step on a batch of windows; returns the losses and the TD errors (B, m).
 
         The critic is fitted on the actions taken; the targets and the actor loss query it with the (target)
@@ -295,31 +311,44 @@ class RD2(OffPolicyAlgorithm):
         # n-step targets: the target nets unroll the window and its look-ahead from a zero state
         with th.no_grad():
             next_actions, _ = self.actor_target(batch.observations)
+            if self.target_policy_noise > 0:
+                noise = (th.randn_like(next_actions) * self.target_policy_noise).clamp(
+                    -self.target_noise_clip, self.target_noise_clip
+                )
+                next_actions = (next_actions + noise).clamp(-1.0, 1.0)
             next_q, _ = self.critic_target(batch.observations, next_actions, previous_actions=batch.previous_actions)
-            bootstrap_q = next_q.squeeze(-1).gather(1, batch.bootstrap_index)
+            next_q = next_q.min(dim=-1).values  # one column per critic: clipped double Q when there are several
+            bootstrap_q = next_q.gather(1, batch.bootstrap_index)
             target_q = batch.returns + batch.discounts * bootstrap_q
 
-        # critic: importance-weighted squared TD error over the window (BPTT from a zero state)
+        # critic(s): importance-weighted squared TD error over the window (BPTT from a zero state)
         q, _ = self.critic(observations, batch.actions, previous_actions=previous_actions)
-        td_errors = target_q - q.squeeze(-1)
-        critic_loss = (batch.weights * td_errors.pow(2)).sum() / n_valid
+        td_all = target_q[..., None] - q
+        critic_loss = (batch.weights[..., None] * td_all.pow(2)).sum() / n_valid
         self.critic.optimizer.zero_grad()
         critic_loss.backward()
         self.critic.optimizer.step()
+        td_errors = td_all[..., 0]  # the first critic's errors set the priorities
 
-        # actor: deterministic policy gradient through the critic
-        actions_pi, _ = self.actor(observations)
-        q_pi, _ = self.critic(observations, actions_pi, previous_actions=previous_actions)
-        actor_loss = -(q_pi.squeeze(-1) * batch.mask).sum() / n_valid
-        self.actor.optimizer.zero_grad()
-        actor_loss.backward()
-        self.actor.optimizer.step()
+        # actor: deterministic policy gradient through the (first) critic, every policy_delay updates
+        actor_loss = None
+        if (self._n_updates + 1) % self.policy_delay == 0:
+            actions_pi, _ = self.actor(observations)
+            q_pi, _ = self.critic(observations, actions_pi, previous_actions=previous_actions)
+            actor_loss = -(q_pi[..., 0] * batch.mask).sum() / n_valid
+            self.actor.optimizer.zero_grad()
+            actor_loss.backward()
+            self.actor.optimizer.step()
 
         self._n_updates += 1
         if self._n_updates % self.target_update_interval == 0:
             polyak_update(self.critic.parameters(), self.critic_target.parameters(), self.tau)
             polyak_update(self.actor.parameters(), self.actor_target.parameters(), self.tau)
-        return critic_loss.item(), actor_loss.item(), td_errors.detach().cpu().numpy()
+        return (
+            critic_loss.item(),
+            None if actor_loss is None else actor_loss.item(),
+            td_errors.detach().cpu().numpy(),
+        )
 
     def _update_learning_rates(self) -> None:
         if self.actor_learning_rate is None:
