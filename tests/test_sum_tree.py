@@ -124,3 +124,20 @@ def test_priority_sum_keeps_values_and_total_of_a_sum_tree():
         flat.update([500], [1.0])
     with pytest.raises(ValueError, match="capacity"):
         PrioritySum(0)
+
+
+def test_prefix_search_of_a_deep_tree_matches_brute_force():
+    # deeper than the depth found by one search, so both parts of the search run
+    rng = np.random.default_rng(3)
+    priorities = rng.random(5000) * (rng.random(5000) < 0.6)
+    priorities[-300:] = 0.0  # an empty tail: rounding past the last sum must not land there
+    tree = SumTree(len(priorities))
+    assert tree.depth > 10
+    tree.update(np.arange(len(priorities)), priorities)
+    values = rng.random(2000) * tree.total
+    found = tree.find_prefix_sum(values)
+    assert list(found) == [brute_force_prefix(priorities, v) for v in values]
+    edges = tree.find_prefix_sum(np.array([-1.0, 0.0, tree.total, 2 * tree.total]))
+    assert np.all(priorities[edges] > 0)
+    assert edges[0] == edges[1] == np.flatnonzero(priorities)[0]
+    assert edges[2] == edges[3] == np.flatnonzero(priorities)[-1]

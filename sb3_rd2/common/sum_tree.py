@@ -13,6 +13,8 @@ import numpy as np
 #: :meth:`SumTree.update` refreshes whole levels from the one with at most this many nodes per updated leaf up
 _DENSE_LEVEL_FACTOR = 8
 _LEFT_RIGHT = np.array([[0], [1]])
+#: :meth:`SumTree.find_prefix_sum` finds the node at this depth by one search instead of a descent
+_SEARCH_DEPTH = 10
 
 
 class SumTree:
@@ -90,9 +92,21 @@ class SumTree:
         # From here on values >= 0 and the descent only visits non-empty nodes, where an empty left child
         # always sends it right (values >= 0 = its sum): a value below zero is the first leaf's.
         values = np.maximum(values, 0.0)
-        node = np.ones(values.shape, dtype=np.int64)
+        node, levels = np.ones(values.shape, dtype=np.int64), self.depth
+        if self.depth > _SEARCH_DEPTH:
+            # The top levels in one search over the running sums of the nodes at depth _SEARCH_DEPTH, which
+            # costs about one pass where the descent costs one per level. Only non-empty nodes raise the running
+            # sum, so the first running sum above a value ends at a non-empty node; a value at or past the last
+            # one (rounding) goes to the last non-empty node.
+            first = 1 << _SEARCH_DEPTH
+            before = np.zeros(first + 1)  # before[i]: the sum of the first i nodes of that depth
+            np.cumsum(self.nodes[first : 2 * first], dtype=np.float64, out=before[1:])
+            found = np.searchsorted(before[1:], values, side="right")
+            np.minimum(found, np.searchsorted(before[1:], before[-1], side="left"), out=found)
+            values -= before[found]
+            node, levels = first + found, self.depth - _SEARCH_DEPTH
         children = self.nodes.reshape(-1, 2)  # row k: the children 2k and 2k + 1 of node k
-        for _ in range(self.depth):
+        for _ in range(levels):
             pair = children.take(node, axis=0)
             left_sum = pair[:, 0]
             go_right = (values >= left_sum) & (pair[:, 1] > 0)
