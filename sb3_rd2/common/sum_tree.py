@@ -2,8 +2,11 @@
 
 The tree lives in one flat array: the leaves are padded to a power of two ``2^d`` (padding leaves stay zero),
 leaf ``i`` is node ``2^d + i`` and node ``k`` holds ``node[2k] + node[2k + 1]``, so node 1 is the total and every
-leaf is at depth ``d``. Every operation takes arrays of indices or values and walks the tree one level at a
-time for the whole batch, so a batch costs ``d`` numpy passes, not ``d`` Python steps per item.
+leaf is at depth ``d``. Every operation takes arrays of indices or values and works on the whole batch a level
+at a time (the top 10 levels of a search in one ``searchsorted``), so a batch costs at most ``d`` numpy passes,
+not ``d`` Python steps per item.
+
+:class:`PrioritySum` is the same without the prefix search: values and their total, for readers of nothing else.
 """
 
 from __future__ import annotations

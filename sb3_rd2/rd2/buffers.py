@@ -323,7 +323,7 @@ class RecurrentPrioritizedReplayBuffer(ReplayBuffer):
         return (self.buffer_size if self.full else self.pos) * self.n_envs
 
     def _importance_weights(self, transition_indices: np.ndarray, mask: np.ndarray, beta: float) -> np.ndarray:
-        # w_i = (N P(i))^-beta with P(i) from the transition tree; normalised by the batch maximum (Schaul et al.).
+        # w_i = (N P(i))^-beta with P(i) from the transition priorities; normalised by the batch maximum (Schaul et al.).
         probabilities = self.transition_priorities[transition_indices].astype(np.float64) / self.transition_priorities.total
         weights = np.where(mask, (self.stored_transitions() * np.maximum(probabilities, 1e-12)) ** -beta, 0.0)
         return weights / weights.max()
