@@ -6,6 +6,7 @@ from gymnasium import spaces
 from stable_baselines3.common.save_util import load_from_pkl, save_to_pkl
 
 from sb3_rd2.common.segmentation import window_starts
+from sb3_rd2.common.sum_tree import SumTree
 from sb3_rd2.rd2.buffers import RecurrentPrioritizedReplayBuffer
 
 OBS_SPACE = spaces.Box(-np.inf, np.inf, (3,), dtype=np.float32)
@@ -215,6 +216,24 @@ def test_save_and_load_keep_priorities(tmp_path):
     np.testing.assert_array_equal(loaded.window_tree.nodes, buffer.window_tree.nodes)
     np.testing.assert_array_equal(loaded.transition_priorities.values, buffer.transition_priorities.values)
     assert loaded.max_priority == buffer.max_priority and loaded.n_windows == buffer.n_windows
+
+
+def test_a_buffer_saved_with_a_transition_sum_tree_loads(tmp_path):
+    buffer = make_buffer()
+    fill(buffer, 300)
+    batch = buffer.sample(8)
+    buffer.update_priorities(batch, np.random.default_rng(1).normal(size=batch.mask.shape))
+    values = buffer.transition_priorities.values.copy()
+    # the earlier layout: the same priorities in a sum tree under another name
+    buffer.transition_tree = SumTree(values.size, dtype=np.float32)
+    buffer.transition_tree.update(np.arange(values.size), values)
+    del buffer.transition_priorities
+    save_to_pkl(tmp_path / "buffer.pkl", buffer)
+    loaded = load_from_pkl(tmp_path / "buffer.pkl")
+    assert not hasattr(loaded, "transition_tree")
+    np.testing.assert_array_equal(loaded.transition_priorities.values, values)
+    assert loaded.transition_priorities.total == pytest.approx(float(values.sum(dtype=np.float64)))
+    assert loaded.sample(4).weights.shape == (4, 8)
 
 
 @pytest.mark.parametrize(

@@ -318,6 +318,14 @@ class RecurrentPrioritizedReplayBuffer(ReplayBuffer):
             stored = rows > 0
         return stored & ~self.dones.reshape(-1).take(previous_flat)
 
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        # Buffers saved while the transition priorities were a sum tree load with their values.
+        tree = state.pop("transition_tree", None)
+        self.__dict__.update(state)
+        if tree is not None:
+            self.transition_priorities = PrioritySum(tree.capacity, dtype=tree.nodes.dtype)
+            self.transition_priorities.update(np.arange(tree.capacity), tree.leaves())
+
     def stored_transitions(self) -> int:
         """N: transitions currently stored, all actors together."""
         return (self.buffer_size if self.full else self.pos) * self.n_envs
