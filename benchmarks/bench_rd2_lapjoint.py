@@ -7,6 +7,8 @@ and ``.png``.
     OMP_NUM_THREADS=1 nice -n 10 .venv/bin/python benchmarks/bench_rd2_lapjoint.py --timesteps 30000
     OMP_NUM_THREADS=1 nice -n 10 .venv/bin/python benchmarks/bench_rd2_lapjoint.py --critic-action-input history \
         --set '{"actor_learning_rate": 1e-4}'
+    OMP_NUM_THREADS=1 nice -n 10 .venv/bin/python benchmarks/bench_rd2_lapjoint.py --env rd2_envs/PegInHole-L1-v0 \
+        --n-critics 2 --set '{"actor_learning_rate": 1e-4, "policy_delay": 2, "target_policy_noise": 0.2}'
 
 Each evaluation line also prints the deterministic policy's first action, the quickest sign of a drifting actor
 (a straight insertion is ``(0, 0, -1, 0, 0, 0)``).
@@ -70,6 +72,7 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--env", default=ENV_ID)
     parser.add_argument("--critic-action-input", choices=["lstm", "head", "history"], default="lstm")
+    parser.add_argument("--n-critics", type=int, default=1, help="2 with policy_delay / target_policy_noise: TD3")
     parser.add_argument("--set", type=json.loads, default={}, help="RD2 keyword overrides as JSON")
     parser.add_argument("--out", type=pathlib.Path, default=pathlib.Path(__file__).parent / "results")
     args = parser.parse_args()
@@ -78,9 +81,13 @@ def main() -> None:
     env = make_vec_env(args.env, n_envs=2, seed=args.seed, vec_env_cls=SubprocVecEnv)
     eval_env = make_vec_env(args.env, n_envs=1, seed=10_000 + args.seed)
     settings = {**SETTINGS, **args.set}
-    settings["policy_kwargs"] = {**SETTINGS["policy_kwargs"], "critic_action_input": args.critic_action_input}
+    settings["policy_kwargs"] = {
+        **SETTINGS["policy_kwargs"],
+        "critic_action_input": args.critic_action_input,
+        "n_critics": args.n_critics,
+    }
     model = RD2("LSTMPolicy", env, seed=args.seed, **settings)
-    name = args.env.split("/")[-1].lower().replace("-v0", "").replace("-", "_")
+    name = args.env.split("/")[-1].lower().replace("-v0", "").replace("-", "_") + ("_td3" if args.n_critics > 1 else "")
     rows, start = [], time.time()
     while model.num_timesteps < args.timesteps:
         model.learn(args.eval_every, reset_num_timesteps=False)
