@@ -29,6 +29,7 @@ from stable_baselines3.common.vec_env import SubprocVecEnv
 
 import rd2_envs  # noqa: F401  (registers the assembly envs)
 from sb3_rd2 import RD2
+from sb3_rd2.common.checkpoint import atomic_save
 
 ENV_ID = "rd2_envs/LapJoint-L1-v0"
 SETTINGS = dict(
@@ -74,6 +75,7 @@ def main() -> None:
     parser.add_argument("--critic-action-input", choices=["lstm", "head", "history"], default="lstm")
     parser.add_argument("--n-critics", type=int, default=1, help="2 with policy_delay / target_policy_noise: TD3")
     parser.add_argument("--set", type=json.loads, default={}, help="RD2 keyword overrides as JSON")
+    parser.add_argument("--save-best", type=pathlib.Path, default=None, help="save the best-evaluated model here (.zip)")
     parser.add_argument("--out", type=pathlib.Path, default=pathlib.Path(__file__).parent / "results")
     args = parser.parse_args()
     th.set_num_threads(1)
@@ -88,11 +90,14 @@ def main() -> None:
     }
     model = RD2("LSTMPolicy", env, seed=args.seed, **settings)
     name = args.env.split("/")[-1].lower().replace("-v0", "").replace("-", "_") + ("_td3" if args.n_critics > 1 else "")
-    rows, start = [], time.time()
+    rows, start, best = [], time.time(), -np.inf
     while model.num_timesteps < args.timesteps:
         model.learn(args.eval_every, reset_num_timesteps=False)
         mean_return, success, first_action = evaluate(model, eval_env, args.eval_episodes)
         rows.append(dict(timesteps=model.num_timesteps, mean_return=mean_return, success_rate=success))
+        if args.save_best is not None and mean_return > best:
+            best = mean_return
+            atomic_save(model, args.save_best)
         print(
             f"steps {model.num_timesteps} return {mean_return:.1f} success {success:.2f} "
             f"first action {np.round(first_action, 2)} ({time.time() - start:.0f} s)"
