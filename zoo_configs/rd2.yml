@@ -9,15 +9,23 @@
 rd2_envs/LapJoint-L1-v0: &assembly
   n_timesteps: !!float 1e5
   policy: LSTMPolicy
-  n_envs: 4                     # four actors with Ape-X scales 0.3 .. 0.3^8 (the paper: 8 actors; 2 CPU cores here)
-  learning_starts: 2000         # a few episodes of random motion before learning (episodes are a few hundred steps)
+  n_envs: 2                     # two actors, Ape-X scales 0.3 and 0.3^8 (the paper: 8 actors; 2 CPU cores here)
+  learning_rate: !!float 1e-3   # the critic's rate
+  actor_learning_rate: !!float 1e-4  # a tenth of the critic's: with a zero F/T reading the actor's output is
+                                #   in effect a bias vector that Adam drives into a corner of the action box
+                                #   within a few hundred updates at the critic's rate (RESULTS.md, learnability)
+  policy_delay: 2               # TD3's learner (with n_critics=2 and target_policy_noise): the only variant
+  target_policy_noise: 0.2      #   that learned PegInHole-L1 (2 of 2 seeds at 100 % by 24k-40k steps); the
+                                #   paper's single-critic DDPG learner did not (RESULTS.md)
+  learning_starts: 2000         # about 13 episodes of random motion before learning
   buffer_size: 200000           # holds the whole run: no forgetting within the budget
-  sequence_length: 32           # in the paper's PBT range {16..128}; spans the contact phase of a search
-  train_freq: 1                 # one gradient step per 4 transitions (one per actor and step)
-  policy_kwargs: "dict(net_arch=[64], lstm_hidden_size=64, head_net_arch=[64])"  # Table I's layout at 64 units
-                                #   (a 256-unit LSTM step costs about 10x more on one core; set 256 for the paper's
-                                #   sizes) plus one 64-unit layer after the LSTM, without which the critic's bounded
-                                #   LSTM output reaches returns of -1000 only slowly (PendulumNoVel: -1523 vs -295 at 10k)
+  sequence_length: 16           # the low end of the paper's PBT range {16..128}; the measured runs used it
+  train_freq: 2                 # steps per actor: one gradient step per 4 transitions
+  policy_kwargs: "dict(net_arch=[64], lstm_hidden_size=64, head_net_arch=[64], n_critics=2)"  # Table I's layout
+                                #   at 64 units (a 256-unit LSTM step costs about 10x more on one core; set 256
+                                #   for the paper's sizes) plus one 64-unit layer after the LSTM, without which
+                                #   the critic's bounded LSTM output reaches returns of -1000 only slowly
+                                #   (PendulumNoVel: -1523 vs -295 at 10k); two critics for TD3's clipped double Q
   monitor_kwargs: "dict(info_keywords=('is_success',))"  # keep success in rl-zoo's monitor files (plot_train -y success)
 
 rd2_envs/LapJoint-v0: *assembly
