@@ -1,0 +1,37 @@
+"""The policies shipped in ``sb3_rd2/policies/`` load with the current code and still solve their task."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import rd2_envs  # noqa: F401  (registers the ids)
+from sb3_rd2 import RD2
+from sb3_rd2.commands.demo import SHIPPED, shipped_policy
+
+
+def test_every_shipped_file_is_a_known_task():
+    import pathlib
+
+    import sb3_rd2
+
+    shipped = {path.name for path in (pathlib.Path(sb3_rd2.__file__).parent / "policies").glob("*.zip")}
+    assert shipped <= set(SHIPPED.values())
+
+
+@pytest.mark.slow
+def test_shipped_peg_in_hole_policy_inserts_the_peg_robotless():
+    path = shipped_policy("peg-in-hole")
+    assert path is not None, "sb3_rd2/policies/rd2_peg_in_hole_L1.zip is missing"
+    model = RD2.load(path, device="cpu")
+    env = gym.make("rd2_envs/PegInHole-L1-v0")
+    successes = []
+    for seed in (7, 8, 9):
+        obs, _ = env.reset(seed=seed)
+        state, start, done, info = None, True, False, {}
+        while not done:
+            action, state = model.predict(obs, state=state, episode_start=np.array([start]), deterministic=True)
+            obs, _, terminated, truncated, info = env.step(action)
+            start, done = False, terminated or truncated
+        successes.append(info["is_success"])
+    env.close()
+    assert all(successes), successes
