@@ -510,7 +510,7 @@ def train(spec: RunSpec) -> Path:
     try:
         model, resumed = _load_or_create(spec, env)
         (run_dir / "hyperparams.yml").write_text(yaml.safe_dump(spec.hyperparams, sort_keys=True))
-        evaluation = _evaluation_callback_class()(eval_env, spec, on_evaluated=lambda: save_checkpoint(model, run_dir))
+        evaluation = _evaluation_callback_class()(eval_env, spec, on_evaluated=lambda: save_run_checkpoint(model, run_dir))
         remaining = spec.total_timesteps - model.num_timesteps
         if remaining > 0:
             model.learn(
@@ -533,7 +533,7 @@ def _load_or_create(spec: RunSpec, env: VecEnv) -> tuple[BaseAlgorithm, bool]:
     """The checkpointed model (the evaluation log cut back to it), else a new one."""
     algo_class = get_algorithm(spec.algo)
     tensorboard_log = str(spec.run_dir / "tb") if spec.tensorboard and tensorboard_available() else None
-    model = load_checkpoint(spec.run_dir, algo_class, env, device=spec.device)
+    model = load_run_checkpoint(spec.run_dir, algo_class, env, device=spec.device)
     if model is not None:
         model.tensorboard_log = tensorboard_log
         log = spec.run_dir / "evaluations.csv"
@@ -553,7 +553,7 @@ def _save_final(model: BaseAlgorithm, run_dir: Path) -> None:
     atomic_save(model, run_dir / "model.zip")
 
 
-def save_checkpoint(model: BaseAlgorithm, run_dir: Path) -> None:
+def save_run_checkpoint(model: BaseAlgorithm, run_dir: Path) -> None:
     """Write the run's checkpoint atomically: replay buffer first, then normalisation statistics, then the model.
 
     The model file is written last so that a checkpoint whose model exists is complete.
@@ -569,7 +569,7 @@ def save_checkpoint(model: BaseAlgorithm, run_dir: Path) -> None:
     atomic_save(model, directory / MODEL_FILE)
 
 
-def load_checkpoint(run_dir: Path, algo_class: type[BaseAlgorithm], env: VecEnv, device: str) -> BaseAlgorithm | None:
+def load_run_checkpoint(run_dir: Path, algo_class: type[BaseAlgorithm], env: VecEnv, device: str) -> BaseAlgorithm | None:
     """The run's checkpointed model attached to ``env`` (with its replay buffer and normalisation), or ``None``.
 
     :raises ValueError: for a checkpoint that exists but cannot be loaded
