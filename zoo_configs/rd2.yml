@@ -13,7 +13,7 @@ rd2_envs/LapJoint-L1-v0: &assembly
   learning_rate: !!float 1e-3   # the critic's rate
   actor_learning_rate: !!float 1e-4  # a tenth of the critic's: with a zero F/T reading the actor's output is
                                 #   in effect a bias vector that Adam drives into a corner of the action box
-                                #   within a few hundred updates at the critic's rate (RESULTS.md, learnability)
+                                #   within a few hundred updates at the critic's rate (RESULTS.md, "Learnability")
   policy_delay: 2               # TD3's learner (with n_critics=2 and target_policy_noise): the only variant
   target_policy_noise: 0.2      #   that learned PegInHole-L1 (2 of 2 seeds at 100 % by 24k-40k steps); the
                                 #   paper's single-critic DDPG learner did not (RESULTS.md)

@@ -99,7 +99,7 @@ class RecurrentCritic(nn.Module):
     input, ``Q = MLP([lstm((o_1, a_0)..(o_t, a_{t-1})), a_t])`` (as in R2D2 and recurrent off-policy baselines
     for memory-based control). The history is the one that happened and the current action has a direct path.
 
-    Measured in benchmarks/RESULTS.md (section "Learnability of LapJoint-L1").
+    Measured in benchmarks/RESULTS.md (section "Learnability of the assembly tasks").
 
     :param obs_dim: observation features
     :param action_dim: action features

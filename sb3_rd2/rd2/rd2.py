@@ -55,7 +55,7 @@ class RD2(OffPolicyAlgorithm):
         ``learning_rate``. Where observations carry little information (a piece in free space reads zero
         force) every window gives the actor nearly the same gradient, Adam's steps add up coherently over all
         weights of the output layer, and an actor at the critic's rate saturates its actions within a few hundred
-        updates, before the critic is any good (benchmarks/RESULTS.md, "Learnability of LapJoint-L1")
+        updates, before the critic is any good (benchmarks/RESULTS.md, "Learnability of the assembly tasks")
     :param buffer_size: replay capacity in transitions (all actors together)
     :param learning_starts: steps of uniformly random actions before learning starts
     :param batch_size: windows per gradient step (B)
