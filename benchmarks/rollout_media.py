@@ -23,27 +23,18 @@ from rd2_envs.assembly_env import CONTROL_HZ
 def rollout(args: argparse.Namespace) -> tuple[list[np.ndarray], np.ndarray, np.ndarray, dict]:
     """Frames, wrenches (T, 6), distances (T,) and the last info of one deterministic episode."""
     env = gym.make(args.env, robot=args.robot, render_mode="rgb_array", image_size=(args.width, args.height))
-    if args.model == "scripted":
-        from rd2_envs.scripted import ScriptedController
+    from sb3_rd2.evaluation import load_policy
 
-        controller = ScriptedController.for_env(env)
-        act = controller
-    else:
-        from sb3_rd2 import RD2
-
-        model = RD2.load(args.model, device="cpu")
-        state: tuple[np.ndarray, ...] | None = None
-        start = np.array([True])
-
-        def act(obs: np.ndarray) -> np.ndarray:  # type: ignore[misc]
-            nonlocal state, start
-            action, state = model.predict(obs, state=state, episode_start=start, deterministic=True)
-            start = np.array([False])
-            return action
-
+    policy = load_policy(args.model, env)
     obs, info = env.reset(seed=args.seed)
-    if args.model == "scripted":
-        controller.reset()
+    state, start = None, np.array([True])
+
+    def act(obs: np.ndarray) -> np.ndarray:
+        nonlocal state, start
+        action, state = policy.predict(obs, state=state, episode_start=start, deterministic=True)
+        start = np.array([False])
+        return action
+
     frames, wrenches, distances = [env.render()], [], []
     done, step = False, 0
     while not done:
