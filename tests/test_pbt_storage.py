@@ -150,3 +150,17 @@ def test_a_lease_without_a_live_worker_is_requeued(backend: str, tmp_path: pathl
     assert failed.state == TrialState.FAIL and retry.state == TrialState.WAITING
     assert retry.user_attrs == {"member": 3, "generation": 2}
     assert retry.system_attrs["failed_trial"] == failed.number
+
+
+def test_only_a_continuous_stall_stops_a_worker() -> None:
+    # Between one worker's tell and its enqueue the queue is briefly empty; such gaps must not add up.
+    from sb3_rd2.pbt.worker import StallClock
+
+    clock = StallClock(grace=10.0)
+    for start in (0.0, 20.0, 40.0):
+        assert not clock.stalled(True, start)
+        assert not clock.stalled(True, start + 5.0)
+        assert not clock.stalled(False, start + 6.0)
+    assert not clock.stalled(True, 100.0)
+    assert not clock.stalled(True, 110.0)
+    assert clock.stalled(True, 110.5)

@@ -63,6 +63,29 @@ def _log(message: str) -> None:
     print(f"[pbt worker {os.getpid()}] {message}", flush=True)
 
 
+class StallClock:
+    """Tells when the population has had nothing queued or running for longer than ``grace`` seconds in a row.
+
+    Only a continuous stall counts: a segment is briefly neither running nor queued between another worker's
+    ``tell`` and its ``enqueue_trial``, and between a stale trial's failure and its retry.
+
+    :param grace: seconds of continuous idleness that count as a stall
+    """
+
+    def __init__(self, grace: float) -> None:
+        self.grace = grace
+        self.idle_since: float | None = None
+
+    def stalled(self, idle: bool, now: float) -> bool:
+        """Record one look at the queue at time ``now``; True when it has been idle for more than ``grace``."""
+        if not idle:
+            self.idle_since = None
+            return False
+        if self.idle_since is None:
+            self.idle_since = now
+        return now - self.idle_since > self.grace
+
+
 def run_worker(storage_url: str, study_name: str, poll_interval: float = 0.5, verbose: int = 1) -> int:
     """Train queued segments until every member has spent its budget.
 
@@ -76,8 +99,7 @@ def run_worker(storage_url: str, study_name: str, poll_interval: float = 0.5, ve
     """
     study, storage, config = open_population(storage_url, study_name)
     trained = 0
-    stuck_since: float | None = None
-    grace = config.grace_period or 2 * config.heartbeat_interval
+    stall = StallClock(config.grace_period or 2 * config.heartbeat_interval)
     while True:
         fail_stale_trials(study)
         trials = study.get_trials(deepcopy=False)
@@ -91,15 +113,13 @@ def run_worker(storage_url: str, study_name: str, poll_interval: float = 0.5, ve
         if leased is not None:
             run_segment(study, storage, config, leased._trial_id, verbose=verbose)
             trained += 1
-            stuck_since = None
             continue
-        if not waiting and not any(trial.state == TrialState.RUNNING for trial in trials):
-            stuck_since = stuck_since or time.monotonic()
-            if time.monotonic() - stuck_since > grace:
-                raise RuntimeError(
-                    f"study {study_name!r}: the population is unfinished but no segment is queued or running; "
-                    f"run `rd2 pbt --storage {storage_url} --study {study_name}` to repair and resume it"
-                )
+        idle = not waiting and not any(trial.state == TrialState.RUNNING for trial in trials)
+        if stall.stalled(idle, time.monotonic()):
+            raise RuntimeError(
+                f"study {study_name!r}: the population is unfinished but no segment is queued or running; "
+                f"run `rd2 pbt --storage {storage_url} --study {study_name}` to repair and resume it"
+            )
         time.sleep(poll_interval)
 
 
