@@ -30,6 +30,7 @@ from stable_baselines3.common.vec_env import SubprocVecEnv
 import rd2_envs  # noqa: F401  (registers the assembly envs)
 from sb3_rd2 import RD2
 from sb3_rd2.common.checkpoint import atomic_save
+from sb3_rd2.demonstrations import add_demonstrations
 
 ENV_ID = "rd2_envs/LapJoint-L1-v0"
 SETTINGS = dict(
@@ -75,6 +76,10 @@ def main() -> None:
     parser.add_argument("--critic-action-input", choices=["lstm", "head", "history"], default="lstm")
     parser.add_argument("--n-critics", type=int, default=1, help="2 with policy_delay / target_policy_noise: TD3")
     parser.add_argument("--set", type=json.loads, default={}, help="RD2 keyword overrides as JSON")
+    parser.add_argument(
+        "--demonstrations", type=int, default=0, help="scripted-controller episodes stored in the replay before learning"
+    )
+    parser.add_argument("--demonstration-noise", type=float, default=0.0, help="Gaussian noise on demonstrated actions")
     parser.add_argument("--save-best", type=pathlib.Path, default=None, help="save the best-evaluated model here (.zip)")
     parser.add_argument("--out", type=pathlib.Path, default=pathlib.Path(__file__).parent / "results")
     args = parser.parse_args()
@@ -89,7 +94,13 @@ def main() -> None:
         "n_critics": args.n_critics,
     }
     model = RD2("LSTMPolicy", env, seed=args.seed, **settings)
+    if args.demonstrations:
+        demos = add_demonstrations(
+            model, env.env_method("scripted_controller"), args.demonstrations, args.demonstration_noise, seed=args.seed
+        )
+        print(f"demonstrations: {len(demos.returns)} episodes, {demos.steps} steps, success {demos.success_rate:.2f}")
     name = args.env.split("/")[-1].lower().replace("-v0", "").replace("-", "_") + ("_td3" if args.n_critics > 1 else "")
+    name += f"_demo{args.demonstrations}" if args.demonstrations else ""
     rows, start, best = [], time.time(), -np.inf
     while model.num_timesteps < args.timesteps:
         model.learn(args.eval_every, reset_num_timesteps=False)

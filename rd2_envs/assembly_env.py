@@ -323,6 +323,15 @@ class AssemblyEnv(gym.Env):
         )
         return np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3].copy()
 
+    def scripted_controller(self, **kwargs: Any) -> Any:
+        """The classical force-guided baseline configured for this env (:class:`rd2_envs.scripted.ScriptedController`).
+
+        Picklable, so a ``SubprocVecEnv`` hands one per actor: ``venv.env_method("scripted_controller")``.
+        """
+        from rd2_envs.scripted import ScriptedController  # the controller imports this module's constants
+
+        return ScriptedController.for_env(self, **kwargs)
+
     def close(self) -> None:
         """Release the mount and disconnect this env's physics client (idempotent)."""
         if self.client is not None:

@@ -80,6 +80,12 @@ class RD2(OffPolicyAlgorithm):
     :param target_policy_noise: std of the Gaussian noise on the target policy's actions (TD3's target policy
         smoothing: 0.2; DDPG and the paper: 0)
     :param target_noise_clip: bound of that noise
+    :param demonstration_bc_weight: weight of a behaviour-cloning term on demonstrated windows in the actor loss
+        (Nair et al., 2018), used once demonstrations are stored with :func:`sb3_rd2.demonstrations.add_demonstrations`;
+        0 (the paper): demonstrations only reach the critic through the replay
+    :param demonstration_batch_size: demonstrated windows per actor update for that term
+    :param demonstration_q_filter: clone a demonstrated action only where the critic rates it above the actor's
+        own action, so that the actor can outgrow an imperfect demonstrator
     :param policy_kwargs: ``net_arch`` (FC sizes before the LSTM, default ``[256]``), ``lstm_hidden_size`` (256),
         ``head_net_arch``, ``critic_action_input``, ``n_critics`` (2 with the two settings above: TD3's learner),
         ``activation_fn``, ``optimizer_class``, ``optimizer_kwargs``
@@ -127,6 +133,9 @@ class RD2(OffPolicyAlgorithm):
         policy_delay: int = 1,
         target_policy_noise: float = 0.0,
         target_noise_clip: float = 0.5,
+        demonstration_bc_weight: float = 0.0,
+        demonstration_batch_size: int = 16,
+        demonstration_q_filter: bool = True,
         policy_kwargs: dict[str, Any] | None = None,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
@@ -140,6 +149,8 @@ class RD2(OffPolicyAlgorithm):
         check_int("policy_delay", policy_delay, meaning="critic updates per actor update")
         check_non_negative("target_policy_noise", target_policy_noise)
         check_non_negative("target_noise_clip", target_noise_clip)
+        check_non_negative("demonstration_bc_weight", demonstration_bc_weight)
+        check_int("demonstration_batch_size", demonstration_batch_size, meaning="windows per actor update")
         if isinstance(actor_learning_rate, (int, float)) and not actor_learning_rate > 0:
             raise ValueError(f"actor_learning_rate must be > 0, a schedule or None, got {actor_learning_rate!r}")
         super().__init__(
@@ -178,6 +189,13 @@ class RD2(OffPolicyAlgorithm):
         self.policy_delay = policy_delay
         self.target_policy_noise = target_policy_noise
         self.target_noise_clip = target_noise_clip
+        self.demonstration_bc_weight = demonstration_bc_weight
+        self.demonstration_batch_size = demonstration_batch_size
+        self.demonstration_q_filter = demonstration_q_filter
+        #: demonstrated episodes only (small; saved with the model), see ``add_demonstrations``
+        self.demonstration_buffer: RecurrentPrioritizedReplayBuffer | None = None
+        self.demonstration_steps: list[tuple[Any, ...]] = []
+        self._bc_stats: list[tuple[float, float]] = []
         # exploration comes from exploration_sigma / exploration_alpha unless an action noise was given
         self._noise_from_settings = action_noise is None
         self._last_lstm_states: tuple[np.ndarray, ...] | None = None
@@ -275,6 +293,7 @@ class RD2(OffPolicyAlgorithm):
         self._update_learning_rates()
         beta = self._current_is_beta()
         critic_losses, actor_losses, priorities, min_weights = [], [], [], []
+        self._bc_stats = []
         for _ in range(gradient_steps):
             if self.replay_buffer.n_windows == 0:
                 break  # no window has its look-ahead yet
@@ -295,6 +314,10 @@ class RD2(OffPolicyAlgorithm):
         self.logger.record("train/priority_mean", np.mean(priorities))
         self.logger.record("train/is_weight_min", np.min(min_weights))
         self.logger.record("train/is_beta", beta)
+        if self._bc_stats:
+            bc_losses, cloned = np.array(self._bc_stats).T
+            self.logger.record("train/bc_loss", np.mean(bc_losses))
+            self.logger.record("train/bc_cloned_fraction", np.mean(cloned))
 
     def _update(self, batch: RecurrentReplaySamples) -> tuple[float, float | None, np.ndarray]:
         """One gradient step on a batch of windows; returns the losses and the TD errors (B, m).
@@ -336,6 +359,8 @@ class RD2(OffPolicyAlgorithm):
             actions_pi, _ = self.actor(observations)
             q_pi, _ = self.critic(observations, actions_pi, previous_actions=previous_actions)
             actor_loss = -(q_pi[..., 0] * batch.mask).sum() / n_valid
+            if self.demonstration_bc_weight > 0 and self.demonstration_buffer is not None:
+                actor_loss = actor_loss + self.demonstration_bc_weight * self._behaviour_cloning_loss()
             self.actor.optimizer.zero_grad()
             actor_loss.backward()
             self.actor.optimizer.step()
@@ -349,6 +374,25 @@ class RD2(OffPolicyAlgorithm):
             None if actor_loss is None else actor_loss.item(),
             td_errors.detach().cpu().numpy(),
         )
+
+    def _behaviour_cloning_loss(self) -> th.Tensor:
+        """Mean squared distance of the actor's actions to the demonstrated ones over demonstrated windows,
+        where the (first) critic prefers the demonstration when ``demonstration_q_filter`` is set."""
+        assert self.demonstration_buffer is not None
+        demo = self.demonstration_buffer.sample(self.demonstration_batch_size, env=self._vec_normalize_env)
+        m = demo.mask.shape[1]
+        observations, previous_actions = demo.observations[:, :m], demo.previous_actions[:, :m]
+        actions_pi, _ = self.actor(observations)
+        keep = demo.mask
+        if self.demonstration_q_filter:
+            with th.no_grad():
+                q_demo, _ = self.critic(observations, demo.actions, previous_actions=previous_actions)
+                q_pi, _ = self.critic(observations, actions_pi.detach(), previous_actions=previous_actions)
+                keep = keep * (q_demo[..., 0] > q_pi[..., 0]).float()
+        squared = (actions_pi - demo.actions).pow(2).sum(dim=-1)
+        loss = (squared * keep).sum() / demo.mask.sum()
+        self._bc_stats.append((loss.item(), (keep.sum() / demo.mask.sum()).item()))
+        return loss
 
     def _update_learning_rates(self) -> None:
         if self.actor_learning_rate is None:

@@ -1,0 +1,162 @@
+"""Demonstrations in the replay buffer: episodes of a controller stored before (or between) learning.
+
+Seeding an off-policy learner's replay with a few demonstrated episodes is the standard remedy when random
+exploration almost never finds the goal (DDPGfD, Vecerik et al. 2017, on insertion tasks): the critic then sees
+successful returns from the start. The controller reads the same observation as the policy, so a force-only
+demonstrator (``rd2_envs.scripted.ScriptedController``) keeps the problem force-only::
+
+    model = RD2("LSTMPolicy", env, learning_starts=2000)
+    add_demonstrations(model, env.env_method("scripted_controller"), episodes=20)
+    model.learn(100_000)
+
+The demonstrated steps go through the algorithm's own ``_store_transition`` (terminal observations, time-limit
+truncation, VecNormalize's unnormalised values, the recurrent buffer's windows), and they do not count towards
+``num_timesteps``: report them next to the learning budget. For RD2 they are also kept apart, in
+``model.demonstration_buffer``, where ``demonstration_bc_weight > 0`` adds a behaviour-cloning term with a
+Q-filter to the actor loss (Nair et al., 2018): the demonstrations then keep pulling the actor after they are a
+vanishing share of the replay. That buffer is small and is saved with the model.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+
+
+class Demonstrator(Protocol):
+    """A controller for one env: ``reset()`` at every episode start, ``__call__(obs) -> action`` in env units."""
+
+    def reset(self) -> None: ...
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray: ...
+
+
+@dataclass(frozen=True)
+class DemonstrationSummary:
+    """What was stored: complete episodes, their returns and success flags, and the env steps taken."""
+
+    returns: tuple[float, ...]
+    successes: tuple[bool, ...]
+    steps: int
+
+    @property
+    def success_rate(self) -> float:
+        return float(np.mean(self.successes)) if self.successes else 0.0
+
+
+class _Recorder:
+    """Stands in for the replay buffer in ``_store_transition``: stores into it and keeps a copy of each step."""
+
+    def __init__(self, buffer: Any) -> None:
+        self.buffer = buffer
+        self.steps: list[tuple[Any, ...]] = []
+
+    def add(self, obs: Any, next_obs: Any, action: Any, reward: Any, done: Any, infos: list[dict[str, Any]]) -> None:
+        self.buffer.add(obs, next_obs, action, reward, done, infos)
+        # add() reads only the time-limit flag from the infos
+        flags = [{"TimeLimit.truncated": bool(info.get("TimeLimit.truncated", False))} for info in infos]
+        self.steps.append((*(np.array(x) for x in (obs, next_obs, action, reward, done)), flags))
+
+
+def _demonstration_buffer(model: Any, steps: list[tuple[Any, ...]]) -> Any:
+    """A recurrent buffer like the model's, holding exactly ``steps`` and new windows only from them."""
+    buffer = model.replay_buffer_class(
+        len(steps) * model.n_envs,
+        model.observation_space,
+        model.action_space,
+        device=model.device,
+        n_envs=model.n_envs,
+        **model.replay_buffer_kwargs,
+    )
+    for step in steps:
+        buffer.add(*step)
+    buffer.truncate_open_episodes()
+    return buffer
+
+
+def add_demonstrations(
+    model: OffPolicyAlgorithm,
+    demonstrators: Sequence[Demonstrator],
+    episodes: int,
+    action_noise: float = 0.0,
+    seed: int | None = None,
+) -> DemonstrationSummary:
+    """Run ``demonstrators`` (one per env of ``model``'s VecEnv) for ``episodes`` complete episodes and store
+    every step in ``model.replay_buffer``.
+
+    :param model: an off-policy algorithm with its env set (RD2, ApeXDDPG, or any SB3 off-policy algorithm)
+    :param demonstrators: one controller per env, fed the env's unnormalised observation
+    :param episodes: complete episodes to collect (the envs run in parallel; an episode still running when the
+        count is reached is stored too and ends as a time-limit truncation)
+    :param action_noise: standard deviation of Gaussian noise on the demonstrated action, in units of the
+        action range's half width (0: the controller's own actions)
+    :param seed: seeds the env reset and the action noise
+    :return: the collected episodes' returns and successes (``info["is_success"]``) and the steps taken
+    :raises ValueError: on a missing env, a demonstrator count other than ``n_envs``, ``episodes < 1`` or a
+        negative ``action_noise``
+    """
+    env = model.get_env()
+    if env is None:
+        raise ValueError("model has no env: create it with an env or call set_env() before add_demonstrations")
+    if len(demonstrators) != env.num_envs:
+        raise ValueError(f"demonstrators must have one controller per env ({env.num_envs}), got {len(demonstrators)}")
+    if isinstance(episodes, bool) or not isinstance(episodes, (int, np.integer)) or episodes < 1:
+        raise ValueError(f"episodes must be a positive int, got {episodes!r}")
+    if not np.isfinite(action_noise) or action_noise < 0:
+        raise ValueError(f"action_noise must be a finite float >= 0, got {action_noise!r}")
+    if model.replay_buffer is None:
+        raise ValueError("model has no replay buffer")
+    earlier = getattr(model, "demonstration_steps", [])
+    if earlier and np.shape(earlier[0][2])[0] != env.num_envs:
+        raise ValueError(
+            f"the model holds demonstrations from {np.shape(earlier[0][2])[0]} envs; add more with the same number "
+            f"of envs, not {env.num_envs}"
+        )
+
+    rng = np.random.default_rng(seed)
+    if seed is not None:
+        env.seed(seed)
+    model._last_obs = env.reset()  # type: ignore[assignment]
+    vec_normalize = model._vec_normalize_env
+    model._last_original_obs = vec_normalize.get_original_obs() if vec_normalize is not None else model._last_obs
+    for demonstrator in demonstrators:
+        demonstrator.reset()
+
+    recorder = _Recorder(model.replay_buffer)
+    returns: list[float] = []
+    successes: list[bool] = []
+    running = np.zeros(env.num_envs)
+    steps = 0
+    while len(returns) < episodes:
+        raw_obs = np.asarray(model._last_original_obs)
+        actions = np.stack([np.asarray(d(raw_obs[i]), dtype=np.float32) for i, d in enumerate(demonstrators)])
+        buffer_actions = model.policy.scale_action(actions)
+        if action_noise > 0:
+            buffer_actions = np.clip(buffer_actions + action_noise * rng.standard_normal(buffer_actions.shape), -1, 1)
+        actions = model.policy.unscale_action(buffer_actions).astype(np.float32)
+        new_obs, rewards, dones, infos = env.step(actions)
+        model._store_transition(recorder, buffer_actions, new_obs, rewards, dones, infos)  # type: ignore[arg-type]
+        if vec_normalize is None:
+            model._last_original_obs = model._last_obs
+        steps += env.num_envs
+        running += vec_normalize.get_original_reward() if vec_normalize is not None else rewards
+        for i in np.flatnonzero(dones):
+            returns.append(float(running[i]))
+            successes.append(bool(infos[i].get("is_success", False)))
+            running[i] = 0.0
+            demonstrators[int(i)].reset()
+
+    truncate = getattr(model.replay_buffer, "truncate_open_episodes", None)
+    if callable(truncate):
+        truncate()  # the recurrent buffer releases the windows of the episodes still running
+    if hasattr(model, "demonstration_buffer"):
+        # earlier calls' episodes are kept: the buffer is rebuilt from all demonstrated steps
+        demonstrated = [*earlier, *recorder.steps]
+        model.demonstration_steps = demonstrated  # type: ignore[attr-defined]
+        model.demonstration_buffer = _demonstration_buffer(model, demonstrated)  # type: ignore[attr-defined]
+    model._last_obs = None  # type: ignore[assignment]  # the next learn() starts from a fresh reset
+    return DemonstrationSummary(tuple(returns[:episodes]), tuple(successes[:episodes]), steps)
