@@ -3,8 +3,9 @@
 Both buffers hold 10^6 transitions with the assembly tasks' shapes (6-D observation and action). RD2's
 ``sample(64 windows of 16, n-step look-ahead 5)`` + ``update_priorities`` is timed against SB3's
 ``ReplayBuffer.sample(1024)`` (the same number of transitions as 64 windows of 16), interleaved, medians
-(goal: ratio <= 2). Memory: every array of each buffer per stored transition, against the raw arrays
-(observation, action, reward as float32, done and time-out as one byte each; goal <= 1.1x).
+(goal: ratio <= 2). Memory: every array each buffer holds (for RD2 also the window table, both priority
+stores and the terminal observations), per stored transition, against the raw arrays (observation, action,
+reward as float32, done and time-out as one byte each; goal <= 1.1x).
 
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/bench_replay.py
 """
@@ -15,6 +16,7 @@ import argparse
 import time
 
 import numpy as np
+import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.buffers import ReplayBuffer
 
@@ -51,10 +53,19 @@ def fill_sb3(buffer: ReplayBuffer, seed: int = 0) -> None:
 
 
 def rd2_bytes(buffer: RecurrentPrioritizedReplayBuffer) -> int:
-    arrays = [buffer.observations, buffer.actions, buffer.rewards, buffer.dones, buffer.timeouts, buffer.window_lengths]
-    arrays += [buffer.window_tree.nodes, buffer.transition_priorities.values]
-    terminal = sum(o.nbytes + 100 for o in buffer.terminal_observations.values())  # ~100 B of dict entry and header
-    return sum(a.nbytes for a in arrays) + terminal
+    """Every numpy array the buffer holds, directly or in its attributes' objects (trees, priorities, segmenters),
+    and the terminal observations with ~100 B of dict entry and array header each."""
+    total = 0
+    for value in vars(buffer).values():
+        if value is buffer.terminal_observations:
+            total += sum(o.nbytes + 100 for o in value.values())
+            continue
+        for item in value if isinstance(value, (list, tuple)) else [value]:
+            if isinstance(item, np.ndarray):
+                total += item.nbytes
+            elif hasattr(item, "__dict__") and not isinstance(item, th.device):
+                total += sum(a.nbytes for a in vars(item).values() if isinstance(a, np.ndarray))
+    return total
 
 
 def main() -> None:
@@ -94,7 +105,8 @@ def main() -> None:
         a.nbytes for a in (sb3.observations, sb3.next_observations, sb3.actions, sb3.rewards, sb3.dones, sb3.timeouts)
     )
     print(
-        f"transitions stored {stored}, windows {rd2.n_windows}, add() {add_time * 1e6:.1f} us per step of {args.n_envs} envs"
+        f"transitions stored {stored}, windows {rd2.n_windows} in {len(rd2.window_first)} slots, "
+        f"add() {add_time * 1e6:.1f} us per step of {args.n_envs} envs"
     )
     print(
         f"sample 64x16 + write-back {rd2_time * 1e3:.2f} ms vs SB3 ReplayBuffer.sample(1024) {sb3_time * 1e3:.2f} ms: "

@@ -6,7 +6,7 @@ from gymnasium import spaces
 from stable_baselines3.common.save_util import load_from_pkl, save_to_pkl
 
 from sb3_rd2.common.segmentation import window_starts
-from sb3_rd2.common.sum_tree import SumTree
+from sb3_rd2.common.sum_tree import PrioritySum, SumTree
 from sb3_rd2.rd2.buffers import RecurrentPrioritizedReplayBuffer
 
 OBS_SPACE = spaces.Box(-np.inf, np.inf, (3,), dtype=np.float32)
@@ -51,12 +51,12 @@ def fill(buffer, steps, seed=0, p_end=0.08, labelled_actions=False):
 
 
 def live_windows(buffer):
-    rows, envs = np.nonzero(buffer.window_lengths)
-    return rows * buffer.n_envs + envs
+    """The slots of the live windows."""
+    return np.flatnonzero(buffer.window_first >= 0)
 
 
 def windows_of(buffer, window_indices):
-    rows, envs = np.divmod(window_indices, buffer.n_envs)
+    rows, envs = np.divmod(buffer.window_first[window_indices], buffer.n_envs)
     return buffer._get_windows(window_indices, rows, envs, beta=0.4, vec_env=None)
 
 
@@ -115,7 +115,7 @@ def test_previous_actions_are_the_actions_taken_before_each_step(buffer_size):
     checked_first = 0
     for b in range(obs.shape[0]):
         episode, start = obs[b, 0, 0], int(obs[b, 0, 1])
-        rows, _ = divmod(int(batch.window_indices[b]), buffer.n_envs)
+        rows, _ = divmod(int(batch.transition_indices[b, 0]), buffer.n_envs)
         predecessor_stored = not (buffer.full and rows == buffer.pos)
         if start == 0 or predecessor_stored:
             # a_{t-1} of the window's first step: zero at the episode's start, else the action taken (episode, t)
@@ -144,7 +144,9 @@ def test_importance_weights_equal_the_formula():
     mask = batch.mask.numpy() > 0
     raw = (n_stored * probabilities[batch.transition_indices]) ** -beta
     expected = np.where(mask, raw / raw[mask].max(), 0.0)
-    np.testing.assert_allclose(batch.weights.numpy(), expected, rtol=1e-4)
+    # the stored priorities are log-coded: each weight is within a factor 2^(beta / 512) of the exact one
+    np.testing.assert_allclose(batch.weights.numpy(), expected, rtol=2 ** (beta / 512) - 1)
+    assert not np.allclose(batch.weights.numpy(), expected, rtol=1e-7), "weights should carry the coding error"
     assert batch.weights.max().item() == pytest.approx(1.0)
 
 
@@ -166,7 +168,11 @@ def test_priority_write_back_and_new_items_at_max_priority():
     # overlapping windows share transitions: the last write of a transition is kept
     last_error = dict(zip(batch.transition_indices[mask].tolist(), errors[mask].tolist(), strict=True))
     indices = np.array(list(last_error))
-    np.testing.assert_allclose(buffer.transition_priorities[indices], np.array(list(last_error.values())) ** alpha, rtol=1e-5)
+    np.testing.assert_allclose(
+        buffer.transition_priorities[indices],
+        np.array(list(last_error.values())) ** alpha,
+        rtol=buffer.transition_priorities.RELATIVE_ERROR,
+    )
     assert buffer.max_priority == pytest.approx(errors[mask].max())
     before = set(live_windows(buffer))
     fill(buffer, 40, seed=9)
@@ -218,22 +224,82 @@ def test_save_and_load_keep_priorities(tmp_path):
     assert loaded.max_priority == buffer.max_priority and loaded.n_windows == buffer.n_windows
 
 
-def test_a_buffer_saved_with_a_transition_sum_tree_loads(tmp_path):
-    buffer = make_buffer()
-    fill(buffer, 300)
+@pytest.mark.parametrize("transition_tree", [False, True])
+def test_a_buffer_saved_with_an_earlier_layout_loads(tmp_path, transition_tree):
+    buffer = make_buffer(buffer_size=2 * 150, m=8, n=3)
+    fill(buffer, 400, seed=6, p_end=0.05)  # wrapped: the oldest windows are not at the lowest rows
     batch = buffer.sample(8)
     buffer.update_priorities(batch, np.random.default_rng(1).normal(size=batch.mask.shape))
-    values = buffer.transition_priorities.values.copy()
-    # the earlier layout: the same priorities in a sum tree under another name
-    buffer.transition_tree = SumTree(values.size, dtype=np.float32)
-    buffer.transition_tree.update(np.arange(values.size), values)
-    del buffer.transition_priorities
-    save_to_pkl(tmp_path / "buffer.pkl", buffer)
+    slots = live_windows(buffer)
+    first, window_priorities = buffer.window_first[slots], buffer.window_tree[slots]
+    transition_priorities = buffer.transition_priorities.leaves()
+    # the earlier layouts: windows keyed by their first transition (a leaf and a length per transition), the
+    # transition priorities as float32, in a sum tree before that
+    state = {k: v for k, v in buffer.__dict__.items() if k not in ("window_first", "_slot_tail", "_slots_used")}
+    capacity = buffer.buffer_size * buffer.n_envs
+    state["window_tree"] = SumTree(capacity)
+    state["window_tree"].update(first, window_priorities)
+    state["window_lengths"] = np.zeros((buffer.buffer_size, buffer.n_envs), dtype=np.int16)
+    state["window_lengths"].reshape(-1)[first] = 8
+    old_priorities = SumTree(capacity, dtype=np.float32) if transition_tree else PrioritySum(capacity, np.float32)
+    old_priorities.update(np.arange(capacity), transition_priorities)
+    del state["transition_priorities"]
+    state["transition_tree" if transition_tree else "transition_priorities"] = old_priorities
+    old = RecurrentPrioritizedReplayBuffer.__new__(RecurrentPrioritizedReplayBuffer)
+    old.__dict__.update(state)
+    save_to_pkl(tmp_path / "buffer.pkl", old)
     loaded = load_from_pkl(tmp_path / "buffer.pkl")
-    assert not hasattr(loaded, "transition_tree")
-    np.testing.assert_array_equal(loaded.transition_priorities.values, values)
-    assert loaded.transition_priorities.total == pytest.approx(float(values.sum(dtype=np.float64)))
+
+    assert not hasattr(loaded, "transition_tree") and not hasattr(loaded, "window_lengths")
+    loaded_slots = live_windows(loaded)
+    assert loaded.n_windows == buffer.n_windows == len(loaded_slots)
+    by_first = dict(zip(loaded.window_first[loaded_slots].tolist(), loaded.window_tree[loaded_slots], strict=True))
+    assert by_first == pytest.approx(dict(zip(first.tolist(), window_priorities, strict=True)))
+    np.testing.assert_allclose(
+        loaded.transition_priorities.leaves(), transition_priorities, rtol=loaded.transition_priorities.RELATIVE_ERROR
+    )
+    # the loaded buffer goes on as the original: the same windows die and are released
+    fill(buffer, 300, seed=7, p_end=0.05)
+    fill(loaded, 300, seed=7, p_end=0.05)
+    assert sorted(loaded.window_first[live_windows(loaded)]) == sorted(buffer.window_first[live_windows(buffer)])
     assert loaded.sample(4).weights.shape == (4, 8)
+
+
+@pytest.mark.parametrize("p_end", [0.02, 0.5])
+def test_live_windows_are_those_whose_first_transition_is_stored(p_end):
+    # brute force over the stored transitions; p_end 0.5 gives episodes shorter than m, and more windows than the
+    # table first has room for
+    m, n = 8, 3
+    buffer = make_buffer(buffer_size=2 * 80, n_envs=2, m=m, n=n)
+    slots_before = len(buffer.window_first)
+    finished = fill(buffer, 700, seed=8, p_end=p_end)
+    assert buffer.full
+    obs = buffer.observations.reshape(-1, 3)
+    last_row = (buffer.pos - 1) % buffer.buffer_size
+    open_episodes = {int(buffer.observations[last_row, env, 0]): buffer.segmenters[env].length for env in range(2)}
+    expected = set()
+    for flat, (episode, t, _) in enumerate(obs.astype(int)):
+        if episode in finished:
+            starts = window_starts(finished[episode][0], m)
+        else:  # released so far: the regular windows with their look-ahead
+            starts = np.arange(0, open_episodes[episode] - m - n + 1, m // 2)
+        if t in starts:
+            expected.add(flat)
+    slots = live_windows(buffer)
+    assert sorted(buffer.window_first[slots]) == sorted(expected)
+    assert buffer.n_windows == len(expected)
+    assert buffer.window_tree.total == pytest.approx(buffer.window_tree[slots].sum(), rel=1e-6)
+    assert (len(buffer.window_first) > slots_before) == (p_end > 0.1)
+
+
+def test_a_write_back_after_the_window_died_is_dropped():
+    buffer = make_buffer(buffer_size=2 * 60, m=8, n=3)
+    fill(buffer, 200, seed=10)
+    batch = buffer.sample(16)
+    fill(buffer, 200, seed=11)  # every sampled window died; its slot may hold a newer window
+    before = buffer.window_tree.nodes.copy()
+    buffer.update_priorities(batch, np.full(batch.mask.shape, 50.0))
+    np.testing.assert_array_equal(buffer.window_tree.nodes, before)
 
 
 @pytest.mark.parametrize(

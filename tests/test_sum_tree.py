@@ -5,7 +5,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from sb3_rd2.common.sum_tree import PrioritySum, SumTree
+from sb3_rd2.common.sum_tree import LogPrioritySum, PrioritySum, SumTree
 
 
 def brute_force_prefix(priorities: np.ndarray, value: float) -> int:
@@ -60,10 +60,11 @@ def chi_square_critical(df: int, z: float = 3.09) -> float:
     return df * (1 - 2 / (9 * df) + z * np.sqrt(2 / (9 * df))) ** 3
 
 
-def test_sampling_frequencies_match_priorities_chi_square():
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+def test_sampling_frequencies_match_priorities_chi_square(dtype):
     rng = np.random.default_rng(0)
     priorities = np.array([0.0, 1.0, 2.0, 3.0, 0.0, 4.0, 10.0, 0.5, 0.5, 7.0, 1.0])
-    tree = SumTree(len(priorities))
+    tree = SumTree(len(priorities), dtype=dtype)
     tree.update(np.arange(len(priorities)), priorities)
     draws = tree.sample(200_000, rng)
     counts = np.bincount(draws, minlength=len(priorities))
@@ -141,3 +142,38 @@ def test_prefix_search_of_a_deep_tree_matches_brute_force():
     assert np.all(priorities[edges] > 0)
     assert edges[0] == edges[1] == np.flatnonzero(priorities)[0]
     assert edges[2] == edges[3] == np.flatnonzero(priorities)[-1]
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    updates=st.lists(st.tuples(st.integers(0, 39), st.one_of(st.just(0.0), st.floats(1e-15, 1e15))), min_size=1, max_size=80),
+    batch=st.integers(1, 5),
+)
+def test_log_priority_sum_keeps_each_value_within_its_bound(updates, batch):
+    coded = LogPrioritySum(40)
+    reference = np.zeros(40)
+    for start in range(0, len(updates), batch):
+        chunk = updates[start : start + batch]
+        coded.update(np.array([i for i, _ in chunk]), np.array([p for _, p in chunk]))
+        for i, p in chunk:  # the last write of a slot wins
+            reference[i] = p
+        stored = coded.leaves()
+        assert np.all((stored == 0) == (reference == 0))
+        np.testing.assert_allclose(stored, reference, rtol=LogPrioritySum.RELATIVE_ERROR, atol=0)
+        assert coded.total == pytest.approx(float(stored.sum()), rel=1e-9)
+
+
+def test_log_priority_sum_codes_two_bytes_and_clamps_its_range():
+    coded = LogPrioritySum(4)
+    assert coded.values.dtype == np.uint16 and coded.values.nbytes == 8
+    coded.update(np.arange(4), [1e-30, LogPrioritySum.LOWEST, 1e30, 1.0])
+    lowest, highest = LogPrioritySum.LOWEST, LogPrioritySum.HIGHEST
+    assert 2.0**-64 < lowest < 2.0**-63.9 and 2.0**63.9 < highest < 2.0**64
+    np.testing.assert_array_equal(coded.leaves(), [lowest, lowest, highest, 1.0])
+    # the bound is tight: a value halfway between two codes is off by about RELATIVE_ERROR
+    coded.update([3], [2 ** (1 / 1024)])
+    assert abs(coded[3] / 2 ** (1 / 1024) - 1) == pytest.approx(LogPrioritySum.RELATIVE_ERROR, rel=1e-3)
+    with pytest.raises(ValueError, match="priorities"):
+        coded.update([0], [np.inf])
+    with pytest.raises(ValueError, match="priorities"):
+        coded.update([0], [-1.0])

@@ -6,7 +6,8 @@ leaf is at depth ``d``. Every operation takes arrays of indices or values and wo
 at a time (the top 10 levels of a search in one ``searchsorted``), so a batch costs at most ``d`` numpy passes,
 not ``d`` Python steps per item.
 
-:class:`PrioritySum` is the same without the prefix search: values and their total, for readers of nothing else.
+:class:`PrioritySum` is the same without the prefix search: values and their total, for readers of nothing else;
+:class:`LogPrioritySum` stores its values in 2 bytes each, as log-scale codes.
 """
 
 from __future__ import annotations
@@ -207,11 +208,80 @@ class PrioritySum:
         slots, values = last_value_per_slot(indices, priorities, self.capacity, self.values.dtype)
         if slots.size == 0:
             return
-        change = values.sum(dtype=np.float64) - self.values[slots].sum(dtype=np.float64)
-        self.values[slots] = values
+        self._store(slots, values, values.sum(dtype=np.float64) - self.values[slots].sum(dtype=np.float64))
+
+    def _store(self, slots: np.ndarray, stored: np.ndarray, change: float) -> None:
+        # change: the new values' sum minus the old ones'
+        self.values[slots] = stored
         previous = self._total
         self._total = previous + float(change)
         self._writes_since_sum += slots.size
         if self._writes_since_sum >= self.capacity or (previous > 0 and self._total <= 1e-6 * previous):
-            self._total = float(self.values.sum(dtype=np.float64))
+            self._total = self._fresh_total()
             self._writes_since_sum = 0
+
+    def _fresh_total(self) -> float:
+        return float(self.values.sum(dtype=np.float64))
+
+
+#: :class:`LogPrioritySum` codes: ``round(log2(p) * _LOG_STEPS) + _LOG_ZERO``; code 0 is priority 0
+_LOG_STEPS = 512
+_LOG_ZERO = 1 << 15
+_LOG_MAX_CODE = (1 << 16) - 1
+#: the priority of every code (512 KiB, once per process): a take is cheaper than an exp2 per read
+_LOG_DECODED = np.exp2((np.arange(_LOG_MAX_CODE + 1) - _LOG_ZERO) / _LOG_STEPS)
+_LOG_DECODED[0] = 0.0
+
+
+class LogPrioritySum(PrioritySum):
+    """:class:`PrioritySum` storing each priority in 2 bytes, as a 16-bit code of its base-2 logarithm.
+
+    Codes step by ``2^(1/512)`` from about ``2^-64`` to ``2^64`` (values outside are clamped to the ends; 0 stays 0), so
+    a stored value is within a factor ``2^(1/1024)`` of the one written: relative error <= 6.8e-4 everywhere in
+    that range (float16 has a similar step but overflows above 65504 and loses precision below 6e-5). Reads
+    return the decoded float64 values; the total is the float64 sum of the decoded values.
+
+    For importance weights ``w_i ∝ p_i^-beta`` normalised by the batch maximum, two such factors meet, so a weight
+    is off by a factor of at most ``2^(beta/512)``: relative error <= 5.4e-4 at ``beta = 0.4``, 1.4e-3 at 1.
+
+    :param capacity: number of slots
+    """
+
+    #: bound on the relative error of a stored priority
+    RELATIVE_ERROR = 2 ** (0.5 / _LOG_STEPS) - 1
+    #: the smallest and the largest non-zero priority stored (about 2^-64 and 2^64)
+    LOWEST, HIGHEST = float(_LOG_DECODED[1]), float(_LOG_DECODED[-1])
+
+    def __init__(self, capacity: int) -> None:
+        super().__init__(capacity, dtype=np.dtype(np.uint16))
+
+    @staticmethod
+    def encode(priorities: np.ndarray) -> np.ndarray:
+        """The codes of non-negative priorities."""
+        priorities = np.asarray(priorities, dtype=np.float64)
+        with np.errstate(divide="ignore"):
+            codes = np.rint(np.log2(priorities) * _LOG_STEPS) + _LOG_ZERO
+        codes = np.clip(codes, 1, _LOG_MAX_CODE)
+        return np.where(priorities > 0, codes, 0).astype(np.uint16)
+
+    @staticmethod
+    def decode(codes: np.ndarray) -> np.ndarray:
+        """The float64 priorities of codes."""
+        return _LOG_DECODED.take(codes)
+
+    def __getitem__(self, indices: np.ndarray | int) -> np.ndarray:
+        return self.decode(self.values[indices])
+
+    def leaves(self) -> np.ndarray:
+        """All priorities, in slot order (a decoded copy)."""
+        return self.decode(self.values)
+
+    def update(self, indices: np.ndarray | int, priorities: np.ndarray | float) -> None:
+        slots, values = last_value_per_slot(indices, priorities, self.capacity, np.dtype(np.float64))
+        if slots.size == 0:
+            return
+        codes = self.encode(values)
+        self._store(slots, codes, self.decode(codes).sum() - self[slots].sum())
+
+    def _fresh_total(self) -> float:
+        return float(self.leaves().sum())

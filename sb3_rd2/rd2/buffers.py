@@ -7,14 +7,26 @@ rows of a column are consecutive steps of that actor. A transition's flat index 
   next row's observation, except at the end of an episode, where the terminal observation (needed to bootstrap
   past a time-limit truncation) is kept aside, one per episode.
 - **Windows** are ranges of ``m = sequence_length`` rows of one column, cut by :class:`OnlineSegmenter` (the
-  paper's segmentation with the dynamic last overlap); a window is identified by the flat index of its first
-  transition, so overlapping windows cost no memory. It is released once ``n_step`` transitions follow it (its
-  targets need them) or its episode has ended, and it dies when its first transition is overwritten.
-- **Priorities**: one sum tree over windows (sampling, ``P(w) ∝ p_w^alpha``), one array with its total over
-  transitions (importance weights ``w_i = (N P(i))^-beta`` normalised by the batch maximum; no prefix search, so
-  no tree). New windows and transitions get the largest priority seen so far; after each update the learner
-  writes back
+  paper's segmentation with the dynamic last overlap), so overlapping windows cost no memory. A window is
+  released once ``n_step`` transitions follow it (its targets need them) or its episode has ended, and it dies
+  when its first transition is overwritten. Its length is not stored: the episode ends (``dones``) give its mask.
+- **Window table**: a ring of slots, one per released window, holding the flat index of its first transition
+  (int32; -1 once dead). Slots are taken in release order; a window is released at most ``m + n`` steps after
+  its start, so the windows dying at a row are found by scanning the oldest slots only (see
+  :meth:`RecurrentPrioritizedReplayBuffer._kill_windows_starting_at`). Episodes of at least ``m`` transitions
+  give at most ``2 T / m`` windows, so the ring starts with room for ``2 N / m`` (rounded up to a power of two,
+  the sum tree's padding) and doubles when shorter episodes need more.
+- **Priorities**: a float32 sum tree over the window slots (sampling, ``P(w) ∝ p_w^alpha``; each node is summed
+  afresh from its children, so rounding does not build up; the top 10 levels are searched through float64
+  running sums, so rounding moves a window's probability by at most ~4 * 2^-24 times the share of its depth-10
+  subtree, a few 1e-5 of an average window's probability with 2^17 slots), and over transitions their values with a total in
+  2-byte log codes (:class:`LogPrioritySum`; importance weights ``w_i = (N P(i))^-beta`` normalised by the
+  batch maximum need no prefix search; a weight is within a factor ``2^(beta/512)`` of the exact one). New
+  windows and transitions get the largest priority seen so far; after each update the learner writes back
   ``p_w = eta * max|delta| + (1 - eta) * mean|delta|`` per window and ``|delta|`` per transition.
+
+Memory per transition beyond the raw arrays (observation, action, reward, two flags): the terminal observation of
+each episode, 2 bytes of transition priority and 12 bytes per window slot (start, and two float32 tree nodes).
 """
 
 from __future__ import annotations
@@ -29,8 +41,11 @@ from stable_baselines3.common.vec_env import VecNormalize
 
 from sb3_rd2.common.n_step import n_step_returns
 from sb3_rd2.common.segmentation import OnlineSegmenter, check_sequence_length
-from sb3_rd2.common.sum_tree import PrioritySum, SumTree
+from sb3_rd2.common.sum_tree import LogPrioritySum, SumTree
 from sb3_rd2.common.validation import check_fraction
+
+#: slots examined per pass of the scan for dying windows
+_SCAN_CHUNK = 64
 
 
 class RecurrentReplaySamples(NamedTuple):
@@ -53,7 +68,7 @@ class RecurrentReplaySamples(NamedTuple):
     bootstrap_index: th.Tensor
     #: (B, m): importance weights normalised by the batch maximum, 0 on padding
     weights: th.Tensor
-    #: (B,): window ids (flat index of the first transition), for :meth:`update_priorities`
+    #: (B,): window slots, for :meth:`update_priorities`
     window_indices: np.ndarray
     #: (B, m): flat transition indices (only meaningful where ``mask`` is 1)
     transition_indices: np.ndarray
@@ -128,12 +143,9 @@ class RecurrentPrioritizedReplayBuffer(ReplayBuffer):
         self.priority_epsilon = priority_epsilon
 
         capacity = self.buffer_size * self.n_envs
-        self.window_tree = SumTree(capacity)
-        # Transition priorities only feed their total and their values (importance weights): no prefix search,
-        # and float32 is enough.
-        self.transition_priorities = PrioritySum(capacity, dtype=np.float32)
-        self.window_lengths = np.zeros((self.buffer_size, self.n_envs), dtype=np.int16)
-        self.n_windows = 0
+        self._new_window_table(self._initial_window_slots())
+        # Transition priorities only feed their total and their values (importance weights): no prefix search.
+        self.transition_priorities = LogPrioritySum(capacity)
         self.max_priority = 1.0
         self.terminal_observations: dict[int, np.ndarray] = {}
         self.segmenters = [OnlineSegmenter(sequence_length, lookahead=n_step) for _ in range(self.n_envs)]
@@ -171,12 +183,13 @@ class RecurrentPrioritizedReplayBuffer(ReplayBuffer):
             self.full = True
             self.pos = 0
 
+        released = []
         for env in range(self.n_envs):
-            for start in self.segmenters[env].step():
-                self._add_window(env, start, self.sequence_length)
+            released += [self._window_start(env, start) for start in self.segmenters[env].step()]
             if self.dones[row, env]:
                 self.terminal_observations[int(flat[env])] = next_obs[env].copy()
-                self._end_episode(env)
+                released += self._end_episode(env)
+        self._add_windows(released)
 
     def truncate_open_episodes(self) -> None:
         """End every running episode here as a time-limit truncation (the env is about to be reset).
@@ -185,6 +198,7 @@ class RecurrentPrioritizedReplayBuffer(ReplayBuffer):
         the episode's windows are released and its targets bootstrap from that observation.
         """
         last_row = (self.pos - 1) % self.buffer_size
+        released = []
         for env in range(self.n_envs):
             if self.segmenters[env].length == 0:
                 continue
@@ -192,30 +206,102 @@ class RecurrentPrioritizedReplayBuffer(ReplayBuffer):
             self.timeouts[last_row, env] = self.handle_timeout_termination
             flat = last_row * self.n_envs + env
             self.terminal_observations[flat] = self.last_next_observations[env].copy()
-            self._end_episode(env)
+            released += self._end_episode(env)
+        self._add_windows(released)
 
-    def _end_episode(self, env: int) -> None:
-        for start, length in self.segmenters[env].end_episode():
-            self._add_window(env, start, length)
+    def _end_episode(self, env: int) -> list[int]:
+        """Close ``env``'s episode; return the first transitions of the windows it releases."""
+        released = [self._window_start(env, start) for start, _ in self.segmenters[env].end_episode()]
         self.episode_start_rows[env] = self.pos
+        return released
 
-    def _add_window(self, env: int, offset: int, length: int) -> None:
-        row = (self.episode_start_rows[env] + offset) % self.buffer_size
-        if self.window_lengths[row, env] == 0:
-            self.n_windows += 1
-        self.window_lengths[row, env] = length
-        self.window_tree.update(row * self.n_envs + env, self.max_priority**self.priority_alpha)
+    def _window_start(self, env: int, offset: int) -> int:
+        """Flat index of the transition ``offset`` steps into ``env``'s running episode."""
+        return int((self.episode_start_rows[env] + offset) % self.buffer_size) * self.n_envs + env
 
     def _forget_row(self, row: int) -> None:
         # The windows starting here die with their first transition; later rows of a window are newer.
-        flat = row * self.n_envs + np.arange(self.n_envs)
-        alive = self.window_lengths[row] > 0
-        if alive.any():
-            self.window_tree.update(flat[alive], 0.0)
-            self.n_windows -= int(alive.sum())
-            self.window_lengths[row] = 0
-        for index in flat:
-            self.terminal_observations.pop(int(index), None)
+        self._kill_windows_starting_at(row)
+        for index in range(row * self.n_envs, (row + 1) * self.n_envs):
+            self.terminal_observations.pop(index, None)
+
+    # ------------------------------------------------------------- window table
+    def _initial_window_slots(self) -> int:
+        # The windows of episodes of >= m transitions (<= 2 T / m each), one more per actor for its partly
+        # overwritten and its open episode, and the dead slots not reclaimed yet (at most m + n rows per actor).
+        m = self.sequence_length
+        return 2 * self.buffer_size * self.n_envs // m + self.n_envs * (4 + 2 * (m + self.n_step) // m)
+
+    def _new_window_table(self, min_slots: int) -> None:
+        slots = 1 << max(int(min_slots) - 1, 1).bit_length()  # the sum tree pads to a power of two anyway
+        index_dtype = np.int32 if self.buffer_size * self.n_envs < np.iinfo(np.int32).max else np.int64
+        #: flat index of each slot's first transition; -1 for a dead or free slot
+        self.window_first = np.full(slots, -1, dtype=index_dtype)
+        self.window_tree = SumTree(slots, dtype=np.float32)
+        self._slot_tail = 0  # the oldest slot in use; slots in use follow it in release order
+        self._slots_used = 0
+        self.n_windows = 0
+
+    def _add_windows(self, first_transitions: list[int] | np.ndarray, priorities: np.ndarray | None = None) -> None:
+        """Give released windows the next slots, at the current maximum priority unless ``priorities`` are given."""
+        count = len(first_transitions)
+        if count == 0:
+            return
+        if self._slots_used + count > len(self.window_first):
+            self._grow_window_table(self._slots_used + count)
+        slots = (self._slot_tail + self._slots_used + np.arange(count)) % len(self.window_first)
+        self.window_first[slots] = first_transitions
+        self._slots_used += count
+        self.n_windows += count
+        self.window_tree.update(slots, self.max_priority**self.priority_alpha if priorities is None else priorities)
+
+    def _grow_window_table(self, needed: int) -> None:
+        # Double until it fits; the slots in use move to the front in their order (a batch sampled before keeps
+        # its old slot numbers: update_priorities skips what no longer matches).
+        size = len(self.window_first)
+        in_use = (self._slot_tail + np.arange(self._slots_used)) % size
+        first, priorities = self.window_first[in_use], self.window_tree[in_use]
+        while size < needed:
+            size *= 2
+        n_windows = self.n_windows
+        self._new_window_table(size)
+        self.window_first[: len(first)] = first
+        self.window_tree.update(np.arange(len(first)), priorities)
+        self._slots_used, self.n_windows = len(first), n_windows
+
+    def _kill_windows_starting_at(self, row: int) -> None:
+        """Free the slots of the windows whose first transition is in ``row`` (about to be overwritten).
+
+        A window starting at step ``s`` is released at a step in ``[s, s + m + n)``, and slots are taken in
+        release order. So once a slot's window starts more than ``m + n`` rows after ``row``, every later slot's
+        window starts after ``row``: the scan stops there, a few slots past the tail.
+        """
+        size, horizon = len(self.window_first), self.sequence_length + self.n_step
+        # the tail slot is live (dead ones are reclaimed below): most steps nothing more is needed
+        if not self._slots_used or (self.window_first[self._slot_tail] // self.n_envs - row) % self.buffer_size > horizon:
+            return
+        dying: list[np.ndarray] = []
+        scanned = 0
+        while scanned < self._slots_used:
+            slots = (self._slot_tail + scanned + np.arange(min(_SCAN_CHUNK, self._slots_used - scanned))) % size
+            first = self.window_first[slots]
+            live = first >= 0
+            rows_after = (first // self.n_envs - row) % self.buffer_size  # 0: starts in ``row``
+            beyond = np.flatnonzero(live & (rows_after > horizon))
+            end = int(beyond[0]) if beyond.size else len(slots)
+            dying.append(slots[:end][live[:end] & (rows_after[:end] == 0)])
+            if beyond.size:
+                break
+            scanned += len(slots)
+        dead = np.concatenate(dying) if dying else np.empty(0, dtype=np.int64)
+        if dead.size:
+            self.window_first[dead] = -1
+            self.window_tree.update(dead, 0.0)
+            self.n_windows -= dead.size
+        # reclaim the dead slots at the tail
+        while self._slots_used and self.window_first[self._slot_tail] < 0:
+            self._slot_tail = (self._slot_tail + 1) % size
+            self._slots_used -= 1
 
     # ----------------------------------------------------------------- sampling
     def sample(self, batch_size: int, env: VecNormalize | None = None, beta: float = 0.4) -> RecurrentReplaySamples:  # type: ignore[override]
@@ -229,7 +315,7 @@ class RecurrentPrioritizedReplayBuffer(ReplayBuffer):
         if self.n_windows == 0:
             raise ValueError("no complete window in the replay buffer yet; collect more steps before sampling")
         window_indices = self.window_tree.sample(batch_size)
-        rows, envs = np.divmod(window_indices, self.n_envs)
+        rows, envs = np.divmod(self.window_first.take(window_indices), self.n_envs)
         return self._get_windows(window_indices, rows, envs, beta, env)
 
     def _get_windows(
@@ -319,12 +405,23 @@ class RecurrentPrioritizedReplayBuffer(ReplayBuffer):
         return stored & ~self.dones.reshape(-1).take(previous_flat)
 
     def __setstate__(self, state: dict[str, Any]) -> None:
-        # Buffers saved while the transition priorities were a sum tree load with their values.
-        tree = state.pop("transition_tree", None)
+        # Buffers saved with earlier layouts load with their windows and priorities: transition priorities in a
+        # sum tree ("transition_tree") or a float array, windows keyed by their first transition (a tree leaf
+        # and a length per transition, "window_lengths").
+        transition_tree = state.pop("transition_tree", None)
+        window_lengths = state.pop("window_lengths", None)
         self.__dict__.update(state)
-        if tree is not None:
-            self.transition_priorities = PrioritySum(tree.capacity, dtype=tree.nodes.dtype)
-            self.transition_priorities.update(np.arange(tree.capacity), tree.leaves())
+        old_priorities = transition_tree if transition_tree is not None else self.transition_priorities
+        if not isinstance(old_priorities, LogPrioritySum):
+            self.transition_priorities = LogPrioritySum(old_priorities.capacity)
+            self.transition_priorities.update(np.arange(old_priorities.capacity), old_priorities.leaves())
+        if window_lengths is not None:
+            first = np.flatnonzero(window_lengths.reshape(-1) > 0)
+            # oldest first, as if each had been released at its start
+            first = first[np.argsort((first // self.n_envs - self.pos) % self.buffer_size, kind="stable")]
+            priorities = self.window_tree[first]
+            self._new_window_table(self._initial_window_slots())
+            self._add_windows(first, priorities)
 
     def stored_transitions(self) -> int:
         """N: transitions currently stored, all actors together."""
@@ -350,7 +447,8 @@ class RecurrentPrioritizedReplayBuffer(ReplayBuffer):
         window_priorities = self.priority_eta * masked.max(axis=1) + (1 - self.priority_eta) * masked.sum(axis=1) / np.maximum(
             mask.sum(axis=1), 1
         )
-        alive = self.window_lengths.reshape(-1).take(samples.window_indices) > 0
+        # a window that died since it was sampled (its slot may hold another one now) keeps no write-back
+        alive = self.window_first.take(samples.window_indices) == samples.transition_indices[:, 0]
         if alive.all():
             self.window_tree.update(samples.window_indices, window_priorities**self.priority_alpha)
         else:
