@@ -40,8 +40,9 @@ if TYPE_CHECKING:
     from stable_baselines3.common.base_class import BaseAlgorithm
     from stable_baselines3.common.vec_env import VecEnv
 
-#: Where the shipped zoo configs live (one yml per algorithm).
-ZOO_CONFIG_DIR = Path(__file__).resolve().parent.parent / "zoo_configs"
+#: Where the shipped zoo configs live (one yml per algorithm): ``sb3_rd2/configs`` is a link to the top-level
+#: ``zoo_configs`` (rl-zoo's layout), so that a wheel carries the files as package data.
+ZOO_CONFIG_DIR = Path(__file__).resolve().parent / "configs"
 
 #: rl-zoo keys that describe the run rather than the algorithm; every other key goes to the constructor.
 RUN_KEYS = frozenset(

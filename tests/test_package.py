@@ -73,6 +73,7 @@ def test_wheel_installs_and_works_outside_the_checkout(tmp_path: Path) -> None:
     names = zipfile.ZipFile(wheel).namelist()
     assert any(name.startswith("rd2_envs/") for name in names)
     assert not any(name.startswith(("tests/", "benchmarks/")) for name in names)
+    assert {f"sb3_rd2/configs/{algo}.yml" for algo in ("rd2", "apex_ddpg", "ddpg", "ppo_lstm")} <= set(names)
 
     env_dir = tmp_path / "venv"
     venv.EnvBuilder(with_pip=False).create(env_dir)
@@ -101,6 +102,8 @@ def test_wheel_installs_and_works_outside_the_checkout(tmp_path: Path) -> None:
         assert obs.shape == (6,), obs.shape
         env.close()
         RD2("LSTMPolicy", "Pendulum-v1", learning_starts=0)
+        from sb3_rd2.training import default_config_path, read_zoo_config
+        assert read_zoo_config(default_config_path("rd2"), "rd2_envs/PegInHole-L1-v0")["n_envs"] == 2
         print("ok")
         """
     )
