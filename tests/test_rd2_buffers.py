@@ -19,17 +19,18 @@ def make_buffer(buffer_size=4000, n_envs=2, m=8, n=3, **kwargs):
     )
 
 
-def fill(buffer, steps, seed=0, p_end=0.08, labelled_actions=False):
+def fill(buffer, steps, seed=0, p_end=0.08, labelled_actions=False, first_episode=0):
     """Feed synthetic episodes: observation = (episode id, t, env); reward = t; half of the ends are time-outs.
 
     :param labelled_actions: actions ``(episode id, t + 1)`` instead of random ones (never zero)
+    :param first_episode: the first episode id (ids count up from it)
 
     :return: {episode id: (length, truncated)} of the finished episodes
     """
     rng = np.random.default_rng(seed)
     n_envs = buffer.n_envs
-    episode = np.arange(n_envs)
-    next_id = n_envs
+    episode = first_episode + np.arange(n_envs)
+    next_id = first_episode + n_envs
     t = np.zeros(n_envs, dtype=int)
     finished = {}
     for _ in range(steps):
@@ -265,31 +266,36 @@ def test_a_buffer_saved_with_an_earlier_layout_loads(tmp_path, transition_tree):
     assert loaded.sample(4).weights.shape == (4, 8)
 
 
-@pytest.mark.parametrize("p_end", [0.02, 0.5])
-def test_live_windows_are_those_whose_first_transition_is_stored(p_end):
-    # brute force over the stored transitions; p_end 0.5 gives episodes shorter than m, and more windows than the
-    # table first has room for
-    m, n = 8, 3
-    buffer = make_buffer(buffer_size=2 * 80, n_envs=2, m=m, n=n)
+@pytest.mark.parametrize(
+    "m,n,n_envs,p_end,grows",
+    [(8, 3, 2, 0.02, False), (8, 3, 2, 0.7, True), (2, 1, 1, 0.3, False), (4, 3, 3, 0.1, False), (16, 5, 2, 0.04, False)],
+)
+def test_live_windows_are_those_whose_first_transition_is_stored(m, n, n_envs, p_end, grows):
+    # Brute force over the stored transitions, the episodes' ends read back from the flags. p_end 0.7 gives
+    # episodes shorter than m and more windows than the table first has room for.
+    buffer = make_buffer(buffer_size=n_envs * 10 * (m + n), n_envs=n_envs, m=m, n=n)
     slots_before = len(buffer.window_first)
-    finished = fill(buffer, 700, seed=8, p_end=p_end)
+    for part in range(4):  # each part ends by truncating the open episodes
+        fill(buffer, 150 + 50 * part, seed=20 + part, p_end=p_end, first_episode=10_000 * part)
+        buffer.truncate_open_episodes()
+    fill(buffer, 100, seed=30, p_end=p_end, first_episode=50_000)
     assert buffer.full
-    obs = buffer.observations.reshape(-1, 3)
-    last_row = (buffer.pos - 1) % buffer.buffer_size
-    open_episodes = {int(buffer.observations[last_row, env, 0]): buffer.segmenters[env].length for env in range(2)}
+    obs = buffer.observations.reshape(-1, 3).astype(int)
+    # an episode that ended has its last transition stored while any of it is
+    lengths = {e: t + 1 for (e, t, _), done in zip(obs, buffer.dones.reshape(-1), strict=True) if done}
     expected = set()
-    for flat, (episode, t, _) in enumerate(obs.astype(int)):
-        if episode in finished:
-            starts = window_starts(finished[episode][0], m)
-        else:  # released so far: the regular windows with their look-ahead
-            starts = np.arange(0, open_episodes[episode] - m - n + 1, m // 2)
+    for flat, (episode, t, env) in enumerate(obs):
+        if episode in lengths:
+            starts = window_starts(lengths[episode], m)
+        else:  # still open: the regular windows released with their look-ahead
+            starts = np.arange(0, buffer.segmenters[env].length - m - n + 1, m // 2)
         if t in starts:
             expected.add(flat)
     slots = live_windows(buffer)
     assert sorted(buffer.window_first[slots]) == sorted(expected)
     assert buffer.n_windows == len(expected)
     assert buffer.window_tree.total == pytest.approx(buffer.window_tree[slots].sum(), rel=1e-6)
-    assert (len(buffer.window_first) > slots_before) == (p_end > 0.1)
+    assert (len(buffer.window_first) > slots_before) == grows
 
 
 def test_a_write_back_after_the_window_died_is_dropped():

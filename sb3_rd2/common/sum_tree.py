@@ -26,7 +26,9 @@ class SumTree:
 
     :param capacity: number of leaves (slots)
     :param dtype: float dtype of the nodes; ``float64`` keeps prefix sums exact enough for sampling over
-        millions of leaves, ``float32`` halves the memory where only totals and leaf values are read
+        millions of leaves; ``float32`` halves the memory: each node is summed afresh from its children on every
+        update (no drift), the top levels are searched through float64 running sums, and below them rounding
+        moves a leaf's probability by at most about ``4 * 2^-24`` times the share of its depth-10 subtree
     """
 
     def __init__(self, capacity: int, dtype: type[np.floating] | np.dtype = np.float64) -> None:
@@ -259,10 +261,16 @@ class LogPrioritySum(PrioritySum):
     def encode(priorities: np.ndarray) -> np.ndarray:
         """The codes of non-negative priorities."""
         priorities = np.asarray(priorities, dtype=np.float64)
-        with np.errstate(divide="ignore"):
-            codes = np.rint(np.log2(priorities) * _LOG_STEPS) + _LOG_ZERO
-        codes = np.clip(codes, 1, _LOG_MAX_CODE)
-        return np.where(priorities > 0, codes, 0).astype(np.uint16)
+        # in place, and no log of 0 (below the lowest code everything clamps to it)
+        codes = np.maximum(priorities, LogPrioritySum.LOWEST / 2, out=np.empty(priorities.shape))
+        np.log2(codes, out=codes)
+        codes *= _LOG_STEPS
+        codes += _LOG_ZERO
+        np.rint(codes, out=codes)
+        np.clip(codes, 1, _LOG_MAX_CODE, out=codes)
+        if priorities.size and not priorities.min() > 0:
+            codes[priorities <= 0] = 0
+        return codes.astype(np.uint16)
 
     @staticmethod
     def decode(codes: np.ndarray) -> np.ndarray:
@@ -271,6 +279,15 @@ class LogPrioritySum(PrioritySum):
 
     def __getitem__(self, indices: np.ndarray | int) -> np.ndarray:
         return self.decode(self.values[indices])
+
+    def log2(self, indices: np.ndarray | int) -> np.ndarray:
+        """Base-2 logarithms of the priorities of the given slots (exact for the stored values; -inf for 0)."""
+        codes = self.values[indices]
+        logs = codes.astype(np.float64)
+        logs -= _LOG_ZERO
+        logs *= 1 / _LOG_STEPS
+        logs[codes == 0] = -np.inf
+        return logs
 
     def leaves(self) -> np.ndarray:
         """All priorities, in slot order (a decoded copy)."""

@@ -256,18 +256,18 @@ class RecurrentPrioritizedReplayBuffer(ReplayBuffer):
         self.window_tree.update(slots, self.max_priority**self.priority_alpha if priorities is None else priorities)
 
     def _grow_window_table(self, needed: int) -> None:
-        # Double until it fits; the slots in use move to the front in their order (a batch sampled before keeps
+        # Double until it fits; the live windows move to the front in their order (a batch sampled before keeps
         # its old slot numbers: update_priorities skips what no longer matches).
         size = len(self.window_first)
         in_use = (self._slot_tail + np.arange(self._slots_used)) % size
+        in_use = in_use[self.window_first[in_use] >= 0]
         first, priorities = self.window_first[in_use], self.window_tree[in_use]
         while size < needed:
             size *= 2
-        n_windows = self.n_windows
         self._new_window_table(size)
         self.window_first[: len(first)] = first
         self.window_tree.update(np.arange(len(first)), priorities)
-        self._slots_used, self.n_windows = len(first), n_windows
+        self._slots_used = self.n_windows = len(first)
 
     def _kill_windows_starting_at(self, row: int) -> None:
         """Free the slots of the windows whose first transition is in ``row`` (about to be overwritten).
@@ -277,8 +277,9 @@ class RecurrentPrioritizedReplayBuffer(ReplayBuffer):
         window starts after ``row``: the scan stops there, a few slots past the tail.
         """
         size, horizon = len(self.window_first), self.sequence_length + self.n_step
-        # the tail slot is live (dead ones are reclaimed below): most steps nothing more is needed
-        if not self._slots_used or (self.window_first[self._slot_tail] // self.n_envs - row) % self.buffer_size > horizon:
+        # most steps the oldest window starts well after ``row``: nothing to scan
+        oldest = self.window_first[self._slot_tail]
+        if not self._slots_used or (oldest >= 0 and (oldest // self.n_envs - row) % self.buffer_size > horizon):
             return
         dying: list[np.ndarray] = []
         scanned = 0
@@ -428,10 +429,16 @@ class RecurrentPrioritizedReplayBuffer(ReplayBuffer):
         return (self.buffer_size if self.full else self.pos) * self.n_envs
 
     def _importance_weights(self, transition_indices: np.ndarray, mask: np.ndarray, beta: float) -> np.ndarray:
-        # w_i = (N P(i))^-beta with P(i) from the transition priorities; normalised by the batch maximum (Schaul et al.).
-        probabilities = self.transition_priorities[transition_indices].astype(np.float64) / self.transition_priorities.total
-        weights = np.where(mask, (self.stored_transitions() * np.maximum(probabilities, 1e-12)) ** -beta, 0.0)
-        return weights / weights.max()
+        # w_i = (N P(i))^-beta with P(i) = p_i / total (at least 1e-12), normalised by the batch maximum (Schaul et
+        # al.); in log2, from the priorities' log codes: one exp2 instead of a power
+        n_stored = self.stored_transitions()
+        log_weights = self.transition_priorities.log2(transition_indices)
+        log_weights += np.log2(n_stored / self.transition_priorities.total)
+        np.maximum(log_weights, np.log2(n_stored * 1e-12), out=log_weights)
+        log_weights *= -beta
+        log_weights[~mask] = -np.inf
+        log_weights -= log_weights.max()
+        return np.exp2(log_weights)
 
     # ------------------------------------------------------------ write-back
     def update_priorities(self, samples: RecurrentReplaySamples, td_errors: np.ndarray) -> float:
