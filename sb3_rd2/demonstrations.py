@@ -5,9 +5,13 @@ exploration almost never finds the goal (DDPGfD, Vecerik et al. 2017, on inserti
 successful returns from the start. The controller reads the same observation as the policy, so a force-only
 demonstrator (``rd2_envs.scripted.ScriptedController``) keeps the problem force-only::
 
-    model = RD2("LSTMPolicy", env, learning_starts=2000)
+    model = RD2("LSTMPolicy", env, learning_starts=2000, demonstration_bc_weight=0.4)
     add_demonstrations(model, env.env_method("scripted_controller"), episodes=20)
     model.learn(100_000)
+
+or, as a callback (also in a zoo config: ``callback: [{sb3_rd2.demonstrations.DemonstrationCallback: {episodes: 20}}]``)::
+
+    model.learn(100_000, callback=DemonstrationCallback(episodes=20))
 
 The demonstrated steps go through the algorithm's own ``_store_transition`` (terminal observations, time-limit
 truncation, VecNormalize's unnormalised values, the recurrent buffer's windows), and they do not count towards
@@ -24,6 +28,7 @@ from dataclasses import dataclass
 from typing import Any, Protocol
 
 import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
 
@@ -158,5 +163,59 @@ def add_demonstrations(
         demonstrated = [*earlier, *recorder.steps]
         model.demonstration_steps = demonstrated  # type: ignore[attr-defined]
         model.demonstration_buffer = _demonstration_buffer(model, demonstrated)  # type: ignore[attr-defined]
-    model._last_obs = None  # type: ignore[assignment]  # the next learn() starts from a fresh reset
+    _restart_episodes(model)
     return DemonstrationSummary(tuple(returns[:episodes]), tuple(successes[:episodes]), steps)
+
+
+def _restart_episodes(model: OffPolicyAlgorithm) -> None:
+    """Leave the model as ``learn`` leaves it after its set-up: fresh episodes in every env, zero LSTM states."""
+    env = model.get_env()
+    assert env is not None
+    model._last_obs = env.reset()  # type: ignore[assignment]
+    vec_normalize = model._vec_normalize_env
+    model._last_original_obs = vec_normalize.get_original_obs() if vec_normalize is not None else model._last_obs
+    model._last_episode_starts = np.ones((env.num_envs,), dtype=bool)
+    if hasattr(model, "_last_lstm_states"):
+        model._last_lstm_states = None
+
+
+class DemonstrationCallback(BaseCallback):
+    """Store demonstrations when training starts (:func:`add_demonstrations`), once per model.
+
+    A resumed run whose model already holds demonstrations (RD2's ``demonstration_steps``) or has trained
+    (``num_timesteps > 0``) gets none again.
+
+    :param episodes: complete episodes to demonstrate
+    :param action_noise: Gaussian noise on the demonstrated actions (normalised units)
+    :param seed: seeds the demonstrations' resets and noise
+    :param verbose: 1 prints what was stored
+    """
+
+    def __init__(self, episodes: int = 20, action_noise: float = 0.0, seed: int | None = None, verbose: int = 0) -> None:
+        super().__init__(verbose)
+        self.episodes = episodes
+        self.action_noise = action_noise
+        self.seed = seed
+        self.summary: DemonstrationSummary | None = None
+
+    def demonstrators(self) -> list[Demonstrator]:
+        """One controller per env; the default asks each env for its ``scripted_controller()``."""
+        return list(self.training_env.env_method("scripted_controller"))
+
+    def _on_training_start(self) -> None:
+        model = self.model
+        if model.num_timesteps > 0 or getattr(model, "demonstration_steps", None):
+            return
+        if not isinstance(model, OffPolicyAlgorithm):
+            raise TypeError(f"DemonstrationCallback needs an off-policy algorithm, got {type(model).__name__}")
+        self.summary = add_demonstrations(model, self.demonstrators(), self.episodes, self.action_noise, self.seed)
+        self.logger.record("demonstrations/episodes", len(self.summary.returns))
+        self.logger.record("demonstrations/success_rate", self.summary.success_rate)
+        if self.verbose:
+            print(
+                f"demonstrations: {len(self.summary.returns)} episodes, {self.summary.steps} steps, "
+                f"success {self.summary.success_rate:.2f}, mean return {np.mean(self.summary.returns):.1f}"
+            )
+
+    def _on_step(self) -> bool:
+        return True

@@ -47,10 +47,8 @@ ZOO_CONFIG_DIR = Path(__file__).resolve().parent / "configs"
 #: rl-zoo keys that describe the run rather than the algorithm; every other key goes to the constructor.
 RUN_KEYS = frozenset(
     {"n_timesteps", "policy", "n_envs", "normalize", "env_kwargs", "monitor_kwargs", "noise_type", "noise_std",
-     "env_wrapper", "vec_env_wrapper", "frame_stack"}
+     "env_wrapper", "vec_env_wrapper", "frame_stack", "callback"}
 )  # fmt: skip
-#: rl-zoo keys this entry does not implement (``python -m sb3_rd2.zoo train`` does).
-ZOO_ONLY_KEYS = frozenset({"callback"})
 #: The algorithms' keyword arguments that the run itself sets.
 MANAGED_KEYS = frozenset({"env", "seed", "tensorboard_log", "verbose", "_init_setup_model"})
 #: Environment modules whose import registers ids used by the shipped configs.
@@ -98,26 +96,22 @@ def constructor_parameters(algo_class: type) -> set[str]:
     }
 
 
-def check_hyperparams(algo: str, algo_class: type, hyperparams: dict[str, Any], source: str, zoo: bool = False) -> None:
+def check_hyperparams(algo: str, algo_class: type, hyperparams: dict[str, Any], source: str) -> None:
     """Raise a ``ValueError`` naming every key the algorithm and the run do not know.
 
     :param algo: the algorithm's registered name (for the message)
     :param algo_class: its class
     :param hyperparams: one zoo entry
     :param source: where the entry came from (for the message)
-    :param zoo: the entry is for rl_zoo3's own scripts, which also take :data:`ZOO_ONLY_KEYS`
     """
     accepted = constructor_parameters(algo_class) - MANAGED_KEYS
-    unknown = sorted(set(hyperparams) - accepted - RUN_KEYS - ZOO_ONLY_KEYS)
+    unknown = sorted(set(hyperparams) - accepted - RUN_KEYS)
     if unknown:
         hints = [f"{key!r} (did you mean {difflib.get_close_matches(key, accepted | RUN_KEYS, n=1)}?)" for key in unknown]
         raise ValueError(
             f"{source}: unknown hyperparameter(s) for {algo}: {', '.join(hints)}; "
             f"{algo} accepts {', '.join(sorted(accepted))} and the run keys {', '.join(sorted(RUN_KEYS))}"
         )
-    zoo_only = sorted(set(hyperparams) & ZOO_ONLY_KEYS)
-    if zoo_only and not zoo:
-        raise ValueError(f"{source}: {', '.join(zoo_only)} is only supported by 'python -m sb3_rd2.zoo train'")
     if "policy" not in hyperparams:
         raise ValueError(f"{source}: the entry has no 'policy'")
 
@@ -248,9 +242,9 @@ def check_values(entry: dict[str, Any], source: str) -> None:
                 eval_expression(entry[key])
             except Exception as error:
                 raise ValueError(f"{source}: {key} {entry[key]!r} is not a valid expression: {error}") from error
-    for key in ("env_wrapper", "vec_env_wrapper"):
+    for key in ("env_wrapper", "vec_env_wrapper", "callback"):
         try:
-            _wrapper_chain(entry.get(key))
+            class_entries(entry.get(key), key)
         except ValueError as error:
             raise ValueError(f"{source}: {key}: {error}") from error
     if entry.get("noise_type") is not None and entry["noise_type"] not in NOISE_TYPES:
@@ -277,20 +271,31 @@ def _class_by_name(path: str) -> Callable[..., Any]:
         raise ValueError(f"cannot import {path!r}: {error}") from error
 
 
-def _wrapper_chain(spec: Any) -> Callable[[gym.Env], gym.Env] | None:
-    """Build rl-zoo's ``env_wrapper`` value: a class path, a ``{path: kwargs}`` mapping, or a list of those."""
-    if spec is None:
-        return None
-    items = spec if isinstance(spec, list) else [spec]
-    wrappers: list[tuple[Callable[..., Any], dict[str, Any]]] = []
-    for item in items:
+def class_entries(value: Any, key: str) -> list[tuple[Callable[..., Any], dict[str, Any]]]:
+    """Import rl-zoo's class-list values (``env_wrapper``, ``callback``): a class path, a ``{path: kwargs}``
+    mapping, or a list of those; returns ``(class, kwargs)`` pairs.
+
+    :raises ValueError: for another form or a class that cannot be imported
+    """
+    if value is None:
+        return []
+    entries: list[tuple[Callable[..., Any], dict[str, Any]]] = []
+    for item in value if isinstance(value, list) else [value]:
         if isinstance(item, str):
-            wrappers.append((_class_by_name(item), {}))
+            entries.append((_class_by_name(item), {}))
         elif isinstance(item, dict) and len(item) == 1:
             (path, kwargs), *_ = item.items()
-            wrappers.append((_class_by_name(path), dict(kwargs or {})))
+            entries.append((_class_by_name(path), dict(kwargs or {})))
         else:
-            raise ValueError(f"env_wrapper entries must be a class path or {{path: kwargs}}, got {item!r}")
+            raise ValueError(f"{key} entries must be a class path or {{path: kwargs}}, got {item!r}")
+    return entries
+
+
+def _wrapper_chain(spec: Any, key: str = "env_wrapper") -> Callable[[gym.Env], gym.Env] | None:
+    """Build rl-zoo's ``env_wrapper`` (or ``vec_env_wrapper``) value as one function applying the wrappers in order."""
+    wrappers = class_entries(spec, key)
+    if not wrappers:
+        return None
 
     def wrap(env: gym.Env) -> gym.Env:
         for wrapper, kwargs in wrappers:
@@ -340,7 +345,7 @@ def build_vec_env(spec: RunSpec, n_envs: int, seed: int, monitor_dir: str | None
     env = make_vec_env(
         factory, n_envs=n_envs, seed=seed, monitor_dir=monitor_dir, vec_env_cls=vec_env_cls, monitor_kwargs=monitor_kwargs
     )
-    vec_wrapper = _wrapper_chain(entry.get("vec_env_wrapper"))
+    vec_wrapper = _wrapper_chain(entry.get("vec_env_wrapper"), "vec_env_wrapper")
     if vec_wrapper is not None:
         env = vec_wrapper(env)  # type: ignore[arg-type,assignment]
     if entry.get("frame_stack"):
@@ -512,10 +517,11 @@ def train(spec: RunSpec) -> Path:
         model, resumed = _load_or_create(spec, env)
         (run_dir / "hyperparams.yml").write_text(yaml.safe_dump(spec.hyperparams, sort_keys=True))
         evaluation = _evaluation_callback_class()(eval_env, spec, on_evaluated=lambda: save_run_checkpoint(model, run_dir))
+        extra = [cls(**kwargs) for cls, kwargs in class_entries(spec.hyperparams.get("callback"), "callback")]
         remaining = spec.total_timesteps - model.num_timesteps
         if remaining > 0:
             model.learn(
-                remaining, callback=evaluation, reset_num_timesteps=not resumed, progress_bar=spec.progress_bar,
+                remaining, callback=[*extra, evaluation], reset_num_timesteps=not resumed, progress_bar=spec.progress_bar,
                 tb_log_name="run",
             )  # fmt: skip
         rows = read_evaluations(run_dir / "evaluations.csv")

@@ -124,7 +124,7 @@ def check_train_arguments(arguments: Sequence[str]) -> None:
     check_env_id(known.env)
     if known.conf_file is not None and known.conf_file.endswith((".yml", ".yaml")):
         entry = read_zoo_config(known.conf_file, known.env)
-        check_hyperparams(known.algo, zoo_utils.ALGOS[known.algo], entry, f"{known.conf_file} [{known.env}]", zoo=True)
+        check_hyperparams(known.algo, zoo_utils.ALGOS[known.algo], entry, f"{known.conf_file} [{known.env}]")
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -158,3 +158,40 @@ def test_bad_behaviour_cloning_settings() -> None:
         rd2(env, demonstration_bc_weight=-1.0)
     with pytest.raises(ValueError, match="demonstration_batch_size"):
         rd2(env, demonstration_batch_size=0)
+
+
+@pytest.mark.slow
+def test_callback_demonstrates_once_per_model_and_rd2_train_takes_it_from_the_config(tmp_path) -> None:
+    import yaml
+
+    import rd2_envs  # noqa: F401
+    from sb3_rd2.demonstrations import DemonstrationCallback
+    from sb3_rd2.training import prepare_run, train
+
+    env = make_vec_env("rd2_envs/LapJoint-L1-v0", n_envs=1, seed=0)
+    model = rd2(env)
+    callback = DemonstrationCallback(episodes=1, seed=0)
+    model.learn(60, callback=callback)
+    assert callback.summary is not None and callback.summary.success_rate == 1.0
+    stored = len(model.demonstration_steps)
+    assert stored == callback.summary.steps and model.num_timesteps >= 60
+    model.learn(60, callback=DemonstrationCallback(episodes=1), reset_num_timesteps=False)
+    assert len(model.demonstration_steps) == stored  # not demonstrated again
+    env.close()
+
+    entry = {
+        "policy": "LSTMPolicy",
+        "n_envs": 1,
+        "learning_starts": 20,
+        "sequence_length": 8,
+        "n_step": 2,
+        "demonstration_bc_weight": 0.4,
+        "policy_kwargs": "dict(net_arch=[8], lstm_hidden_size=8)",
+        "callback": [{"sb3_rd2.demonstrations.DemonstrationCallback": {"episodes": 1}}],
+    }
+    config = tmp_path / "rd2.yml"
+    config.write_text(yaml.safe_dump({"rd2_envs/LapJoint-L1-v0": entry}))
+    spec = prepare_run("rd2", "rd2_envs/LapJoint-L1-v0", tmp_path / "run", config=config, total_timesteps=80,
+                       eval_freq=80, n_eval_episodes=1, tensorboard=False)  # fmt: skip
+    trained = RD2.load(train(spec))
+    assert len(trained.demonstration_steps) > 0 and trained.demonstration_bc_weight == 0.4

@@ -69,6 +69,8 @@ def test_unknown_config_keys_are_named(tmp_path):
         ({"policy_kwargs": "dict(net_arch=[64"}, "policy_kwargs .* is not a valid expression"),
         ({"env_wrapper": "gymnasium.wrappers.NoSuchWrapper"}, "env_wrapper: cannot import"),
         ({"noise_type": "pink"}, "noise_type must be one of normal, ornstein-uhlenbeck"),
+        ({"callback": "sb3_rd2.demonstrations.NoSuchCallback"}, "callback: cannot import"),
+        ({"callback": [["not", "a", "class"]]}, "callback entries must be a class path"),
     ],
 )
 def test_values_that_would_fail_later_fail_now(tmp_path, values, message):

@@ -80,9 +80,10 @@ class RD2(OffPolicyAlgorithm):
     :param target_policy_noise: std of the Gaussian noise on the target policy's actions (TD3's target policy
         smoothing: 0.2; DDPG and the paper: 0)
     :param target_noise_clip: bound of that noise
-    :param demonstration_bc_weight: weight of a behaviour-cloning term on demonstrated windows in the actor loss
-        (Nair et al., 2018), used once demonstrations are stored with :func:`sb3_rd2.demonstrations.add_demonstrations`;
-        0 (the paper): demonstrations only reach the critic through the replay
+    :param demonstration_bc_weight: weight w of a behaviour-cloning term on demonstrated windows (Nair et al.,
+        2018), used once demonstrations are stored with :func:`sb3_rd2.demonstrations.add_demonstrations`: the actor
+        loss becomes ``-Q / mean|Q| + w * mean ||pi(h) - a_demo||^2`` (TD3+BC's normalisation; its alpha = 2.5 is
+        w = 0.4). 0 (the paper): demonstrations reach the critic through the replay only
     :param demonstration_batch_size: demonstrated windows per actor update for that term
     :param demonstration_q_filter: clone a demonstrated action only where the critic rates it above the actor's
         own action, so that the actor can outgrow an imperfect demonstrator
@@ -360,7 +361,10 @@ class RD2(OffPolicyAlgorithm):
             q_pi, _ = self.critic(observations, actions_pi, previous_actions=previous_actions)
             actor_loss = -(q_pi[..., 0] * batch.mask).sum() / n_valid
             if self.demonstration_bc_weight > 0 and self.demonstration_buffer is not None:
-                actor_loss = actor_loss + self.demonstration_bc_weight * self._behaviour_cloning_loss()
+                # TD3+BC's balance (Fujimoto & Gu, 2021): the Q term divided by its mean magnitude, so that the
+                # weight means the same whatever the scale of the returns
+                q_scale = ((q_pi[..., 0].abs() * batch.mask).sum() / n_valid).detach().clamp_min(1e-6)
+                actor_loss = actor_loss / q_scale + self.demonstration_bc_weight * self._behaviour_cloning_loss()
             self.actor.optimizer.zero_grad()
             actor_loss.backward()
             self.actor.optimizer.step()
