@@ -177,3 +177,17 @@ def test_log_priority_sum_codes_two_bytes_and_clamps_its_range():
         coded.update([0], [np.inf])
     with pytest.raises(ValueError, match="priorities"):
         coded.update([0], [-1.0])
+
+
+@pytest.mark.parametrize("exponent", [1.0, 0.9, 0.3, 1e-3])
+def test_log_priority_sum_raises_to_a_power_on_the_way_in(exponent):
+    rng = np.random.default_rng(4)
+    bases = np.concatenate([[0.0, 1e-300], 10.0 ** rng.uniform(-12, 12, 200)])
+    powered, given = LogPrioritySum(bases.size), LogPrioritySum(bases.size)
+    powered.update(np.arange(bases.size), bases, exponent)
+    given.update(np.arange(bases.size), bases**exponent)
+    # both round the same logarithm (computed two ways): at most one code apart, zero for zero
+    assert np.abs(powered.values.astype(int) - given.values.astype(int)).max() <= 1
+    assert powered.values[0] == 0 and powered.values[1] > 0
+    with pytest.raises(ValueError, match="exponent"):
+        powered.update([0], [1.0], 0.0)

@@ -258,13 +258,13 @@ class LogPrioritySum(PrioritySum):
         super().__init__(capacity, dtype=np.dtype(np.uint16))
 
     @staticmethod
-    def encode(priorities: np.ndarray) -> np.ndarray:
-        """The codes of non-negative priorities."""
+    def encode(priorities: np.ndarray, exponent: float = 1.0) -> np.ndarray:
+        """The codes of non-negative priorities raised to ``exponent`` (> 0; a power is a product in log scale)."""
         priorities = np.asarray(priorities, dtype=np.float64)
-        # in place, and no log of 0 (below the lowest code everything clamps to it)
-        codes = np.maximum(priorities, LogPrioritySum.LOWEST / 2, out=np.empty(priorities.shape))
+        # in place, and no log of 0 (zeros are set apart below)
+        codes = np.maximum(priorities, np.finfo(np.float64).tiny, out=np.empty(priorities.shape))
         np.log2(codes, out=codes)
-        codes *= _LOG_STEPS
+        codes *= _LOG_STEPS * exponent
         codes += _LOG_ZERO
         np.rint(codes, out=codes)
         np.clip(codes, 1, _LOG_MAX_CODE, out=codes)
@@ -278,26 +278,35 @@ class LogPrioritySum(PrioritySum):
         return _LOG_DECODED.take(codes)
 
     def __getitem__(self, indices: np.ndarray | int) -> np.ndarray:
-        return self.decode(self.values[indices])
+        return self.decode(self.values.take(indices))
 
     def log2(self, indices: np.ndarray | int) -> np.ndarray:
         """Base-2 logarithms of the priorities of the given slots (exact for the stored values; -inf for 0)."""
-        codes = self.values[indices]
+        codes = self.values.take(indices)
         logs = codes.astype(np.float64)
         logs -= _LOG_ZERO
         logs *= 1 / _LOG_STEPS
-        logs[codes == 0] = -np.inf
+        if not codes.all():
+            logs[codes == 0] = -np.inf
         return logs
 
     def leaves(self) -> np.ndarray:
         """All priorities, in slot order (a decoded copy)."""
         return self.decode(self.values)
 
-    def update(self, indices: np.ndarray | int, priorities: np.ndarray | float) -> None:
+    def update(self, indices: np.ndarray | int, priorities: np.ndarray | float, exponent: float = 1.0) -> None:
+        """Set the priorities of some slots to ``priorities ** exponent`` and correct the total.
+
+        :param indices: slots; with duplicates, the last priority given for a slot is kept
+        :param priorities: non-negative values, one per index (or a scalar for all)
+        :param exponent: a power (> 0) to raise them to, cheaper here than beforehand
+        """
+        if not exponent > 0:
+            raise ValueError(f"exponent must be > 0, got {exponent}")
         slots, values = last_value_per_slot(indices, priorities, self.capacity, np.dtype(np.float64))
         if slots.size == 0:
             return
-        codes = self.encode(values)
+        codes = self.encode(values, exponent)
         self._store(slots, codes, self.decode(codes).sum() - self[slots].sum())
 
     def _fresh_total(self) -> float:

@@ -436,9 +436,9 @@ class RecurrentPrioritizedReplayBuffer(ReplayBuffer):
         log_weights += np.log2(n_stored / self.transition_priorities.total)
         np.maximum(log_weights, np.log2(n_stored * 1e-12), out=log_weights)
         log_weights *= -beta
-        log_weights[~mask] = -np.inf
+        log_weights = np.where(mask, log_weights, -np.inf)
         log_weights -= log_weights.max()
-        return np.exp2(log_weights)
+        return np.exp2(log_weights, out=log_weights)
 
     # ------------------------------------------------------------ write-back
     def update_priorities(self, samples: RecurrentReplaySamples, td_errors: np.ndarray) -> float:
@@ -461,7 +461,10 @@ class RecurrentPrioritizedReplayBuffer(ReplayBuffer):
         else:
             self.window_tree.update(samples.window_indices[alive], window_priorities[alive] ** self.priority_alpha)
         transition_errors = errors[mask]
-        self.transition_priorities.update(samples.transition_indices[mask], transition_errors**self.priority_alpha)
+        if self.priority_alpha > 0:
+            self.transition_priorities.update(samples.transition_indices[mask], transition_errors, self.priority_alpha)
+        else:
+            self.transition_priorities.update(samples.transition_indices[mask], 1.0)
         self.max_priority = max(self.max_priority, float(transition_errors.max()))
         return float(window_priorities.mean())
 
