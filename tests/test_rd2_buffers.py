@@ -57,8 +57,7 @@ def live_windows(buffer):
 
 
 def windows_of(buffer, window_indices):
-    rows, envs = np.divmod(buffer.window_first[window_indices], buffer.n_envs)
-    return buffer._get_windows(window_indices, rows, envs, beta=0.4, vec_env=None)
+    return buffer._get_windows(window_indices, beta=0.4, vec_env=None)
 
 
 @pytest.mark.parametrize("m,n", [(2, 1), (8, 3), (16, 5)])

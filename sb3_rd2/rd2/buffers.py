@@ -316,22 +316,22 @@ class RecurrentPrioritizedReplayBuffer(ReplayBuffer):
         if self.n_windows == 0:
             raise ValueError("no complete window in the replay buffer yet; collect more steps before sampling")
         window_indices = self.window_tree.sample(batch_size)
-        rows, envs = np.divmod(self.window_first.take(window_indices), self.n_envs)
-        return self._get_windows(window_indices, rows, envs, beta, env)
+        return self._get_windows(window_indices, beta, env)
 
     def _get_windows(
         self,
         window_indices: np.ndarray,
-        rows: np.ndarray,
-        envs: np.ndarray,
         beta: float,
         vec_env: VecNormalize | None,
     ) -> RecurrentReplaySamples:
         m, horizon = self.sequence_length, self.sequence_length + self.n_step
-        batch_size = len(rows)
+        batch_size = len(window_indices)
         # Flat indices row * n_envs + env (1-D takes are the cheapest gathers) of the step before the window,
-        # the window, its look-ahead and the step after: column k + 1 is o_{s+k}'s transition.
-        around = ((rows[:, None] + np.arange(-1, horizon + 1)) % self.buffer_size) * self.n_envs + envs[:, None]
+        # the window, its look-ahead and the step after: column k + 1 is o_{s+k}'s transition. k rows on is
+        # k * n_envs on in flat indices, modulo the capacity.
+        first = self.window_first.take(window_indices)
+        around = first[:, None] + np.arange(-self.n_envs, (horizon + 1) * self.n_envs, self.n_envs)
+        around %= self.buffer_size * self.n_envs
         flat = around[:, 1:-1]
         dones = self.dones.reshape(-1).take(flat)
         # A step belongs to the window's episode while no episode end came before it.
@@ -371,7 +371,7 @@ class RecurrentPrioritizedReplayBuffer(ReplayBuffer):
         else:
             previous_actions[:] = all_actions.take(around[:, :-1], axis=0)
         previous_actions[:, 1:][outside] = 0.0
-        previous_actions[~self._previous_in_episode(rows, around[:, 0]), 0] = 0.0
+        previous_actions[~self._previous_in_episode(first // self.n_envs, around[:, 0]), 0] = 0.0
         actions = np.ascontiguousarray(previous_actions[:, 1 : m + 1])
         weights = self._importance_weights(transition_indices, mask, beta)
 
