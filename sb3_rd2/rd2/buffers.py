@@ -16,14 +16,14 @@ rows of a column are consecutive steps of that actor. A transition's flat index 
   :meth:`RecurrentPrioritizedReplayBuffer._kill_windows_starting_at`). Episodes of at least ``m`` transitions
   give at most ``2 T / m`` windows, so the ring starts with room for ``2 N / m`` (rounded up to a power of two,
   the sum tree's padding) and doubles when shorter episodes need more.
-- **Priorities**: a float32 sum tree over the window slots (sampling, ``P(w) ∝ p_w^alpha``; each node is summed
-  afresh from its children, so rounding does not build up; the top 10 levels are searched through float64
+- **Priorities**: a float32 sum tree over the window slots for sampling, ``P(w) ∝ p_w^alpha`` (each node is
+  summed afresh from its children, so rounding does not build up; the top 10 levels are searched through float64
   running sums, so rounding moves a window's probability by at most ~4 * 2^-24 times the share of its depth-10
-  subtree, a few 1e-5 of an average window's probability with 2^17 slots), and over transitions their values with a total in
-  2-byte log codes (:class:`LogPrioritySum`; importance weights ``w_i = (N P(i))^-beta`` normalised by the
-  batch maximum need no prefix search; a weight is within a factor ``2^(beta/512)`` of the exact one). New
-  windows and transitions get the largest priority seen so far; after each update the learner writes back
-  ``p_w = eta * max|delta| + (1 - eta) * mean|delta|`` per window and ``|delta|`` per transition.
+  subtree: a few 1e-5 of an average window's probability with 2^17 slots). Over transitions, their values and
+  total in 2-byte log codes (:class:`LogPrioritySum`), for importance weights ``w_i = (N P(i))^-beta``
+  normalised by the batch maximum (no prefix search needed; a weight is within a factor ``2^(beta/512)`` of the
+  exact one). New windows and transitions get the largest priority seen so far; after each update the learner
+  writes back ``p_w = eta * max|delta| + (1 - eta) * mean|delta|`` per window and ``|delta|`` per transition.
 
 Memory per transition beyond the raw arrays (observation, action, reward, two flags): the terminal observation of
 each episode, 2 bytes of transition priority and 12 bytes per window slot (start, and two float32 tree nodes).
