@@ -121,3 +121,21 @@ def test_zoo_optimize_with_storage(tmp_path, monkeypatch):
     study = optuna.load_study(study_name="apex", storage=storage)
     complete = [trial for trial in study.trials if trial.state == optuna.trial.TrialState.COMPLETE]
     assert len(complete) == 2 and {"n_step", "learning_rate"} <= set(complete[0].params)
+
+
+@pytest.mark.slow
+def test_zoo_train_takes_the_demonstration_callback_from_the_config(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    entry = {
+        **TINY_RD2,
+        "n_envs": 1,
+        "demonstration_bc_weight": 4.0,
+        "callback": [{"sb3_rd2.demonstrations.DemonstrationCallback": {"episodes": 1}}],
+    }
+    (tmp_path / "rd2.yml").write_text(yaml.safe_dump({"rd2_envs/LapJoint-L1-v0": entry}))
+    argv = ["train", "--algo", "rd2", "--env", "rd2_envs/LapJoint-L1-v0", "-f", "logs", "-conf", "rd2.yml"]
+    assert main([*argv, "--eval-freq", "-1", "--seed", "1"]) == 0
+    (run,) = (tmp_path / "logs" / "rd2").glob("rd2_envs-LapJoint-L1-v0_*")
+    model = get_algorithm("rd2").load(run / "rd2_envs-LapJoint-L1-v0.zip")
+    assert model.demonstration_bc_weight == 4.0
+    assert len(model.demonstration_steps) > 30  # one scripted insertion: about 45 steps at L1

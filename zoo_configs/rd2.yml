@@ -4,9 +4,10 @@
 # Values not given here are RD2's defaults (the paper's where it gives them: eta 0.9, beta 0.4, Table I's
 # networks); each value given says why it differs.
 
-# Every assembly task id (lap joint and peg in hole, all levels) shares the first entry (a YAML anchor).
-# n_timesteps is the level-1 budget the environments are designed for; higher levels need more (--timesteps / -n).
-rd2_envs/LapJoint-L1-v0: &assembly
+# Every assembly task id (peg in hole and lap joint, all levels) shares the first entry (a YAML anchor); the lap
+# joint adds demonstrations. n_timesteps is the level-1 budget the environments are designed for; higher levels
+# need more (--timesteps / -n).
+rd2_envs/PegInHole-L1-v0: &assembly
   n_timesteps: !!float 1e5
   policy: LSTMPolicy
   n_envs: 2                     # two actors, Ape-X scales 0.3 and 0.3^8 (the paper: 8 actors; 2 CPU cores here)
@@ -28,17 +29,28 @@ rd2_envs/LapJoint-L1-v0: &assembly
                                 #   (PendulumNoVel: -1523 vs -295 at 10k); two critics for TD3's clipped double Q
   monitor_kwargs: "dict(info_keywords=('is_success',))"  # keep success in rl-zoo's monitor files (plot_train -y success)
 
-rd2_envs/LapJoint-v0: *assembly
-rd2_envs/LapJoint-L2-v0: *assembly
-rd2_envs/LapJoint-L3-v0: *assembly
-rd2_envs/LapJoint-L4-v0: *assembly
-rd2_envs/LapJoint-L5-v0: *assembly
 rd2_envs/PegInHole-v0: *assembly
-rd2_envs/PegInHole-L1-v0: *assembly
 rd2_envs/PegInHole-L2-v0: *assembly
 rd2_envs/PegInHole-L3-v0: *assembly
 rd2_envs/PegInHole-L4-v0: *assembly
 rd2_envs/PegInHole-L5-v0: *assembly
+
+# The lap joint's open-loop target is 1-5 % of the action range wide in five of six components (no chamfer guides
+# it) and no learner found it from exploration (0 % in every run, RESULTS.md "Learnability"). 20 episodes of the
+# force-only scripted controller (under 1 000 steps at L1, not counted in n_timesteps) and a cloning term keep the
+# actor near them: 100 % in 2 of 2 seeds at 60k steps.
+rd2_envs/LapJoint-L1-v0: &lap_joint
+  <<: *assembly
+  demonstration_bc_weight: 4.0  # ten times TD3+BC's 0.4: at 0.4 the critic's action gradients still pulled the
+                                #   lateral components off the demonstrations (a 2 mm clearance needs them near 0)
+  callback:
+    - sb3_rd2.demonstrations.DemonstrationCallback:
+        episodes: 20
+rd2_envs/LapJoint-v0: *lap_joint
+rd2_envs/LapJoint-L2-v0: *lap_joint
+rd2_envs/LapJoint-L3-v0: *lap_joint
+rd2_envs/LapJoint-L4-v0: *lap_joint
+rd2_envs/LapJoint-L5-v0: *lap_joint
 
 # Pendulum-v1 with the angular velocity masked: memory is needed to swing up.
 PendulumNoVel-v1:

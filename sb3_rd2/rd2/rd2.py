@@ -86,7 +86,9 @@ class RD2(OffPolicyAlgorithm):
         w = 0.4). 0 (the paper): demonstrations reach the critic through the replay only
     :param demonstration_batch_size: demonstrated windows per actor update for that term
     :param demonstration_q_filter: clone a demonstrated action only where the critic rates it above the actor's
-        own action, so that the actor can outgrow an imperfect demonstrator
+        own action (Nair et al.'s Q-filter, which lets the actor outgrow an imperfect demonstrator). Off by
+        default: on LapJoint-L1 the critic, early on, rates the drifting actor above the demonstrations, the filter
+        then switches the cloning off and the actor drifts away (benchmarks/RESULTS.md, "Learnability")
     :param policy_kwargs: ``net_arch`` (FC sizes before the LSTM, default ``[256]``), ``lstm_hidden_size`` (256),
         ``head_net_arch``, ``critic_action_input``, ``n_critics`` (2 with the two settings above: TD3's learner),
         ``activation_fn``, ``optimizer_class``, ``optimizer_kwargs``
@@ -136,7 +138,7 @@ class RD2(OffPolicyAlgorithm):
         target_noise_clip: float = 0.5,
         demonstration_bc_weight: float = 0.0,
         demonstration_batch_size: int = 16,
-        demonstration_q_filter: bool = True,
+        demonstration_q_filter: bool = False,
         policy_kwargs: dict[str, Any] | None = None,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
