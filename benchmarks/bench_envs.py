@@ -2,9 +2,16 @@
 
 For each task and two situations (free space; pressing on the fixture, the contact-rich case) it times
 ``env.step`` and, on the same world restored to the same state, ``SUBSTEPS`` bare ``stepSimulation`` calls per
-control step (with gravity off, so that the undriven tool stays in that state). The ratio (env / raw control
-steps per second) measures the env's own overhead: the drive, the F/T sampling, the reward. Rounds alternate
-env and raw timing and the median ratio is reported (the machine is shared).
+control step. Gravity is off in the raw stepping (the env compensates the tool's weight) and sleeping is disabled
+so Bullet cannot skip the tool. In free space the tool is at rest and stays where the env held it. When pressing,
+the env's drive is replaced by a fixed user constraint solved inside Bullet (no Python per substep) whose target
+lies ``PRESS_DEPTH`` below the pose the env reached, with its force limit set to the contact force the env pressed
+with, so the raw scene keeps the same contacts carrying the same load. The constraint's rows make the raw steps a
+little dearer than bare stepping (about 1 us per substep on a free tool), so the pressing ratios lean slightly in
+the env's favour. The contact count and total normal force on the tool after each timing
+are printed for both, so one can check that the two time the same scene. The ratio (env / raw control steps
+per second) measures the env's own overhead: the drive, the F/T sampling, the reward. Rounds alternate env and
+raw timing and the median ratio is reported (the machine is shared).
 
 Run: ``python benchmarks/bench_envs.py [--steps 300] [--rounds 5]``
 """
@@ -29,54 +36,88 @@ SITUATIONS = {
     "free space": ({"linear_offset": [0.0, 0.0, 0.05], "angular_offset": [0.0, 0.0, 0.0]}, HOLD),
     "pressing": ({"linear_offset": [0.006, 0.0, 0.0], "angular_offset": [0.0, 0.0, 0.0]}, DOWN),
 }
+#: how far (m) below the pressed pose the raw holding constraint aims, so that it pushes at its force limit
+PRESS_DEPTH = 5e-3
 
 
-def _prepare(env: AssemblyEnv, options: dict, action: np.ndarray) -> int:
-    """Reset into the situation and step until it is steady; return a saved state to restart the raw timing from."""
+def contacts(env: AssemblyEnv) -> tuple[int, float]:
+    """Number of contact points on the tool and their total normal force (N), from the last physics step."""
+    points = env.client.getContactPoints(bodyA=env.tool.body)
+    return len(points), float(sum(point[9] for point in points))
+
+
+def _prepare(env: AssemblyEnv, options: dict, action: np.ndarray) -> tuple[int, float]:
+    """Reset into the situation and step until it is steady; return a saved state to restart the timings from and
+    the normal force the env presses with there."""
     env.reset(seed=0, options=options)
-    for _ in range(40):  # reach the surface and settle
+    forces = []
+    for step in range(50):  # reach the surface and settle; the force is the mean over the last 10 steps
         env.step(action)
-    return env.client.saveState()
+        if step >= 40:
+            forces.append(contacts(env)[1])
+    return env.client.saveState(), float(np.mean(forces))
 
 
-def _time_env(env: AssemblyEnv, state: int, action: np.ndarray, steps: int) -> float:
+def _time_env(env: AssemblyEnv, state: int, action: np.ndarray, steps: int) -> tuple[float, tuple[int, float]]:
     env.client.restoreState(stateId=state)
     start = time.perf_counter()
     for _ in range(steps):
         env.step(action)
-    return steps / (time.perf_counter() - start)
+    return steps / (time.perf_counter() - start), contacts(env)
 
 
-def _time_raw(env: AssemblyEnv, state: int, steps: int) -> float:
-    """Bare stepping from the same state. Gravity is switched off so that the undriven tool stays where the env
-    held it (in free space, or in the same contacts), and sleeping is disabled so Bullet cannot skip it."""
-    env.client.restoreState(stateId=state)
-    env.client.changeDynamics(env.tool.body, -1, activationState=env.client.ACTIVATION_STATE_DISABLE_SLEEPING)
-    env.client.setGravity(0.0, 0.0, 0.0)
-    step = env.client.stepSimulation
+def _time_raw(env: AssemblyEnv, state: int, steps: int, press_force: float) -> tuple[float, tuple[int, float]]:
+    """Bare stepping from the same state; when pressing, the tool is held by a fixed constraint (module docstring)."""
+    client = env.client
+    client.restoreState(stateId=state)
+    client.changeDynamics(env.tool.body, -1, activationState=client.ACTIVATION_STATE_DISABLE_SLEEPING)
+    client.setGravity(0.0, 0.0, 0.0)
+    hold = None
+    if press_force > 0.0:  # in free space the tool is at rest and, without gravity, stays there unheld
+        pos, quat = client.getBasePositionAndOrientation(env.tool.body)
+        target = list(np.asarray(pos) + env._task_R @ np.array([0.0, 0.0, -PRESS_DEPTH]))
+        hold = client.createConstraint(
+            env.tool.body, -1, -1, -1, client.JOINT_FIXED, [0, 0, 0], [0, 0, 0], target, childFrameOrientation=quat
+        )
+        client.changeConstraint(hold, target, jointChildFrameOrientation=quat, maxForce=press_force)
+    step = client.stepSimulation
     start = time.perf_counter()
     for _ in range(steps):
         for _ in range(SUBSTEPS):
             step()
     rate = steps / (time.perf_counter() - start)
-    env.client.setGravity(0.0, 0.0, -9.81)
-    return rate
+    scene = contacts(env)
+    if hold is not None:
+        client.removeConstraint(hold)
+    client.setGravity(0.0, 0.0, -9.81)
+    return rate, scene
 
 
-def bench(task: str, situation: str, steps: int, rounds: int) -> tuple[float, float, float]:
-    """Median env and raw control steps per second and their median ratio."""
+def bench(task: str, situation: str, steps: int, rounds: int) -> dict[str, float]:
+    """Median env and raw control steps per second, their median ratio, and the contact scene of both."""
     options, action = SITUATIONS[situation]
     env = AssemblyEnv(task=task, max_episode_steps=10**9)
     try:
-        state = _prepare(env, options, action)
-        env_rates, raw_rates, ratios = [], [], []
+        state, force = _prepare(env, options, action)
+        press_force = force if situation == "pressing" else 0.0
+        env_rates, raw_rates, ratios, env_scenes, raw_scenes = [], [], [], [], []
         for _ in range(rounds):
-            env_rate = _time_env(env, state, action, steps)
-            raw_rate = _time_raw(env, state, steps)
+            env_rate, env_scene = _time_env(env, state, action, steps)
+            raw_rate, raw_scene = _time_raw(env, state, steps, press_force)
             env_rates.append(env_rate)
             raw_rates.append(raw_rate)
             ratios.append(env_rate / raw_rate)
-        return statistics.median(env_rates), statistics.median(raw_rates), statistics.median(ratios)
+            env_scenes.append(env_scene)
+            raw_scenes.append(raw_scene)
+        return {
+            "env": statistics.median(env_rates),
+            "raw": statistics.median(raw_rates),
+            "ratio": statistics.median(ratios),
+            "env_contacts": statistics.median(n for n, _ in env_scenes),
+            "env_force": statistics.median(f for _, f in env_scenes),
+            "raw_contacts": statistics.median(n for n, _ in raw_scenes),
+            "raw_force": statistics.median(f for _, f in raw_scenes),
+        }
     finally:
         env.close()
 
@@ -88,12 +129,17 @@ def main() -> None:
     args = parser.parse_args()
     print(
         f"{'task':<12} {'situation':<11} {'env steps/s':>11} {'raw steps/s':>11} {'ratio':>6}"
-        f"  (control steps of {SUBSTEPS} substeps)"
+        f" {'env contacts / N':>17} {'raw contacts / N':>17}  (control steps of {SUBSTEPS} substeps)"
     )
     for task in ("lap_joint", "peg_in_hole"):
         for situation in SITUATIONS:
-            env_rate, raw_rate, ratio = bench(task, situation, args.steps, args.rounds)
-            print(f"{task:<12} {situation:<11} {env_rate:>11.0f} {raw_rate:>11.0f} {ratio:>6.2f}")
+            r = bench(task, situation, args.steps, args.rounds)
+            env_scene = f"{r['env_contacts']:.0f} / {r['env_force']:.1f}"
+            raw_scene = f"{r['raw_contacts']:.0f} / {r['raw_force']:.1f}"
+            print(
+                f"{task:<12} {situation:<11} {r['env']:>11.0f} {r['raw']:>11.0f} {r['ratio']:>6.2f}"
+                f" {env_scene:>17} {raw_scene:>17}"
+            )
 
 
 if __name__ == "__main__":

@@ -18,6 +18,7 @@ samples are averaged.
 
 from __future__ import annotations
 
+import math
 import os
 import sys
 import warnings
@@ -263,11 +264,7 @@ class AssemblyEnv(gym.Env):
             raise ValueError(f"action must be finite, got {a}")
         twist = np.clip(a, -1.0, 1.0) * self._speed_scale
         self.mount.command(self._task_R @ twist[:3], self._task_R @ twist[3:])
-        client = self.client
-        for _ in range(SUBSTEPS):
-            self.mount.substep(PHYSICS_DT)
-            client.stepSimulation()
-            self.mount.sense()
+        self.mount.advance(SUBSTEPS, PHYSICS_DT, self.client.stepSimulation)
         wrench = self.mount.wrench()
         self._steps += 1
         info = self._info(wrench)
@@ -302,9 +299,10 @@ class AssemblyEnv(gym.Env):
         return info
 
     def _sim_error(self, p: FloatArray, q: FloatArray, wrench: FloatArray) -> str | None:
-        if not (np.isfinite(p).all() and np.isfinite(q).all()):
+        # plain floats (every control step): the same tests as np.isfinite / np.abs(...).max() at a fifth of the cost
+        if not all(math.isfinite(c) for c in (*p.tolist(), *q.tolist())):
             return "non-finite piece pose"
-        if not np.isfinite(wrench).all() or np.abs(wrench).max() > WRENCH_LIMIT:
+        if not all(abs(c) <= WRENCH_LIMIT for c in wrench.tolist()):  # also false for nan
             return f"wrench beyond {WRENCH_LIMIT:g} N/Nm"
         if self.task.is_lost(p):
             return "piece lost or through the fixture"

@@ -13,6 +13,8 @@ Only numpy here, so the algebra is testable without a physics client.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -35,7 +37,8 @@ def cross3(a: FloatArray, b: FloatArray) -> FloatArray:
 
 def quat_to_matrix(q: ArrayLike) -> FloatArray:
     """Rotation matrix of a quaternion in ``(x, y, z, w)`` order (normalised first)."""
-    x, y, z, w = np.asarray(q, dtype=np.float64) / np.linalg.norm(q)
+    # the elements as plain floats: the same arithmetic as on numpy scalars, at a fraction of the cost
+    x, y, z, w = (np.asarray(q, dtype=np.float64) / np.linalg.norm(q)).tolist()
     return np.array(
         [
             [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
@@ -47,20 +50,21 @@ def quat_to_matrix(q: ArrayLike) -> FloatArray:
 
 def matrix_to_quat(R: ArrayLike) -> FloatArray:
     """Quaternion ``(x, y, z, w)`` with ``w >= 0`` of a rotation matrix (Shepperd's method)."""
-    m = np.asarray(R, dtype=np.float64)
-    trace = np.trace(m)
+    m = np.asarray(R, dtype=np.float64).tolist()  # plain floats: the same arithmetic as on numpy scalars, faster
+    trace = m[0][0] + m[1][1] + m[2][2]
     if trace > 0.0:
-        s = 2.0 * np.sqrt(1.0 + trace)
-        q = np.array([(m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s, 0.25 * s])
+        s = 2.0 * math.sqrt(1.0 + trace)
+        q = np.array([(m[2][1] - m[1][2]) / s, (m[0][2] - m[2][0]) / s, (m[1][0] - m[0][1]) / s, 0.25 * s])
     else:
-        i = int(np.argmax(np.diag(m)))
+        i = 0 if m[0][0] >= m[1][1] else 1  # the largest diagonal element, the first of equals (as np.argmax)
+        i = i if m[i][i] >= m[2][2] else 2
         j, k = (i + 1) % 3, (i + 2) % 3
-        s = 2.0 * np.sqrt(1.0 + m[i, i] - m[j, j] - m[k, k])
+        s = 2.0 * math.sqrt(1.0 + m[i][i] - m[j][j] - m[k][k])
         q = np.empty(4)
         q[i] = 0.25 * s
-        q[j] = (m[j, i] + m[i, j]) / s
-        q[k] = (m[k, i] + m[i, k]) / s
-        q[3] = (m[k, j] - m[j, k]) / s
+        q[j] = (m[j][i] + m[i][j]) / s
+        q[k] = (m[k][i] + m[i][k]) / s
+        q[3] = (m[k][j] - m[j][k]) / s
     q /= np.linalg.norm(q)
     return q if q[3] >= 0.0 else -q
 
@@ -87,8 +91,9 @@ def matrix_to_rotvec(R: ArrayLike) -> FloatArray:
 
 def rotation_angle(R_ab: ArrayLike) -> float:
     """Angle in radians of the relative rotation ``R_ab`` (0 when the frames are aligned)."""
-    cos = (np.trace(np.asarray(R_ab, dtype=np.float64)) - 1.0) / 2.0
-    return float(np.arccos(np.clip(cos, -1.0, 1.0)))
+    m = np.asarray(R_ab, dtype=np.float64)
+    cos = (float(m[0, 0]) + float(m[1, 1]) + float(m[2, 2]) - 1.0) / 2.0
+    return float(np.arccos(min(max(cos, -1.0), 1.0)))
 
 
 def homogeneous(R: ArrayLike, t: ArrayLike) -> FloatArray:

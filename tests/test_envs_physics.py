@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import pytest
 
@@ -136,6 +138,37 @@ def test_drive_is_stable_for_a_tilted_light_tool():
             assert np.abs(info["wrench"][:3]).max() < 3.0 and "sim_error" not in info
     finally:
         env.close()
+
+
+@pytest.mark.parametrize("task", ["lap_joint", "peg_in_hole"])
+def test_the_robotless_one_loop_step_is_the_generic_substep_loop_bit_for_bit(task):
+    """``RobotlessMount.advance`` (one loop, state in locals) against :meth:`Mount.advance` (``substep``, step,
+    ``sense`` one call at a time): the same poses, wrenches and rewards, bit for bit, through pressing, sliding and
+    turning on contact (the lead bounds and the target rotation both act)."""
+    from rd2_envs.mounts.base import Mount
+
+    fast, generic = AssemblyEnv(task=task, level=3), AssemblyEnv(task=task, level=3)
+    generic.mount.advance = functools.partial(Mount.advance, generic.mount)  # type: ignore[method-assign]
+    rng = np.random.default_rng(4)
+    actions = [DOWN] * 12 + [np.array([0.8, -0.6, -1.0, 0.5, -0.4, 0.9])] * 8 + list(rng.uniform(-1, 1, (10, 6)))
+    try:
+        runs = []
+        for env in (fast, generic):
+            env.reset(seed=5)
+            steps = [env.step(a) for a in actions]
+            runs.append(
+                ([s[0] for s in steps], [s[1] for s in steps], [s[4]["wrench"] for s in steps], env.mount.piece_pose())
+            )
+        (obs_a, rew_a, wrench_a, pose_a), (obs_b, rew_b, wrench_b, pose_b) = runs
+        assert np.abs(np.array(wrench_a)[:, 2]).max() > 20.0, "the trajectory must press on the fixture"
+        np.testing.assert_array_equal(obs_a, obs_b)
+        np.testing.assert_array_equal(rew_a, rew_b)
+        np.testing.assert_array_equal(wrench_a, wrench_b)
+        np.testing.assert_array_equal(pose_a[0], pose_b[0])
+        np.testing.assert_array_equal(pose_a[1], pose_b[1])
+    finally:
+        fast.close()
+        generic.close()
 
 
 def test_spatial_inertia_of_the_tool():

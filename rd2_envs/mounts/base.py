@@ -20,20 +20,22 @@ Conventions (world frame unless stated; see :mod:`rd2_envs.spatial`):
 The env drives a mount like this, once per control step (``n`` physics substeps of ``dt`` seconds)::
 
     mount.command(v, w)                 # twist of the piece centre, world frame, held for the whole step
-    for _ in range(n):
-        mount.substep(dt)               # advance drive targets / joint velocity commands
-        client.stepSimulation()
-        mount.sense()                   # accumulate one sensor sample
+    mount.advance(n, dt, client.stepSimulation), by default:
+        for _ in range(n):
+            mount.substep(dt)           # advance drive targets / joint velocity commands
+            client.stepSimulation()
+            mount.sense()               # accumulate one sensor sample
     h = mount.wrench()                  # mean of this control step's samples
 
-Implementations: :class:`rd2_envs.mounts.robotless.RobotlessMount` (free-floating tool driven by a fixed user
-constraint). Arm mounts attach the tool's sensor plate to the robot flange and resolve the twist into joint
-velocities; they register in :data:`rd2_envs.mounts.MOUNTS`.
+Implementations: :class:`rd2_envs.mounts.robotless.RobotlessMount` (free-floating tool driven by an explicit
+spring-damper at the piece centre). Arm mounts attach the tool's sensor plate to the robot flange and resolve the
+twist into joint velocities; they register in :data:`rd2_envs.mounts.MOUNTS`.
 """
 
 from __future__ import annotations
 
 import abc
+from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -99,6 +101,14 @@ class Mount(abc.ABC):
     @abc.abstractmethod
     def substep(self, dt: float) -> None:
         """Advance drive targets by one physics substep of ``dt`` seconds; called before every ``stepSimulation``."""
+
+    def advance(self, substeps: int, dt: float, step: Callable[[], Any]) -> None:
+        """One control step's physics: ``substeps`` times :meth:`substep`, ``step()`` (the client's
+        ``stepSimulation``) and :meth:`sense`. A mount may override it with a faster loop that does the same."""
+        for _ in range(substeps):
+            self.substep(dt)
+            step()
+            self.sense()
 
     @abc.abstractmethod
     def piece_pose(self) -> Pose:

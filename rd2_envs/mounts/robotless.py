@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -37,8 +38,8 @@ pybullet = quiet_import("pybullet")
 
 def _quat_mul(a: FloatArray, b: FloatArray) -> FloatArray:
     """Hamilton product of ``(x, y, z, w)`` quaternions."""
-    ax, ay, az, aw = a
-    bx, by, bz, bw = b
+    ax, ay, az, aw = np.asarray(a, dtype=np.float64).tolist()  # plain floats: the same arithmetic, faster
+    bx, by, bz, bw = np.asarray(b, dtype=np.float64).tolist()
     return np.array(
         [
             aw * bx + ax * bw + ay * bz - az * by,
@@ -143,12 +144,14 @@ class RobotlessMount(Mount):
         self.damping_ratio = float(damping_ratio)
         self.max_lead_angle = float(max_lead_angle)
         self.max_frequency = float(max_frequency)
-        self._target_p = np.zeros(3)
+        self._tp = [0.0, 0.0, 0.0]  # target position of the piece centre (world), plain floats: the drive moves it
         self._target_q = np.array([0.0, 0.0, 0.0, 1.0])
         self._v = np.zeros(3)
         self._w = np.zeros(3)
         self._base_p_piece = np.zeros(3)  # piece centre in the base's inertial frame (constant)
         self._base_p_com = np.zeros(3)  # tool centre of mass in the base's inertial frame (constant)
+        self._turn: tuple[float, ...] | None = None
+        self._turn_dt = 0.0
         self._reactions: list[tuple[float, ...]] = []  # raw sensor joint readings of this control step
         self.inertia = np.eye(6)  # spatial inertia at the piece centre, base frame
         self.frequencies = np.zeros(6)
@@ -196,7 +199,7 @@ class RobotlessMount(Mount):
         R = quat_to_matrix(q)
         self.client.resetBasePositionAndOrientation(self.tool.body, list(p - R @ self._base_p_piece), list(q))
         self.client.resetBaseVelocity(self.tool.body, [0, 0, 0], [0, 0, 0])
-        self._target_p, self._target_q = p.copy(), q.copy()
+        self._tp, self._target_q = p.tolist(), q.copy()
         self._v, self._w = np.zeros(3), np.zeros(3)
         self._cache_floats()
         self.clear_samples()
@@ -209,8 +212,8 @@ class RobotlessMount(Mount):
         """
         self._v = np.asarray(v, dtype=np.float64)
         self._w = np.asarray(w, dtype=np.float64)
-        _, q = self.piece_pose()
-        self._target_p = np.asarray(self._tp)
+        q = np.asarray(self._get_pose(self._body)[1], dtype=np.float64)  # the piece's orientation is the base's
+        self._target_q = np.array(self._tq)
         rotvec = _rotvec_between(q, self._target_q)
         angle = float(np.linalg.norm(rotvec))
         if angle > self.max_lead_angle:
@@ -218,92 +221,146 @@ class RobotlessMount(Mount):
         self._cache_floats()
 
     def _cache_floats(self) -> None:
-        """Plain-float copies of the command and target for :meth:`substep`."""
-        self._v_cmd = tuple(float(x) for x in self._v)
-        self._w_cmd = tuple(float(x) for x in self._w)
+        """Plain-float copies of the command and target for :meth:`substep` (the target position is kept as floats)."""
+        self._v_cmd = tuple(self._v.tolist())
+        self._w_cmd = tuple(self._w.tolist())
         self._rotating = bool(self._w.any())
-        self._tp = [float(x) for x in self._target_p]
-        self._tq = tuple(float(x) for x in self._target_q)
+        self._tq = tuple(self._target_q.tolist())
+        self._turn = None  # target rotation per substep, set at first use
+        self._turn_dt = 0.0
 
     def substep(self, dt: float) -> None:
-        """Advance the target by the held twist, then apply the drive wrench for this substep.
+        """Advance the target by the held twist, then apply the drive wrench for this substep."""
+        self._run(1, dt, None)
 
-        Written with plain floats: this runs before every physics substep, and numpy's per-call overhead on
-        3-vectors (``np.cross`` alone costs tens of microseconds) would exceed the cost of the physics step.
+    def advance(self, substeps: int, dt: float, step: Callable[[], Any]) -> None:
+        """``substeps`` times :meth:`substep`, ``step()`` and :meth:`sense` in one loop (see :meth:`Mount.advance`)."""
+        self._run(substeps, dt, step)
+
+    def _run(self, substeps: int, dt: float, step: Callable[[], Any] | None) -> None:
+        """The drive: each substep, advance the target, apply the drive wrench, then (unless ``step`` is None) step
+        the simulation and keep the sensor's raw reading.
+
+        Written with plain floats and locals: this runs before every physics substep, and numpy's per-call overhead
+        on 3-vectors (``np.cross`` alone costs tens of microseconds) would exceed the cost of the physics step.
         """
-        v, w = self._v_cmd, self._w_cmd
-        tp = self._tp
-        tp[0] += v[0] * dt
-        tp[1] += v[1] * dt
-        tp[2] += v[2] * dt
-        if self._rotating:
-            self._target_q = _quat_mul(_rotvec_to_quat(self._w * dt), np.asarray(self._tq))
-            self._tq = tuple(float(x) for x in self._target_q)
-        (px, py, pz), (x, y, z, qw) = self._get_pose(self._body)
-        lin, ang = self._get_vel(self._body)
-        # rotation matrix of the base (world from base), row by row
-        r00, r01, r02 = 1 - 2 * (y * y + z * z), 2 * (x * y - z * qw), 2 * (x * z + y * qw)
-        r10, r11, r12 = 2 * (x * y + z * qw), 1 - 2 * (x * x + z * z), 2 * (y * z - x * qw)
-        r20, r21, r22 = 2 * (x * z - y * qw), 2 * (y * z + x * qw), 1 - 2 * (x * x + y * y)
-        bx, by, bz = self._bpp
-        lx, ly, lz = r00 * bx + r01 * by + r02 * bz, r10 * bx + r11 * by + r12 * bz, r20 * bx + r21 * by + r22 * bz
-        ox, oy, oz = ang
-        # position error and velocity error of the piece centre (world)
-        ex, ey, ez = tp[0] - px - lx, tp[1] - py - ly, tp[2] - pz - lz
-        vx, vy, vz = lin[0] + oy * lz - oz * ly - v[0], lin[1] + oz * lx - ox * lz - v[1], lin[2] + ox * ly - oy * lx - v[2]
-        # orientation error: rotation vector of target * conj(current), world
+        vx_cmd, vy_cmd, vz_cmd = self._v_cmd
+        wx_cmd, wy_cmd, wz_cmd = self._w_cmd
+        tpx, tpy, tpz = self._tp
         tx, ty, tz, tw = self._tq
-        qex = -tw * x + tx * qw - ty * z + tz * y
-        qey = -tw * y + tx * z + ty * qw - tz * x
-        qez = -tw * z - tx * y + ty * x + tz * qw
-        qew = tw * qw + tx * x + ty * y + tz * z
-        if qew < 0.0:
-            qex, qey, qez, qew = -qex, -qey, -qez, -qew
-        sin_half = math.sqrt(qex * qex + qey * qey + qez * qez)
-        scale = 2.0 * math.atan2(sin_half, qew) / sin_half if sin_half > 1e-12 else 2.0
-        # everything into the base frame (R^T), where the gains, lead bounds and inertia are constant
-        e = [r00 * ex + r10 * ey + r20 * ez, r01 * ex + r11 * ey + r21 * ez, r02 * ex + r12 * ey + r22 * ez]
-        for i in range(3):  # bounded lead: move the target back towards the piece
-            if e[i] > self._lead[i] or e[i] < -self._lead[i]:
-                clipped = self._lead[i] if e[i] > 0 else -self._lead[i]
-                shift = clipped - e[i]
-                tp[0] += (r00, r01, r02)[i] * shift
-                tp[1] += (r10, r11, r12)[i] * shift
-                tp[2] += (r20, r21, r22)[i] * shift
-                e[i] = clipped
-        ax, ay, az = qex * scale, qey * scale, qez * scale
-        wx, wy, wz = ox - w[0], oy - w[1], oz - w[2]
-        err = (
-            e[0],
-            e[1],
-            e[2],
-            r00 * ax + r10 * ay + r20 * az,
-            r01 * ax + r11 * ay + r21 * az,
-            r02 * ax + r12 * ay + r22 * az,
-        )
-        vel = (
-            r00 * vx + r10 * vy + r20 * vz,
-            r01 * vx + r11 * vy + r21 * vz,
-            r02 * vx + r12 * vy + r22 * vz,
-            r00 * wx + r10 * wy + r20 * wz,
-            r01 * wx + r11 * wy + r21 * wz,
-            r02 * wx + r12 * wy + r22 * wz,
-        )
-        fbx, fby, fbz, tbx, tby, tbz = self._gain.dot(err + vel).tolist()
-        # back to world: force at the piece centre, torque about it
-        fx, fy, fz = r00 * fbx + r01 * fby + r02 * fbz, r10 * fbx + r11 * fby + r12 * fbz, r20 * fbx + r21 * fby + r22 * fbz
-        tqx = r00 * tbx + r01 * tby + r02 * tbz
-        tqy = r10 * tbx + r11 * tby + r12 * tbz
-        tqz = r20 * tbx + r21 * tby + r22 * tbz
-        # one wrench at the base origin: drive force at the piece centre, weight compensation (-W) at the COM
+        rotating = self._rotating
+        if rotating:
+            turn = self._turn
+            if turn is None or self._turn_dt != dt:  # the same for every substep of this command
+                turn = self._turn = tuple(_rotvec_to_quat(self._w * dt).tolist())
+                self._turn_dt = dt
+            ux, uy, uz, uw = turn
+        bx, by, bz = self._bpp
         cx, cy, cz = self._bpc
-        mx, my, mz = r00 * cx + r01 * cy + r02 * cz, r10 * cx + r11 * cy + r12 * cz, r20 * cx + r21 * cy + r22 * cz
         gx, gy, gz = self._weight_t
-        tqx += ly * fz - lz * fy - (my * gz - mz * gy)
-        tqy += lz * fx - lx * fz - (mz * gx - mx * gz)
-        tqz += lx * fy - ly * fx - (mx * gy - my * gx)
-        self._apply_force(self._body, -1, (fx - gx, fy - gy, fz - gz), (px, py, pz), self._world_frame)
-        self._apply_torque(self._body, -1, (tqx, tqy, tqz), self._world_frame)
+        lead_x, lead_y, lead_z = self._lead
+        gain_dot = self._gain.dot
+        body, world, sensor_joint = self._body, self._world_frame, self._sensor_joint
+        get_pose, get_vel, joint_state = self._get_pose, self._get_vel, self._joint_state
+        apply_force, apply_torque = self._apply_force, self._apply_torque
+        keep = self._reactions.append
+        for _ in range(substeps):
+            tpx += vx_cmd * dt
+            tpy += vy_cmd * dt
+            tpz += vz_cmd * dt
+            if rotating:  # target = turn * target (Hamilton product)
+                tx, ty, tz, tw = (
+                    uw * tx + ux * tw + uy * tz - uz * ty,
+                    uw * ty - ux * tz + uy * tw + uz * tx,
+                    uw * tz + ux * ty - uy * tx + uz * tw,
+                    uw * tw - ux * tx - uy * ty - uz * tz,
+                )
+            (px, py, pz), (x, y, z, qw) = get_pose(body)
+            (lvx, lvy, lvz), (ox, oy, oz) = get_vel(body)
+            # rotation matrix of the base (world from base), row by row
+            r00, r01, r02 = 1 - 2 * (y * y + z * z), 2 * (x * y - z * qw), 2 * (x * z + y * qw)
+            r10, r11, r12 = 2 * (x * y + z * qw), 1 - 2 * (x * x + z * z), 2 * (y * z - x * qw)
+            r20, r21, r22 = 2 * (x * z - y * qw), 2 * (y * z + x * qw), 1 - 2 * (x * x + y * y)
+            lx, ly, lz = r00 * bx + r01 * by + r02 * bz, r10 * bx + r11 * by + r12 * bz, r20 * bx + r21 * by + r22 * bz
+            # position error and velocity error of the piece centre (world)
+            ex, ey, ez = tpx - px - lx, tpy - py - ly, tpz - pz - lz
+            vx = lvx + oy * lz - oz * ly - vx_cmd
+            vy = lvy + oz * lx - ox * lz - vy_cmd
+            vz = lvz + ox * ly - oy * lx - vz_cmd
+            # orientation error: rotation vector of target * conj(current), world
+            qex = -tw * x + tx * qw - ty * z + tz * y
+            qey = -tw * y + tx * z + ty * qw - tz * x
+            qez = -tw * z - tx * y + ty * x + tz * qw
+            qew = tw * qw + tx * x + ty * y + tz * z
+            if qew < 0.0:
+                qex, qey, qez, qew = -qex, -qey, -qez, -qew
+            sin_half = math.sqrt(qex * qex + qey * qey + qez * qez)
+            scale = 2.0 * math.atan2(sin_half, qew) / sin_half if sin_half > 1e-12 else 2.0
+            # everything into the base frame (R^T), where the gains, lead bounds and inertia are constant
+            e0 = r00 * ex + r10 * ey + r20 * ez
+            e1 = r01 * ex + r11 * ey + r21 * ez
+            e2 = r02 * ex + r12 * ey + r22 * ez
+            # bounded lead: move the target back towards the piece
+            if e0 > lead_x or e0 < -lead_x:
+                clipped = lead_x if e0 > 0 else -lead_x
+                shift = clipped - e0
+                tpx += r00 * shift
+                tpy += r10 * shift
+                tpz += r20 * shift
+                e0 = clipped
+            if e1 > lead_y or e1 < -lead_y:
+                clipped = lead_y if e1 > 0 else -lead_y
+                shift = clipped - e1
+                tpx += r01 * shift
+                tpy += r11 * shift
+                tpz += r21 * shift
+                e1 = clipped
+            if e2 > lead_z or e2 < -lead_z:
+                clipped = lead_z if e2 > 0 else -lead_z
+                shift = clipped - e2
+                tpx += r02 * shift
+                tpy += r12 * shift
+                tpz += r22 * shift
+                e2 = clipped
+            ax, ay, az = qex * scale, qey * scale, qez * scale
+            wx, wy, wz = ox - wx_cmd, oy - wy_cmd, oz - wz_cmd
+            # wrench = M (kp err - kd vel) in the base frame, on (err, vel)
+            fbx, fby, fbz, tbx, tby, tbz = gain_dot(
+                (
+                    e0,
+                    e1,
+                    e2,
+                    r00 * ax + r10 * ay + r20 * az,
+                    r01 * ax + r11 * ay + r21 * az,
+                    r02 * ax + r12 * ay + r22 * az,
+                    r00 * vx + r10 * vy + r20 * vz,
+                    r01 * vx + r11 * vy + r21 * vz,
+                    r02 * vx + r12 * vy + r22 * vz,
+                    r00 * wx + r10 * wy + r20 * wz,
+                    r01 * wx + r11 * wy + r21 * wz,
+                    r02 * wx + r12 * wy + r22 * wz,
+                )
+            ).tolist()
+            # back to world: force at the piece centre, torque about it
+            fx = r00 * fbx + r01 * fby + r02 * fbz
+            fy = r10 * fbx + r11 * fby + r12 * fbz
+            fz = r20 * fbx + r21 * fby + r22 * fbz
+            tqx = r00 * tbx + r01 * tby + r02 * tbz
+            tqy = r10 * tbx + r11 * tby + r12 * tbz
+            tqz = r20 * tbx + r21 * tby + r22 * tbz
+            # one wrench at the base origin: drive force at the piece centre, weight compensation (-W) at the COM
+            mx, my, mz = r00 * cx + r01 * cy + r02 * cz, r10 * cx + r11 * cy + r12 * cz, r20 * cx + r21 * cy + r22 * cz
+            tqx += ly * fz - lz * fy - (my * gz - mz * gy)
+            tqy += lz * fx - lx * fz - (mz * gx - mx * gz)
+            tqz += lx * fy - ly * fx - (mx * gy - my * gx)
+            apply_force(body, -1, (fx - gx, fy - gy, fz - gz), (px, py, pz), world)
+            apply_torque(body, -1, (tqx, tqy, tqz), world)
+            if step is not None:
+                step()
+                keep(joint_state(body, sensor_joint)[2])
+        self._tp = [tpx, tpy, tpz]
+        if rotating:
+            self._tq = (tx, ty, tz, tw)
 
     def sense(self) -> None:
         """Keep the raw joint reading of this substep; :meth:`wrench` averages and compensates once per step.
@@ -318,14 +375,23 @@ class RobotlessMount(Mount):
         if not self._reactions:
             return super().wrench()
         assert self.tool is not None
-        mean = np.mean(self._reactions, axis=0)
-        self._reactions = []
-        return self.tool.wrench_from_reaction(mean)
+        # the mean in plain floats, summed in sample order (what np.mean does along this axis, at a third of the cost)
+        s0 = s1 = s2 = s3 = s4 = s5 = 0.0
+        for r0, r1, r2, r3, r4, r5 in self._reactions:
+            s0 += r0
+            s1 += r1
+            s2 += r2
+            s3 += r3
+            s4 += r4
+            s5 += r5
+        n = len(self._reactions)
+        self._reactions.clear()
+        return self.tool.wrench_from_reaction((s0 / n, s1 / n, s2 / n, s3 / n, s4 / n, s5 / n))
 
     def clear_samples(self) -> None:
         """Drop the accumulated sensor samples (at reset)."""
         super().clear_samples()
-        self._reactions = []
+        self._reactions.clear()
 
     def piece_pose(self) -> Pose:
         """Pose of the piece centre from the base pose (the piece is rigidly fixed to the base)."""
