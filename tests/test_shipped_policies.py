@@ -19,11 +19,12 @@ def test_every_shipped_file_is_a_known_task():
 
 
 @pytest.mark.slow
-def test_shipped_peg_in_hole_policy_inserts_the_peg_robotless():
-    path = shipped_policy("peg-in-hole")
-    assert path is not None, "sb3_rd2/policies/rd2_peg_in_hole_L1.zip is missing"
+@pytest.mark.parametrize("task, env_id", [("peg-in-hole", "rd2_envs/PegInHole-L1-v0"), ("lap-joint", "rd2_envs/LapJoint-L1-v0")])
+def test_shipped_policy_solves_its_task_robotless(task, env_id):
+    path = shipped_policy(task)
+    assert path is not None, f"sb3_rd2/policies/{SHIPPED[task]} is missing"
     model = RD2.load(path, device="cpu")
-    env = gym.make("rd2_envs/PegInHole-L1-v0")
+    env = gym.make(env_id)
     successes = []
     for seed in (7, 8, 9):
         obs, _ = env.reset(seed=seed)
