@@ -19,7 +19,9 @@ def test_every_shipped_file_is_a_known_task():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("task, env_id", [("peg-in-hole", "rd2_envs/PegInHole-L1-v0"), ("lap-joint", "rd2_envs/LapJoint-L1-v0")])
+@pytest.mark.parametrize(
+    "task, env_id", [("peg-in-hole", "rd2_envs/PegInHole-L1-v0"), ("lap-joint", "rd2_envs/LapJoint-L1-v0")]
+)
 def test_shipped_policy_solves_its_task_robotless(task, env_id):
     path = shipped_policy(task)
     assert path is not None, f"sb3_rd2/policies/{SHIPPED[task]} is missing"

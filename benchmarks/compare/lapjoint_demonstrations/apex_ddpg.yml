@@ -1,0 +1,50 @@
+# Ape-X DDPG (sb3_rd2.apex_ddpg.ApeXDDPG): RD2 without the LSTM and the sequence replay, in rl-zoo format.
+# python -m sb3_rd2.zoo train --algo apex_ddpg --env rd2_envs/PegInHole-L1-v0 -conf zoo_configs/apex_ddpg.yml
+# Values not given here are ApeXDDPG's defaults (n_step 5, priority_alpha 0.6 and is_beta 0.4 as in Ape-X and
+# the paper, exploration 0.3 .. 0.3^8 as RD2); each value given says why it differs. Settings RD2 also has are
+# set to RD2's values, so that the comparison isolates memory and sequence replay.
+
+# Every assembly task id (lap joint and peg in hole, all levels) shares the first entry (a YAML anchor).
+# n_timesteps is the level-1 budget the environments are designed for; higher levels need more (--timesteps / -n).
+rd2_envs/LapJoint-L1-v0: &assembly
+  callback:
+    - sb3_rd2.demonstrations.DemonstrationCallback:
+        episodes: 20
+  n_timesteps: !!float 1e5
+  policy: MlpPolicy
+  n_envs: 4                     # as RD2: four actors with their own exploration scales
+  learning_starts: 2000         # as RD2
+  buffer_size: 200000           # as RD2: holds the whole run
+  learning_rate: !!float 3e-4   # RD2's default learning rate
+  train_freq: 1                 # as RD2: one gradient step per 4 transitions (one per actor and step)
+  policy_kwargs: "dict(net_arch=[64, 64])"  # RD2's layout (FC 64, LSTM 64) with the LSTM replaced by an FC layer
+  monitor_kwargs: "dict(info_keywords=('is_success',))"  # keep success in rl-zoo's monitor files (plot_train -y success)
+
+rd2_envs/LapJoint-v0: *assembly
+rd2_envs/LapJoint-L2-v0: *assembly
+rd2_envs/LapJoint-L3-v0: *assembly
+rd2_envs/LapJoint-L4-v0: *assembly
+rd2_envs/LapJoint-L5-v0: *assembly
+rd2_envs/PegInHole-v0: *assembly
+rd2_envs/PegInHole-L1-v0: *assembly
+rd2_envs/PegInHole-L2-v0: *assembly
+rd2_envs/PegInHole-L3-v0: *assembly
+rd2_envs/PegInHole-L4-v0: *assembly
+rd2_envs/PegInHole-L5-v0: *assembly
+
+PendulumNoVel-v1:
+  n_timesteps: !!float 5e4      # the budget of the comparison in benchmarks/RESULTS.md
+  policy: MlpPolicy
+  n_envs: 1                     # as RD2: one actor with sigma 0.3
+  gamma: 0.98                   # rl-zoo's tuned Pendulum-v1 value, as RD2
+  learning_rate: !!float 1e-3   # rl-zoo's tuned Pendulum-v1 DDPG value, as RD2
+  learning_starts: 1000         # as RD2
+  buffer_size: 200000           # holds the whole run
+  train_freq: 4                 # as RD2: one gradient step per 4 transitions
+  n_step: 3                     # as RD2
+  policy_kwargs: "dict(net_arch=[64, 64])"  # as on the assembly tasks: RD2's width with the LSTM replaced by FC
+                                #   (rl-zoo's DDPG uses [400, 300], about 20x the compute per gradient step)
+
+default:
+  n_timesteps: !!float 1e5
+  policy: MlpPolicy
