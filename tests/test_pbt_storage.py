@@ -164,3 +164,26 @@ def test_only_a_continuous_stall_stops_a_worker() -> None:
     assert not clock.stalled(True, 100.0)
     assert not clock.stalled(True, 110.0)
     assert clock.stalled(True, 110.5)
+
+
+def test_repair_leaves_a_just_finished_member_to_its_live_worker(tmp_path: pathlib.Path, monkeypatch) -> None:
+    # A worker killed between telling a segment and queueing the next leaves its member with nothing queued; the
+    # supervisor repairs that, but must not race a live worker that is about to queue the next segment itself.
+    from sb3_rd2.pbt import coordinator
+    from sb3_rd2.pbt.population import PBTConfig
+
+    queued: list[int] = []
+    monkeypatch.setattr(coordinator, "queue_next_segment", lambda study, config, done: queued.append(done.number))
+    config = PBTConfig(algo="ddpg", env_id="Pendulum-v1", population=2, budget=200, checkpoint_dir=str(tmp_path))
+    storage = open_storage(f"sqlite:///{tmp_path / 'pbt.db'}")
+    study = optuna.create_study(storage=storage, direction="maximize")
+    coordinator.create_population(study, config)
+    first = next(t for t in study.get_trials() if t.user_attrs["member"] == 0)
+    assert claim(storage, first._trial_id)
+    storage.set_trial_user_attr(first._trial_id, "member_steps_end", 100)
+    study.tell(first.number, 1.0)  # member 0 finished generation 0; its worker died before queueing generation 1
+
+    assert coordinator.repair(study, config, settle_seconds=60.0) == []  # too recent: its worker may be queueing
+    assert queued == []
+    assert coordinator.repair(study, config, settle_seconds=0.0) == [0]  # member 1 still has its first segment
+    assert queued == [first.number]

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import dataclasses
+import datetime
+import math
 import os
 import pathlib
 import subprocess
@@ -25,7 +27,7 @@ from sb3_rd2.pbt.population import (
 )
 from sb3_rd2.pbt.space import PBT_KEYS, SPACE_DEFAULTS, get_space, sample
 from sb3_rd2.pbt.storage import open_storage
-from sb3_rd2.pbt.worker import fail_stale_trials, open_population, queue_next_segment
+from sb3_rd2.pbt.worker import fail_stale_trials, open_population, queue_next_segment, stall_seconds
 
 
 def check_checkpoint_dir(path: str | os.PathLike) -> pathlib.Path:
@@ -79,12 +81,15 @@ def create_population(study: optuna.Study, config: PBTConfig) -> None:
         study.enqueue_trial(params, user_attrs=first_segment_attrs(member))
 
 
-def repair(study: optuna.Study, config: PBTConfig) -> list[int]:
+def repair(study: optuna.Study, config: PBTConfig, settle_seconds: float = 0.0) -> list[int]:
     """Queue a segment for every unfinished member that has none queued or running.
 
     That happens when a worker died between finishing a segment and queueing the next, or when a segment failed
-    more often than ``max_retry`` allows. Run it only while no worker is deciding for the same study.
+    more often than ``max_retry`` allows.
 
+    :param settle_seconds: leave alone a member whose last segment finished less than this long ago: a live
+        worker queues the next segment within milliseconds of finishing one, so with workers running, only a
+        member left that long has lost its worker (0: no worker is running)
     :return: the members that got a segment
     """
     fail_stale_trials(study)
@@ -97,6 +102,8 @@ def repair(study: optuna.Study, config: PBTConfig) -> list[int]:
             continue
         done = latest.get(member)
         if is_member_done(config, done):
+            continue
+        if done is not None and settle_seconds > 0 and _seconds_since(done.datetime_complete) < settle_seconds:
             continue
         generation = -1 if done is None else done.user_attrs["generation"]
         lost = [t for t in mine if t.state == TrialState.FAIL and t.user_attrs["generation"] > generation]
@@ -113,6 +120,12 @@ def repair(study: optuna.Study, config: PBTConfig) -> list[int]:
             queue_next_segment(study, config, done)
         repaired.append(member)
     return repaired
+
+
+def _seconds_since(moment: datetime.datetime | None) -> float:
+    if moment is None:
+        return math.inf
+    return (datetime.datetime.now() - moment).total_seconds()  # Optuna stores local naive times
 
 
 def _differences(stored: Mapping[str, Any], given: Mapping[str, Any]) -> list[str]:
@@ -167,6 +180,10 @@ def supervise_workers(
     A worker that exits with an error is not restarted (the error would repeat); one killed from outside (the
     OOM killer, a lost node) is, at most ``workers * max_retry`` times.
 
+    A worker killed between finishing a segment and queueing the next leaves its member with nothing queued;
+    after the grace period (when a killed segment has been failed and re-queued) the supervisor repairs the
+    study, so that the population finishes without a rerun.
+
     :return: the exit codes of all worker processes, and how many were restarted
     """
     command = [sys.executable, "-m", "sb3_rd2.cli", "pbt", "worker", "--storage", storage_url, "--study", study_name]
@@ -175,6 +192,8 @@ def supervise_workers(
     running = [subprocess.Popen(command) for _ in range(workers)]
     codes: list[int] = []
     restarts = 0
+    settle = stall_seconds(config) / 2
+    repair_at: float | None = None
     while running:
         time.sleep(poll_interval)
         for process in [process for process in running if process.poll() is not None]:
@@ -184,6 +203,12 @@ def supervise_workers(
             if killed and restarts < workers * config.max_retry and not is_finished(config, study.get_trials()):
                 running.append(subprocess.Popen(command))
                 restarts += 1
+                repair_at = time.monotonic() + settle
+        if repair_at is not None and time.monotonic() >= repair_at:
+            repair_at = None
+            repaired = repair(study, config, settle_seconds=settle)
+            if repaired:
+                print(f"rd2 pbt: re-queued members {repaired} (their worker was killed between two segments)")
     return codes, restarts
 
 

@@ -63,6 +63,29 @@ def _log(message: str) -> None:
     print(f"[pbt worker {os.getpid()}] {message}", flush=True)
 
 
+def stall_seconds(config: PBTConfig) -> float:
+    """How long a worker waits with nothing queued or running before it gives up: twice the time after which a
+    killed segment is failed and re-queued (grace period plus one heartbeat), so that ``rd2 pbt``'s supervisor can
+    repair a member whose worker died between two segments first."""
+    grace = config.grace_period or 2 * config.heartbeat_interval
+    return 2.0 * (grace + config.heartbeat_interval)
+
+
+def _unfinished_members(config: PBTConfig, trials: list[FrozenTrial]) -> str:
+    """``member: its last trial's number and state`` for every member that has not spent its budget."""
+    latest: dict[int, FrozenTrial] = {}
+    for trial in trials:
+        member = trial.user_attrs.get("member")
+        if member is not None and (member not in latest or trial.number > latest[member].number):
+            latest[member] = trial
+    parts = [
+        f"member {member}: trial {trial.number} {trial.state.name}"
+        for member, trial in sorted(latest.items())
+        if not (trial.state == TrialState.COMPLETE and is_member_done(config, trial))
+    ]
+    return "; ".join(parts) or "none"
+
+
 class StallClock:
     """Tells when the population has had nothing queued or running for longer than ``grace`` seconds in a row.
 
@@ -94,12 +117,13 @@ def run_worker(storage_url: str, study_name: str, poll_interval: float = 0.5, ve
     :param poll_interval: seconds between looks at the queue while other workers hold every member
     :param verbose: 1 prints one line per segment
     :return: the number of segments this worker trained
-    :raises RuntimeError: when the population is unfinished but nothing is queued or running for longer than the
-        grace period (a member whose segment failed more than ``max_retry`` times; ``rd2 pbt`` repairs it)
+    :raises RuntimeError: when the population is unfinished but nothing is queued or running for longer than
+        :func:`stall_seconds` (a member whose segment failed more than ``max_retry`` times, or whose worker died
+        between two segments with no ``rd2 pbt`` supervising; rerunning ``rd2 pbt`` repairs it)
     """
     study, storage, config = open_population(storage_url, study_name)
     trained = 0
-    stall = StallClock(config.grace_period or 2 * config.heartbeat_interval)
+    stall = StallClock(stall_seconds(config))
     while True:
         fail_stale_trials(study)
         trials = study.get_trials(deepcopy=False)
@@ -117,8 +141,9 @@ def run_worker(storage_url: str, study_name: str, poll_interval: float = 0.5, ve
         idle = not waiting and not any(trial.state == TrialState.RUNNING for trial in trials)
         if stall.stalled(idle, time.monotonic()):
             raise RuntimeError(
-                f"study {study_name!r}: the population is unfinished but no segment is queued or running; "
-                f"run `rd2 pbt --storage {storage_url} --study {study_name}` to repair and resume it"
+                f"study {study_name!r}: the population is unfinished ({_unfinished_members(config, list(trials))}) but "
+                f"no segment is queued or running; run `rd2 pbt --storage {storage_url} --study {study_name}` to "
+                "repair and resume it"
             )
         time.sleep(poll_interval)
 
