@@ -300,7 +300,8 @@ class RobotlessMount(Mount):
             e0 = r00 * ex + r10 * ey + r20 * ez
             e1 = r01 * ex + r11 * ey + r21 * ez
             e2 = r02 * ex + r12 * ey + r22 * ez
-            # bounded lead: move the target back towards the piece
+            # bounded lead: move the target back towards the piece (unrolled per axis: plain floats, no calls,
+            # in the loop that runs 20 times per control step)
             if e0 > lead_x or e0 < -lead_x:
                 clipped = lead_x if e0 > 0 else -lead_x
                 shift = clipped - e0
