@@ -46,6 +46,7 @@ rd2_envs/LapJoint-L1-v0: &lap_joint
   callback:
     - sb3_rd2.demonstrations.DemonstrationCallback:
         episodes: 20
+        verbose: 1              # one line: episodes, steps, success of the demonstrations
 rd2_envs/LapJoint-v0: *lap_joint
 rd2_envs/LapJoint-L2-v0: *lap_joint
 rd2_envs/LapJoint-L3-v0: *lap_joint
