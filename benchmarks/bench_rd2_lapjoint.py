@@ -73,6 +73,7 @@ def main() -> None:
     parser.add_argument("--eval-episodes", type=int, default=10)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--env", default=ENV_ID)
+    parser.add_argument("--n-envs", type=int, default=2, help="actors (SubprocVecEnv); train_freq is per actor")
     parser.add_argument("--critic-action-input", choices=["lstm", "head", "history"], default="lstm")
     parser.add_argument("--n-critics", type=int, default=1, help="2 with policy_delay / target_policy_noise: TD3")
     parser.add_argument("--set", type=json.loads, default={}, help="RD2 keyword overrides as JSON")
@@ -85,7 +86,7 @@ def main() -> None:
     args = parser.parse_args()
     th.set_num_threads(1)
     args.out.mkdir(parents=True, exist_ok=True)
-    env = make_vec_env(args.env, n_envs=2, seed=args.seed, vec_env_cls=SubprocVecEnv)
+    env = make_vec_env(args.env, n_envs=args.n_envs, seed=args.seed, vec_env_cls=SubprocVecEnv)
     eval_env = make_vec_env(args.env, n_envs=1, seed=10_000 + args.seed)
     settings = {**SETTINGS, **args.set}
     settings["policy_kwargs"] = {
