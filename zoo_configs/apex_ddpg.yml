@@ -4,9 +4,10 @@
 # the paper, exploration 0.3 .. 0.3^8 as RD2); each value given says why it differs. Settings RD2 also has are
 # set to RD2's values, so that the comparison isolates memory and sequence replay.
 
-# Every assembly task id (lap joint and peg in hole, all levels) shares the first entry (a YAML anchor).
-# n_timesteps is the level-1 budget the environments are designed for; higher levels need more (--timesteps / -n).
-rd2_envs/LapJoint-L1-v0: &assembly
+# Every assembly task id (peg in hole and lap joint, all levels) shares the first entry (a YAML anchor); the lap
+# joint adds the demonstrations RD2 gets, so that comparisons stay on equal terms. n_timesteps is the level-1
+# budget the environments are designed for; higher levels need more (--timesteps / -n).
+rd2_envs/PegInHole-L1-v0: &assembly
   n_timesteps: !!float 1e5
   policy: MlpPolicy
   n_envs: 4                     # as RD2: four actors with their own exploration scales
@@ -17,17 +18,24 @@ rd2_envs/LapJoint-L1-v0: &assembly
   policy_kwargs: "dict(net_arch=[64, 64])"  # RD2's layout (FC 64, LSTM 64) with the LSTM replaced by an FC layer
   monitor_kwargs: "dict(info_keywords=('is_success',))"  # keep success in rl-zoo's monitor files (plot_train -y success)
 
-rd2_envs/LapJoint-v0: *assembly
-rd2_envs/LapJoint-L2-v0: *assembly
-rd2_envs/LapJoint-L3-v0: *assembly
-rd2_envs/LapJoint-L4-v0: *assembly
-rd2_envs/LapJoint-L5-v0: *assembly
 rd2_envs/PegInHole-v0: *assembly
-rd2_envs/PegInHole-L1-v0: *assembly
 rd2_envs/PegInHole-L2-v0: *assembly
 rd2_envs/PegInHole-L3-v0: *assembly
 rd2_envs/PegInHole-L4-v0: *assembly
 rd2_envs/PegInHole-L5-v0: *assembly
+
+# The lap joint: the 20 scripted demonstrations of zoo_configs/rd2.yml, in the replay (no cloning term here).
+rd2_envs/LapJoint-L1-v0: &lap_joint
+  <<: *assembly
+  callback:
+    - sb3_rd2.demonstrations.DemonstrationCallback:
+        episodes: 20
+        verbose: 1
+rd2_envs/LapJoint-v0: *lap_joint
+rd2_envs/LapJoint-L2-v0: *lap_joint
+rd2_envs/LapJoint-L3-v0: *lap_joint
+rd2_envs/LapJoint-L4-v0: *lap_joint
+rd2_envs/LapJoint-L5-v0: *lap_joint
 
 PendulumNoVel-v1:
   n_timesteps: !!float 5e4      # the budget of the comparison in benchmarks/RESULTS.md

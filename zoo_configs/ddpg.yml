@@ -2,9 +2,10 @@
 # python -m sb3_rd2.zoo train --algo ddpg --env PendulumNoVel-v1 -conf zoo_configs/ddpg.yml
 # Values not given here are SB3's defaults; each value given says why it differs.
 
-# Every assembly task id (lap joint and peg in hole, all levels) shares the first entry (a YAML anchor).
-# n_timesteps is the level-1 budget the environments are designed for; higher levels need more (--timesteps / -n).
-rd2_envs/LapJoint-L1-v0: &assembly
+# Every assembly task id (peg in hole and lap joint, all levels) shares the first entry (a YAML anchor); the lap
+# joint adds the demonstrations RD2 gets, so that comparisons stay on equal terms. n_timesteps is the level-1
+# budget the environments are designed for; higher levels need more (--timesteps / -n).
+rd2_envs/PegInHole-L1-v0: &assembly
   n_timesteps: !!float 1e5
   policy: MlpPolicy
   noise_type: normal            # DDPG needs explicit exploration noise; Gaussian as in rl-zoo's tuned entries
@@ -16,17 +17,24 @@ rd2_envs/LapJoint-L1-v0: &assembly
   policy_kwargs: "dict(net_arch=[64, 64])"  # as Ape-X DDPG: RD2's 64-unit layout with the LSTM replaced by FC
   monitor_kwargs: "dict(info_keywords=('is_success',))"  # keep success in rl-zoo's monitor files (plot_train -y success)
 
-rd2_envs/LapJoint-v0: *assembly
-rd2_envs/LapJoint-L2-v0: *assembly
-rd2_envs/LapJoint-L3-v0: *assembly
-rd2_envs/LapJoint-L4-v0: *assembly
-rd2_envs/LapJoint-L5-v0: *assembly
 rd2_envs/PegInHole-v0: *assembly
-rd2_envs/PegInHole-L1-v0: *assembly
 rd2_envs/PegInHole-L2-v0: *assembly
 rd2_envs/PegInHole-L3-v0: *assembly
 rd2_envs/PegInHole-L4-v0: *assembly
 rd2_envs/PegInHole-L5-v0: *assembly
+
+# The lap joint: the 20 scripted demonstrations of zoo_configs/rd2.yml, in the replay (no cloning term here).
+rd2_envs/LapJoint-L1-v0: &lap_joint
+  <<: *assembly
+  callback:
+    - sb3_rd2.demonstrations.DemonstrationCallback:
+        episodes: 20
+        verbose: 1
+rd2_envs/LapJoint-v0: *lap_joint
+rd2_envs/LapJoint-L2-v0: *lap_joint
+rd2_envs/LapJoint-L3-v0: *lap_joint
+rd2_envs/LapJoint-L4-v0: *lap_joint
+rd2_envs/LapJoint-L5-v0: *lap_joint
 
 # rl-zoo's tuned Pendulum-v1 entry, with the velocity masked.
 PendulumNoVel-v1:
