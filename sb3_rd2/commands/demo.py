@@ -50,7 +50,10 @@ def run(args: argparse.Namespace) -> int:
                 f"{number} shows the transfer gap without learning."
             )
         else:
-            print(f"rd2 demo: running the shipped policy {model}, {episodes} episode(s) per cell.")
+            print(
+                f"rd2 demo: running the shipped policy {model}, {episodes} episode(s) per cell. It was trained at "
+                "level 1 (robotless); offsets beyond level 1 are starts it has never seen."
+            )
         cells = evaluate_transfer(model, task=task, robots=ROBOTS, conditions=conditions, episodes=episodes, jobs=args.jobs)
         title = f"Table {number} ({task}): {os.path.basename(model)} on four mounts"
         print(markdown_table(cells, title=title))
