@@ -125,9 +125,8 @@ def add_demonstrations(
     rng = np.random.default_rng(seed)
     if seed is not None:
         env.seed(seed)
-    model._last_obs = env.reset()  # type: ignore[assignment]
+    _restart_episodes(model)
     vec_normalize = model._vec_normalize_env
-    model._last_original_obs = vec_normalize.get_original_obs() if vec_normalize is not None else model._last_obs
     for demonstrator in demonstrators:
         demonstrator.reset()
 

@@ -200,7 +200,7 @@ def prepare_run(
     check_env_id(env_id)
     config_path = Path(config) if config is not None else default_config_path(algo)
     if config is None and not config_path.exists():
-        raise ValueError(f"no zoo config for {algo} at {config_path} (a source checkout ships them); pass a config file")
+        raise ValueError(f"no shipped zoo config for {algo} at {config_path}; pass a config file")
     entry = read_zoo_config(config_path, env_id)
     entry.update(hyperparams or {})
     if n_envs is not None:
