@@ -18,6 +18,7 @@ samples are averaged.
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 import sys
@@ -30,7 +31,7 @@ from gymnasium import spaces
 
 from rd2_envs.console import quiet_stdout
 from rd2_envs.mounts import Mount, make_mount
-from rd2_envs.spatial import FloatArray, matrix_to_quat, quat_to_matrix, rotvec_to_matrix
+from rd2_envs.spatial import FloatArray, matrix_to_quat, quat_multiply, quat_to_matrix, rotvec_to_matrix
 from rd2_envs.tasks import Task, make_task
 from rd2_envs.tool import Tool, build_tool
 
@@ -164,8 +165,7 @@ class AssemblyEnv(gym.Env):
         self._speed_scale = np.array([MAX_LINEAR_SPEED] * 3 + [MAX_ANGULAR_SPEED] * 3)
 
         self.client: Any = self._connect()
-        self._task_p = self.target_position.copy()
-        self._task_R = quat_to_matrix(self.target_orientation)
+        self._set_task_frame(self.target_position.copy(), quat_to_matrix(self.target_orientation))
         self.fixture = self.task.build(self.client, self._task_p, self.target_orientation)
         self.tool: Tool = build_tool(
             self.client, self.task.gripper, self.task.piece, self._world_pose(*self.task.start_pose(np.zeros(3), np.zeros(3)))
@@ -195,16 +195,41 @@ class AssemblyEnv(gym.Env):
         client.setPhysicsEngineParameter(
             fixedTimeStep=PHYSICS_DT, numSubSteps=0, numSolverIterations=SOLVER_ITERATIONS, deterministicOverlappingPairs=1
         )
+        # the client id bound positionally, once: this runs every physics substep
+        self._step_physics = functools.partial(pybullet.stepSimulation, client._client)
         return client
 
     def _world_pose(self, p_task: FloatArray, R_task: FloatArray) -> tuple[FloatArray, FloatArray]:
         """World ``(p, q)`` of a pose given in the task frame as ``(p, R)``."""
         return self._task_p + self._task_R @ p_task, matrix_to_quat(self._task_R @ R_task)
 
+    def _set_task_frame(self, p: FloatArray, R: FloatArray) -> None:
+        """Place the task frame at world ``(p, R)``; keep plain-float copies for :meth:`piece_pose_task`."""
+        self._task_p, self._task_R = p, R
+        self._task_p_floats = tuple(p.tolist())
+        self._task_columns = tuple(R.T.tolist())  # rows of R^T
+        x, y, z, w = matrix_to_quat(R).tolist()
+        self._task_q_inverse = (-x, -y, -z, w)
+
     def piece_pose_task(self) -> tuple[FloatArray, FloatArray]:
-        """The piece-centre pose ``(p, q)`` in the task frame (for evaluation and tests; the policy never sees it)."""
+        """The piece-centre pose ``(p, q)`` in the task frame (for evaluation and tests; the policy never sees it).
+
+        Plain floats (it runs every control step for the reward): ``R^T (p - t)`` and ``q_task^-1 * q`` with ``w >= 0``.
+        """
         p, q = self.mount.piece_pose()
-        return self._task_R.T @ (p - self._task_p), matrix_to_quat(self._task_R.T @ quat_to_matrix(q))
+        tx, ty, tz = self._task_p_floats
+        px, py, pz = p.tolist()
+        dx, dy, dz = px - tx, py - ty, pz - tz
+        c0, c1, c2 = self._task_columns
+        p_task = np.array(
+            (
+                c0[0] * dx + c0[1] * dy + c0[2] * dz,
+                c1[0] * dx + c1[1] * dy + c1[2] * dz,
+                c2[0] * dx + c2[1] * dy + c2[2] * dz,
+            )
+        )
+        q_task = quat_multiply(self._task_q_inverse, q)
+        return p_task, (q_task if q_task[3] >= 0.0 else -q_task)
 
     # --- gymnasium API ---------------------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
@@ -244,7 +269,7 @@ class AssemblyEnv(gym.Env):
             p = p + rng.uniform(-1.0, 1.0, 3) * self.target_position_range
         if self.target_rotation_range > 0:
             R = rotvec_to_matrix(rng.uniform(-1.0, 1.0, 3) * self.target_rotation_range) @ R
-        self._task_p, self._task_R = p, R
+        self._set_task_frame(p, R)
         self.client.resetBasePositionAndOrientation(self.fixture, list(p), list(matrix_to_quat(R)))
 
     def _randomise_friction(self, rng: np.random.Generator) -> None:
@@ -264,7 +289,7 @@ class AssemblyEnv(gym.Env):
             raise ValueError(f"action must be finite, got {a}")
         twist = np.clip(a, -1.0, 1.0) * self._speed_scale
         self.mount.command(self._task_R @ twist[:3], self._task_R @ twist[3:])
-        self.mount.advance(SUBSTEPS, PHYSICS_DT, self.client.stepSimulation)
+        self.mount.advance(SUBSTEPS, PHYSICS_DT, self._step_physics)
         wrench = self.mount.wrench()
         self._steps += 1
         info = self._info(wrench)

@@ -14,6 +14,7 @@ Only numpy here, so the algebra is testable without a physics client.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -87,6 +88,29 @@ def matrix_to_rotvec(R: ArrayLike) -> FloatArray:
         return np.zeros(3)
     angle = 2.0 * np.arctan2(sin_half, q[3])
     return q[:3] / sin_half * angle
+
+
+def quat_multiply(a: ArrayLike, b: ArrayLike) -> FloatArray:
+    """Hamilton product ``a * b`` of ``(x, y, z, w)`` quaternions."""
+    ax, ay, az, aw = np.asarray(a, dtype=np.float64).tolist()  # plain floats: the same arithmetic, faster
+    bx, by, bz, bw = np.asarray(b, dtype=np.float64).tolist()
+    return np.array(
+        [
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+            aw * bw - ax * bx - ay * by - az * bz,
+        ]
+    )
+
+
+def quat_angle(q: Sequence[float] | FloatArray) -> float:
+    """Rotation angle in radians (in [0, pi]) of a unit quaternion ``(x, y, z, w)``.
+
+    ``2 atan2(|v|, |w|)`` keeps full precision near zero, where ``arccos`` of a matrix trace loses half the digits.
+    """
+    x, y, z, w = (float(c) for c in q)
+    return 2.0 * math.atan2(math.sqrt(x * x + y * y + z * z), abs(w))
 
 
 def rotation_angle(R_ab: ArrayLike) -> float:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -82,3 +83,26 @@ def test_quaternion_round_trip(q):
 @given(vector, vector)
 def test_cross3_is_the_cross_product(a, b):
     assert np.allclose(spatial.cross3(a, b), np.cross(a, b), atol=1e-12)
+
+
+@settings(max_examples=200, deadline=None)
+@given(quaternion, quaternion)
+def test_quat_multiply_composes_rotations(a, b):
+    a, b = a / np.linalg.norm(a), b / np.linalg.norm(b)
+    product = spatial.quat_to_matrix(spatial.quat_multiply(a, b))
+    assert np.allclose(product, spatial.quat_to_matrix(a) @ spatial.quat_to_matrix(b), atol=1e-9)
+
+
+@settings(max_examples=200, deadline=None)
+@given(quaternion)
+def test_quat_angle_is_the_rotation_angle(q):
+    q = q / np.linalg.norm(q)
+    # arccos of the trace loses precision near 0 and pi: compare there only to 1e-6
+    assert spatial.quat_angle(q) == pytest.approx(spatial.rotation_angle(spatial.quat_to_matrix(q)), abs=1e-6)
+    assert spatial.quat_angle(q) == pytest.approx(spatial.quat_angle(-q))  # q and -q are the same rotation
+
+
+def test_quat_angle_keeps_precision_near_zero():
+    angle = 3e-9
+    q = np.array([np.sin(angle / 2), 0.0, 0.0, np.cos(angle / 2)])
+    assert spatial.quat_angle(q) == pytest.approx(angle, rel=1e-12)

@@ -21,7 +21,6 @@ centre of mass and the coupled tilt-translation mode of a diagonal drive oscilla
 
 from __future__ import annotations
 
-import functools
 import math
 from collections.abc import Callable
 from typing import Any
@@ -30,35 +29,33 @@ import numpy as np
 
 from rd2_envs.console import quiet_import
 from rd2_envs.mounts.base import Mount, Pose
-from rd2_envs.spatial import FloatArray, quat_to_matrix, skew
+from rd2_envs.spatial import FloatArray, quat_multiply, quat_to_matrix, skew
 from rd2_envs.tool import GRAVITY, Tool
 
 pybullet = quiet_import("pybullet")
 
 
-def _quat_mul(a: FloatArray, b: FloatArray) -> FloatArray:
-    """Hamilton product of ``(x, y, z, w)`` quaternions."""
-    ax, ay, az, aw = np.asarray(a, dtype=np.float64).tolist()  # plain floats: the same arithmetic, faster
-    bx, by, bz, bw = np.asarray(b, dtype=np.float64).tolist()
-    return np.array(
-        [
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-            aw * bw - ax * bx - ay * by - az * bz,
-        ]
-    )
+def _norm(v: FloatArray) -> float:
+    """``np.linalg.norm`` of a 3-vector without its dispatch (the same ``sqrt(v . v)``, bit for bit)."""
+    return math.sqrt(v.dot(v))
 
 
-def _rotvec_between(q_from: FloatArray, q_to: FloatArray) -> FloatArray:
-    """World-frame rotation vector of ``q_to * q_from^-1`` (shortest way)."""
-    q = _quat_mul(q_to, np.array([-q_from[0], -q_from[1], -q_from[2], q_from[3]]))
-    if q[3] < 0.0:
-        q = -q
-    s = float(np.linalg.norm(q[:3]))
+def _rotvec_between(q_from: tuple[float, ...], q_to: tuple[float, ...]) -> FloatArray:
+    """World-frame rotation vector of ``q_to * q_from^-1`` (shortest way), for plain-float quaternions."""
+    ax, ay, az, aw = q_to
+    bx, by, bz, bw = -q_from[0], -q_from[1], -q_from[2], q_from[3]
+    # the Hamilton product of rd2_envs.spatial.quat_multiply, written out (once per control step)
+    x = aw * bx + ax * bw + ay * bz - az * by
+    y = aw * by - ax * bz + ay * bw + az * bx
+    z = aw * bz + ax * by - ay * bx + az * bw
+    w = aw * bw - ax * bx - ay * by - az * bz
+    if w < 0.0:
+        x, y, z, w = -x, -y, -z, -w
+    v = np.array((x, y, z))
+    s = _norm(v)
     if s < 1e-12:
-        return 2.0 * q[:3]
-    return q[:3] * (2.0 * np.arctan2(s, q[3]) / s)
+        return 2.0 * v
+    return v * (2.0 * np.arctan2(s, w) / s)
 
 
 def _rotvec_to_quat(rotvec: FloatArray) -> FloatArray:
@@ -145,7 +142,7 @@ class RobotlessMount(Mount):
         self.max_lead_angle = float(max_lead_angle)
         self.max_frequency = float(max_frequency)
         self._tp = [0.0, 0.0, 0.0]  # target position of the piece centre (world), plain floats: the drive moves it
-        self._target_q = np.array([0.0, 0.0, 0.0, 1.0])
+        self._tq = (0.0, 0.0, 0.0, 1.0)  # target orientation of the piece (world), plain floats
         self._v = np.zeros(3)
         self._w = np.zeros(3)
         self._base_p_piece = np.zeros(3)  # piece centre in the base's inertial frame (constant)
@@ -174,15 +171,11 @@ class RobotlessMount(Mount):
         kp, kd = self.frequencies**2, 2.0 * self.damping_ratio * self.frequencies
         self._gain = np.hstack([self.inertia * kp, -self.inertia * kd])
         self._lead = tuple(float(x) for x in self.max_lead)
-        # bound once: BulletClient builds a new partial on every attribute access
-        cid = {"physicsClientId": client._client}
+        # the module functions with the client id passed positionally: BulletClient builds a new keyword partial
+        # on every attribute access, and even a bound one costs 0.1-0.15 us a call, five calls per substep
+        self._cid = client._client
         self._body = tool.body
         self._sensor_joint = tool.sensor_joint
-        self._get_pose = functools.partial(pybullet.getBasePositionAndOrientation, **cid)
-        self._get_vel = functools.partial(pybullet.getBaseVelocity, **cid)
-        self._apply_force = functools.partial(pybullet.applyExternalForce, **cid)
-        self._apply_torque = functools.partial(pybullet.applyExternalTorque, **cid)
-        self._joint_state = functools.partial(pybullet.getJointState, **cid)
         self._world_frame = pybullet.WORLD_FRAME
         self.reset(piece_pose)
 
@@ -199,7 +192,7 @@ class RobotlessMount(Mount):
         R = quat_to_matrix(q)
         self.client.resetBasePositionAndOrientation(self.tool.body, list(p - R @ self._base_p_piece), list(q))
         self.client.resetBaseVelocity(self.tool.body, [0, 0, 0], [0, 0, 0])
-        self._tp, self._target_q = p.tolist(), q.copy()
+        self._tp, self._tq = p.tolist(), tuple(q.tolist())
         self._v, self._w = np.zeros(3), np.zeros(3)
         self._cache_floats()
         self.clear_samples()
@@ -212,12 +205,11 @@ class RobotlessMount(Mount):
         """
         self._v = np.asarray(v, dtype=np.float64)
         self._w = np.asarray(w, dtype=np.float64)
-        q = np.asarray(self._get_pose(self._body)[1], dtype=np.float64)  # the piece's orientation is the base's
-        self._target_q = np.array(self._tq)
-        rotvec = _rotvec_between(q, self._target_q)
-        angle = float(np.linalg.norm(rotvec))
+        q = pybullet.getBasePositionAndOrientation(self._body, self._cid)[1]  # the piece's orientation is the base's
+        rotvec = _rotvec_between(q, self._tq)
+        angle = _norm(rotvec)
         if angle > self.max_lead_angle:
-            self._target_q = _quat_mul(_rotvec_to_quat(rotvec * (self.max_lead_angle / angle)), q)
+            self._tq = tuple(quat_multiply(_rotvec_to_quat(rotvec * (self.max_lead_angle / angle)), q).tolist())
         self._cache_floats()
 
     def _cache_floats(self) -> None:
@@ -225,7 +217,6 @@ class RobotlessMount(Mount):
         self._v_cmd = tuple(self._v.tolist())
         self._w_cmd = tuple(self._w.tolist())
         self._rotating = bool(self._w.any())
-        self._tq = tuple(self._target_q.tolist())
         self._turn = None  # target rotation per substep, set at first use
         self._turn_dt = 0.0
 
@@ -260,9 +251,10 @@ class RobotlessMount(Mount):
         gx, gy, gz = self._weight_t
         lead_x, lead_y, lead_z = self._lead
         gain_dot = self._gain.dot
-        body, world, sensor_joint = self._body, self._world_frame, self._sensor_joint
-        get_pose, get_vel, joint_state = self._get_pose, self._get_vel, self._joint_state
-        apply_force, apply_torque = self._apply_force, self._apply_torque
+        body, world, sensor_joint, cid = self._body, self._world_frame, self._sensor_joint, self._cid
+        get_pose, get_vel = pybullet.getBasePositionAndOrientation, pybullet.getBaseVelocity
+        joint_state = pybullet.getJointState
+        apply_force, apply_torque = pybullet.applyExternalForce, pybullet.applyExternalTorque
         keep = self._reactions.append
         for _ in range(substeps):
             tpx += vx_cmd * dt
@@ -275,8 +267,8 @@ class RobotlessMount(Mount):
                     uw * tz + ux * ty - uy * tx + uz * tw,
                     uw * tw - ux * tx - uy * ty - uz * tz,
                 )
-            (px, py, pz), (x, y, z, qw) = get_pose(body)
-            (lvx, lvy, lvz), (ox, oy, oz) = get_vel(body)
+            (px, py, pz), (x, y, z, qw) = get_pose(body, cid)
+            (lvx, lvy, lvz), (ox, oy, oz) = get_vel(body, cid)
             # rotation matrix of the base (world from base), row by row
             r00, r01, r02 = 1 - 2 * (y * y + z * z), 2 * (x * y - z * qw), 2 * (x * z + y * qw)
             r10, r11, r12 = 2 * (x * y + z * qw), 1 - 2 * (x * x + z * z), 2 * (y * z - x * qw)
@@ -354,11 +346,11 @@ class RobotlessMount(Mount):
             tqx += ly * fz - lz * fy - (my * gz - mz * gy)
             tqy += lz * fx - lx * fz - (mz * gx - mx * gz)
             tqz += lx * fy - ly * fx - (mx * gy - my * gx)
-            apply_force(body, -1, (fx - gx, fy - gy, fz - gz), (px, py, pz), world)
-            apply_torque(body, -1, (tqx, tqy, tqz), world)
+            apply_force(body, -1, (fx - gx, fy - gy, fz - gz), (px, py, pz), world, cid)
+            apply_torque(body, -1, (tqx, tqy, tqz), world, cid)
             if step is not None:
                 step()
-                keep(joint_state(body, sensor_joint)[2])
+                keep(joint_state(body, sensor_joint, cid)[2])
         self._tp = [tpx, tpy, tpz]
         if rotating:
             self._tq = (tx, ty, tz, tw)
@@ -369,7 +361,7 @@ class RobotlessMount(Mount):
         Equal to the base class's per-sample compensation up to the change of the tool's orientation within one
         control step (at most 0.2 degrees, i.e. under 0.2 N of the weight), at a fraction of the cost.
         """
-        self._reactions.append(self._joint_state(self._body, self._sensor_joint)[2])
+        self._reactions.append(pybullet.getJointState(self._body, self._sensor_joint, self._cid)[2])
 
     def wrench(self) -> FloatArray:
         """Mean wrench over this control step's substeps (see :meth:`Mount.wrench`)."""
@@ -397,7 +389,7 @@ class RobotlessMount(Mount):
     def piece_pose(self) -> Pose:
         """Pose of the piece centre from the base pose (the piece is rigidly fixed to the base)."""
         assert self.tool is not None, "build() first"
-        pos, quat = self.client.getBasePositionAndOrientation(self.tool.body)
+        pos, quat = pybullet.getBasePositionAndOrientation(self._body, self._cid)
         R = quat_to_matrix(quat)
         return np.asarray(pos) + R @ self._base_p_piece, np.asarray(quat, dtype=np.float64)
 

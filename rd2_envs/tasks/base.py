@@ -12,12 +12,13 @@ Centimetres keep the per-step reward ``-d`` of order one: episodes start about 2
 from __future__ import annotations
 
 import abc
+import math
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from rd2_envs.spatial import FloatArray, quat_to_matrix, rotation_angle, rotvec_to_matrix
+from rd2_envs.spatial import FloatArray, quat_angle, rotvec_to_matrix
 from rd2_envs.tool import GripperSpec, PartSpec, make_static_body
 
 #: position error that counts as one unit of distance (m)
@@ -94,14 +95,19 @@ class Task(abc.ABC):
 
     def errors(self, p_task: FloatArray, q_task: FloatArray) -> tuple[float, float, float]:
         """``(d, position error in mm, orientation error in deg)`` of a piece pose given in the task frame."""
-        dp = float(np.linalg.norm(np.asarray(p_task) - np.asarray(self.goal_position)))
-        angle = float(np.degrees(rotation_angle(quat_to_matrix(q_task))))
+        dp = self._goal_offset(p_task)
+        angle = math.degrees(quat_angle(q_task))
         return dp / DISTANCE_LENGTH + angle / DISTANCE_ANGLE_DEG, dp * 1e3, angle
+
+    def _goal_offset(self, p_task: FloatArray) -> float:
+        """``|p_task - goal|`` (m), in plain floats: it runs every control step."""
+        x, y, z = (float(c) for c in p_task)
+        gx, gy, gz = self.goal_position
+        return math.sqrt((x - gx) ** 2 + (y - gy) ** 2 + (z - gz) ** 2)
 
     def is_lost(self, p_task: FloatArray) -> bool:
         """True when the piece is where no valid simulation puts it: far away, or through the fixture's floor.
 
         The goal is seated on a bottom face, so a piece centre more than 5 mm below the goal has tunnelled.
         """
-        rel = np.asarray(p_task) - np.asarray(self.goal_position)
-        return bool(np.linalg.norm(rel) > 0.15 or rel[2] < -5e-3)
+        return self._goal_offset(p_task) > 0.15 or float(p_task[2]) - self.goal_position[2] < -5e-3
