@@ -13,7 +13,13 @@ are printed for both, so one can check that the two time the same scene. The rat
 per second) measures the env's own overhead: the drive, the F/T sampling, the reward. Rounds alternate env and
 raw timing and the median ratio is reported (the machine is shared).
 
-Run: ``python benchmarks/bench_envs.py [--steps 300] [--rounds 5]``
+A second table times whole episodes of the scripted controller (``rd2_envs/scripted.py``) at each level: there the
+raw side is the time Bullet's own ``stepSimulation`` calls take inside the env's steps, so it is literally the
+same scene, substeps and trajectory, with the turning, sliding and approach a real episode has. Its ratio is the
+physics' share of ``env.step``; the timing wrapper's two clock reads per substep count against the env. The share
+of control steps that end in contact is printed next to it.
+
+Run: ``python benchmarks/bench_envs.py [--steps 300] [--rounds 5] [--episodes 10]``
 """
 
 from __future__ import annotations
@@ -122,10 +128,50 @@ def bench(task: str, situation: str, steps: int, rounds: int) -> dict[str, float
         env.close()
 
 
+def bench_episodes(task: str, level: int, episodes: int) -> dict[str, float]:
+    """Scripted-controller episodes: env steps/s, the same steps' physics-only rate, their ratio, contact share."""
+    env = AssemblyEnv(task=task, level=level)
+    physics_step, physics = env._step_physics, [0.0]
+
+    def timed_physics_step() -> None:
+        start = time.perf_counter()
+        physics_step()
+        physics[0] += time.perf_counter() - start
+
+    env._step_physics = timed_physics_step
+    controller = env.scripted_controller()
+    total, steps, in_contact, successes = 0.0, 0, 0, 0
+    try:
+        for episode in range(episodes):
+            obs, _ = env.reset(seed=episode)
+            controller.reset()
+            done = False
+            while not done:
+                action = controller(obs)
+                start = time.perf_counter()
+                obs, _, terminated, truncated, info = env.step(action)
+                total += time.perf_counter() - start
+                steps += 1
+                in_contact += contacts(env)[0] > 0
+                done = terminated or truncated
+            successes += bool(info["is_success"])
+    finally:
+        env.close()
+    return {
+        "env": steps / total,
+        "raw": steps / physics[0],
+        "ratio": physics[0] / total,
+        "contact": in_contact / steps,
+        "steps": steps,
+        "success": successes / episodes,
+    }
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=300, help="control steps per timing")
     parser.add_argument("--rounds", type=int, default=5, help="alternating env/raw rounds (median reported)")
+    parser.add_argument("--episodes", type=int, default=10, help="scripted episodes per level (0: skip that table)")
     args = parser.parse_args()
     print(
         f"{'task':<12} {'situation':<11} {'env steps/s':>11} {'raw steps/s':>11} {'ratio':>6}"
@@ -140,6 +186,19 @@ def main() -> None:
                 f"{task:<12} {situation:<11} {r['env']:>11.0f} {r['raw']:>11.0f} {r['ratio']:>6.2f}"
                 f" {env_scene:>17} {raw_scene:>17}"
             )
+
+    if args.episodes > 0:
+        print(
+            f"\n{'task':<12} {'level':>5} {'env steps/s':>11} {'raw steps/s':>11} {'ratio':>6} {'in contact':>10}"
+            f" {'steps':>6} {'success':>7}  (scripted episodes; raw = the physics steps inside them)"
+        )
+        for task in ("lap_joint", "peg_in_hole"):
+            for level in range(1, 6):
+                r = bench_episodes(task, level, args.episodes)
+                print(
+                    f"{task:<12} {level:>5} {r['env']:>11.0f} {r['raw']:>11.0f} {r['ratio']:>6.2f} {r['contact']:>10.2f}"
+                    f" {r['steps']:>6.0f} {r['success']:>7.2f}"
+                )
 
 
 if __name__ == "__main__":
