@@ -67,14 +67,20 @@ class _Recorder:
         self.steps.append((*(np.array(x) for x in (obs, next_obs, action, reward, done)), flags))
 
 
-def _demonstration_buffer(model: Any, steps: list[tuple[Any, ...]]) -> Any:
-    """A recurrent buffer like the model's, holding exactly ``steps`` and new windows only from them."""
+def demonstration_buffer(model: Any, steps: list[tuple[Any, ...]]) -> Any:
+    """A buffer of the model's replay class and settings holding exactly ``steps`` (as recorded by
+    :func:`add_demonstrations`: one row per step of all the demonstrating envs), with windows only from them.
+
+    RD2 saves the steps, not this buffer, and rebuilds it at set-up, so a model loaded with another
+    ``sequence_length`` or ``n_step`` (PBT) cuts its demonstration windows like its replay's.
+    """
+    n_envs = len(steps[0][-1])  # the recording's env count, which need not be the model's now
     buffer = model.replay_buffer_class(
-        len(steps) * model.n_envs,
+        len(steps) * n_envs,
         model.observation_space,
         model.action_space,
         device=model.device,
-        n_envs=model.n_envs,
+        n_envs=n_envs,
         **model.replay_buffer_kwargs,
     )
     for step in steps:
@@ -161,7 +167,7 @@ def add_demonstrations(
         # earlier calls' episodes are kept: the buffer is rebuilt from all demonstrated steps
         demonstrated = [*earlier, *recorder.steps]
         model.demonstration_steps = demonstrated  # type: ignore[attr-defined]
-        model.demonstration_buffer = _demonstration_buffer(model, demonstrated)  # type: ignore[attr-defined]
+        model.demonstration_buffer = demonstration_buffer(model, demonstrated)  # type: ignore[attr-defined]
     _restart_episodes(model)
     return DemonstrationSummary(tuple(returns[:episodes]), tuple(successes[:episodes]), steps)
 

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import json
+import zipfile
+
 import numpy as np
 import pytest
 from stable_baselines3 import DDPG
@@ -142,6 +145,13 @@ def test_behaviour_cloning_pulls_the_actor_to_the_demonstrated_action(tmp_path) 
     loaded = RD2.load(tmp_path / "m.zip")
     assert loaded.demonstration_buffer is not None
     assert loaded.demonstration_buffer.stored_transitions() == 400 and len(loaded.demonstration_steps) == 400
+    np.testing.assert_array_equal(loaded.demonstration_buffer.actions[:400], model.demonstration_buffer.actions[:400])
+    # saved once, as steps: the buffer is rebuilt at load, for the settings the model is loaded with
+    with zipfile.ZipFile(tmp_path / "m.zip") as archive:
+        assert "demonstration_buffer" not in json.loads(archive.read("data"))
+    longer = RD2.load(tmp_path / "m.zip", sequence_length=12)
+    assert longer.demonstration_buffer.sequence_length == 12 == longer.replay_buffer.sequence_length
+    assert longer.demonstration_buffer.sample(4).mask.shape[1] == 12
 
 
 def test_demonstrations_accumulate_over_calls() -> None:

@@ -35,6 +35,7 @@ from stable_baselines3.common.utils import FloatSchedule, polyak_update, update_
 
 from sb3_rd2.common.exploration import PerActorGaussianNoise, actor_noise_scales, add_exploration_noise
 from sb3_rd2.common.validation import check_fraction, check_int, check_non_negative
+from sb3_rd2.demonstrations import demonstration_buffer
 from sb3_rd2.rd2.buffers import RecurrentPrioritizedReplayBuffer, RecurrentReplaySamples, check_replay_parameters
 from sb3_rd2.rd2.policies import LSTMPolicy, RecurrentActor, RecurrentCritic, RecurrentCritics
 
@@ -216,6 +217,8 @@ class RD2(OffPolicyAlgorithm):
             # (as PBT does after a mutation) must build the buffer for the new value.
             self.replay_buffer_kwargs.update(self._replay_settings())
         super()._setup_model()
+        if self.demonstration_steps:  # a loaded model: rebuilt for the current replay settings (not saved)
+            self.demonstration_buffer = demonstration_buffer(self, self.demonstration_steps)
         self.actor, self.actor_target = self.policy.actor, self.policy.actor_target
         self.critic, self.critic_target = self.policy.critic, self.policy.critic_target
         self._setup_exploration()
@@ -430,7 +433,11 @@ class RD2(OffPolicyAlgorithm):
         return super().learn(total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps, progress_bar)
 
     def _excluded_save_params(self) -> list[str]:
-        return [*super()._excluded_save_params(), "actor", "critic", "actor_target", "critic_target", "_bc_stats"]
+        return [
+            *super()._excluded_save_params(),
+            *("actor", "critic", "actor_target", "critic_target", "_bc_stats"),
+            "demonstration_buffer",  # rebuilt from demonstration_steps at set-up
+        ]
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         return ["policy", "actor.optimizer", "critic.optimizer"], []
