@@ -2,8 +2,8 @@
 # python -m sb3_rd2.zoo train --algo ddpg --env PendulumNoVel-v1 -conf zoo_configs/ddpg.yml
 # Values not given here are SB3's defaults; each value given says why it differs.
 
-# Every assembly task id (peg in hole and lap joint, all levels) shares the first entry (a YAML anchor); the lap
-# joint adds the demonstrations RD2 gets, so that comparisons stay on equal terms. n_timesteps is the level-1
+# Every assembly task id (peg in hole and lap joint, all levels) builds on the first entry (a YAML anchor); the lap
+# joint, and the peg from level 2 on, add the demonstrations RD2 gets, so that comparisons stay on equal terms. n_timesteps is the level-1
 # budget the environments are designed for; higher levels need more (--timesteps / -n).
 rd2_envs/PegInHole-L1-v0: &assembly
   n_timesteps: !!float 1e5
@@ -18,10 +18,16 @@ rd2_envs/PegInHole-L1-v0: &assembly
   monitor_kwargs: "dict(info_keywords=('is_success',))"  # keep success in rl-zoo's monitor files (plot_train -y success)
 
 rd2_envs/PegInHole-v0: *assembly
-rd2_envs/PegInHole-L2-v0: *assembly
-rd2_envs/PegInHole-L3-v0: *assembly
-rd2_envs/PegInHole-L4-v0: *assembly
-rd2_envs/PegInHole-L5-v0: *assembly
+# Levels 2-5: the 20 scripted demonstrations RD2 gets there (zoo_configs/rd2.yml), in the replay.
+rd2_envs/PegInHole-L2-v0: &peg_search
+  <<: *assembly
+  callback:
+    - sb3_rd2.demonstrations.DemonstrationCallback:
+        episodes: 20
+        verbose: 1
+rd2_envs/PegInHole-L3-v0: *peg_search
+rd2_envs/PegInHole-L4-v0: *peg_search
+rd2_envs/PegInHole-L5-v0: *peg_search
 
 # The lap joint: the 20 scripted demonstrations of zoo_configs/rd2.yml, in the replay (no cloning term here).
 rd2_envs/LapJoint-L1-v0: &lap_joint

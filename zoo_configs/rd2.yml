@@ -4,8 +4,8 @@
 # Values not given here are RD2's defaults (the paper's where it gives them: eta 0.9, beta 0.4, Table I's
 # networks); each value given says why it differs.
 
-# Every assembly task id (peg in hole and lap joint, all levels) shares the first entry (a YAML anchor); the lap
-# joint adds demonstrations. n_timesteps is the level-1 budget the environments are designed for; higher levels
+# Every assembly task id (peg in hole and lap joint, all levels) builds on the first entry (a YAML anchor); the lap
+# joint, and both tasks from level 2 on, add demonstrations. n_timesteps is the level-1 budget the environments are designed for; higher levels
 # need more (--timesteps / -n).
 rd2_envs/PegInHole-L1-v0: &assembly
   n_timesteps: !!float 1e5
@@ -30,10 +30,23 @@ rd2_envs/PegInHole-L1-v0: &assembly
   monitor_kwargs: "dict(info_keywords=('is_success',))"  # keep success in rl-zoo's monitor files (plot_train -y success)
 
 rd2_envs/PegInHole-v0: *assembly
-rd2_envs/PegInHole-L2-v0: *assembly
-rd2_envs/PegInHole-L3-v0: *assembly
-rd2_envs/PegInHole-L4-v0: *assembly
-rd2_envs/PegInHole-L5-v0: *assembly
+
+# Levels 2-5 need a force-guided search in every episode, and exploration alone did not find it (PegInHole-L2:
+# 0.05 at 60k). 20 scripted demonstrations with the cloning term, and the actor at the critic's rate so that the
+# cloning term fits the demonstrated search within 10-20k steps (at 1e-4 it had not by 60k): PegInHole-L2 0.95-1.00
+# from 30k on, 2 of 2 seeds, above the demonstrator's 0.89; PegInHole-L3 0.45 at 60k (1 seed, the demonstrator
+# 0.38). Measured at L2 and L3 only (RESULTS.md "Learnability" item 15); L4-L5 take the same settings.
+rd2_envs/PegInHole-L2-v0: &peg_search
+  <<: *assembly
+  actor_learning_rate: !!float 1e-3
+  demonstration_bc_weight: 4.0  # as the lap joint at L1
+  callback:
+    - sb3_rd2.demonstrations.DemonstrationCallback:
+        episodes: 20
+        verbose: 1
+rd2_envs/PegInHole-L3-v0: *peg_search
+rd2_envs/PegInHole-L4-v0: *peg_search
+rd2_envs/PegInHole-L5-v0: *peg_search
 
 # The lap joint's open-loop target is 1-5 % of the action range wide in five of six components (no chamfer guides
 # it) and no learner found it from exploration (0 % in every run, RESULTS.md "Learnability"). 20 episodes of the
@@ -48,10 +61,19 @@ rd2_envs/LapJoint-L1-v0: &lap_joint
         episodes: 20
         verbose: 1              # one line: episodes, steps, success of the demonstrations
 rd2_envs/LapJoint-v0: *lap_joint
-rd2_envs/LapJoint-L2-v0: *lap_joint
-rd2_envs/LapJoint-L3-v0: *lap_joint
-rd2_envs/LapJoint-L4-v0: *lap_joint
-rd2_envs/LapJoint-L5-v0: *lap_joint
+
+# Lap joint, levels 2-5: the offsets exceed the clearance. With the L1 settings RD2 peaked at 0.55 against the
+# demonstrator's 0.84; the critic's action gradients pulled the actor off the demonstrated search. Cloning has to
+# dominate here: weight 1000 (the Q term a thousandth of it) with the actor at the critic's rate reached 0.95 and
+# 0.60 at 60k (2 seeds; demonstrations 80 % and 65 % successful); weights 4 and 20 at the same rate ended at
+# 0.40-0.55 (RESULTS.md "Learnability" item 14). Measured at L2 only; L3-L5 take the same settings.
+rd2_envs/LapJoint-L2-v0: &lap_search
+  <<: *lap_joint
+  actor_learning_rate: !!float 1e-3
+  demonstration_bc_weight: 1000.0
+rd2_envs/LapJoint-L3-v0: *lap_search
+rd2_envs/LapJoint-L4-v0: *lap_search
+rd2_envs/LapJoint-L5-v0: *lap_search
 
 # Pendulum-v1 with the angular velocity masked: memory is needed to swing up.
 PendulumNoVel-v1:
