@@ -6,7 +6,7 @@ import pytest
 
 import rd2_envs  # noqa: F401  (registers the ids)
 from sb3_rd2 import RD2
-from sb3_rd2.commands.demo import SHIPPED, shipped_policy
+from sb3_rd2.commands.demo import SHIPPED, SHIPPED_LEVEL, shipped_policy
 
 
 def test_every_shipped_file_is_a_known_task():
@@ -20,9 +20,10 @@ def test_every_shipped_file_is_a_known_task():
 
 @pytest.mark.slow
 @pytest.mark.parametrize(
-    "task, env_id", [("peg-in-hole", "rd2_envs/PegInHole-L1-v0"), ("lap-joint", "rd2_envs/LapJoint-L1-v0")]
+    "task, env_id", [("peg-in-hole", "rd2_envs/PegInHole-L1-v0"), ("lap-joint", "rd2_envs/LapJoint-L2-v0")]
 )
 def test_shipped_policy_solves_its_task_robotless(task, env_id):
+    assert env_id.endswith(f"-L{SHIPPED_LEVEL[task]}-v0"), "test each policy at the level it was trained at"
     path = shipped_policy(task)
     assert path is not None, f"sb3_rd2/policies/{SHIPPED[task]} is missing"
     model = RD2.load(path, device="cpu")

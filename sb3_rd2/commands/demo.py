@@ -1,6 +1,6 @@
 """``rd2 demo`` (``make demo``): the paper's transfer tables from the shipped policies, or from the scripted controller.
 
-For each task it looks for a shipped RD2 policy in ``sb3_rd2/policies/`` (``rd2_lap_joint_L1.zip``,
+For each task it looks for a shipped RD2 policy in ``sb3_rd2/policies/`` (``rd2_lap_joint_L2.zip``,
 ``rd2_peg_in_hole_L1.zip``) and rolls it out on robotless, Panda, UR10 and KR60 under the conditions of the
 paper's Table II (lap joint: nominal, 3 mm offset, 5 deg rotation) or Table III (peg in hole: nominal, 20 % F/T
 noise, 20 % friction noise). Without a shipped policy it runs the scripted force-guided controller instead, with
@@ -16,7 +16,9 @@ import time
 HELP = "run the shipped policies (or the scripted controller) on robotless + three arms; print Tables II and III"
 
 #: task -> file name of its shipped policy in sb3_rd2/policies/
-SHIPPED = {"lap-joint": "rd2_lap_joint_L1.zip", "peg-in-hole": "rd2_peg_in_hole_L1.zip"}
+SHIPPED = {"lap-joint": "rd2_lap_joint_L2.zip", "peg-in-hole": "rd2_peg_in_hole_L1.zip"}
+#: task -> the level its shipped policy was trained at (robotless)
+SHIPPED_LEVEL = {"lap-joint": 2, "peg-in-hole": 1}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -51,8 +53,9 @@ def run(args: argparse.Namespace) -> int:
             )
         else:
             print(
-                f"rd2 demo: running the shipped policy {model}, {episodes} episode(s) per cell. It was trained at "
-                "level 1 (robotless); offsets beyond level 1 are starts it has never seen."
+                f"rd2 demo: running the shipped policy {model}, {episodes} episode(s) per cell. It was trained "
+                f"robotless at level {SHIPPED_LEVEL[task]} (README, levels table); larger offsets are starts it has "
+                "never seen."
             )
         cells = evaluate_transfer(model, task=task, robots=ROBOTS, conditions=conditions, episodes=episodes, jobs=args.jobs)
         title = f"Table {number} ({task}): {os.path.basename(model)} on four mounts"
