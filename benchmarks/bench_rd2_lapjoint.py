@@ -81,12 +81,20 @@ def main() -> None:
         "--demonstrations", type=int, default=0, help="scripted-controller episodes stored in the replay before learning"
     )
     parser.add_argument("--demonstration-noise", type=float, default=0.0, help="Gaussian noise on demonstrated actions")
+    parser.add_argument(
+        "--train-env-kwargs",
+        type=json.loads,
+        default={},
+        help="env keyword arguments of the training actors only, as JSON (e.g. '{\"ft_bias\": 0.1}'); evaluation stays nominal",
+    )
     parser.add_argument("--save-best", type=pathlib.Path, default=None, help="save the best-evaluated model here (.zip)")
     parser.add_argument("--out", type=pathlib.Path, default=pathlib.Path(__file__).parent / "results")
     args = parser.parse_args()
     th.set_num_threads(1)
     args.out.mkdir(parents=True, exist_ok=True)
-    env = make_vec_env(args.env, n_envs=args.n_envs, seed=args.seed, vec_env_cls=SubprocVecEnv)
+    env = make_vec_env(
+        args.env, n_envs=args.n_envs, seed=args.seed, vec_env_cls=SubprocVecEnv, env_kwargs=args.train_env_kwargs
+    )
     eval_env = make_vec_env(args.env, n_envs=1, seed=10_000 + args.seed)
     settings = {**SETTINGS, **args.set}
     settings["policy_kwargs"] = {
@@ -102,6 +110,7 @@ def main() -> None:
         print(f"demonstrations: {len(demos.returns)} episodes, {demos.steps} steps, success {demos.success_rate:.2f}")
     name = args.env.split("/")[-1].lower().replace("-v0", "").replace("-", "_") + ("_td3" if args.n_critics > 1 else "")
     name += f"_demo{args.demonstrations}" if args.demonstrations else ""
+    name += "".join(f"_{key}{value}" for key, value in sorted(args.train_env_kwargs.items()))
     rows, start, best = [], time.time(), -np.inf
     while model.num_timesteps < args.timesteps:
         model.learn(args.eval_every, reset_num_timesteps=False)
