@@ -37,10 +37,16 @@ rd2_envs/LapJoint-L1-v0: &lap_joint
         episodes: 20
         verbose: 1
 rd2_envs/LapJoint-v0: *lap_joint
-rd2_envs/LapJoint-L2-v0: *lap_joint
-rd2_envs/LapJoint-L3-v0: *lap_joint
-rd2_envs/LapJoint-L4-v0: *lap_joint
-rd2_envs/LapJoint-L5-v0: *lap_joint
+# Lap joint, levels 2-5: the 100 demonstrated episodes RD2 gets there.
+rd2_envs/LapJoint-L2-v0: &lap_search
+  <<: *assembly
+  callback:
+    - sb3_rd2.demonstrations.DemonstrationCallback:
+        episodes: 100
+        verbose: 1
+rd2_envs/LapJoint-L3-v0: *lap_search
+rd2_envs/LapJoint-L4-v0: *lap_search
+rd2_envs/LapJoint-L5-v0: *lap_search
 
 # rl-zoo's tuned Pendulum-v1 entry, with the velocity masked.
 PendulumNoVel-v1:

@@ -64,13 +64,18 @@ rd2_envs/LapJoint-v0: *lap_joint
 
 # Lap joint, levels 2-5: the offsets exceed the clearance. With the L1 settings RD2 peaked at 0.55 against the
 # demonstrator's 0.84; the critic's action gradients pulled the actor off the demonstrated search. Cloning has to
-# dominate here: weight 1000 (the Q term a thousandth of it) with the actor at the critic's rate reached 0.95 and
-# 0.60 at 60k (2 seeds; demonstrations 80 % and 65 % successful); weights 4 and 20 at the same rate ended at
-# 0.40-0.55 (RESULTS.md "Learnability" item 14). Measured at L2 only; L3-L5 take the same settings.
+# dominate here: weight 1000 (the Q term a thousandth of it) with the actor at the critic's rate, and 100
+# demonstrated episodes (about 10 000 steps, not counted in n_timesteps): 0.90 and 0.85 at 60k (2 seeds), against
+# 0.95 / 0.60 with 20 episodes and 0.30-0.55 with weights 4 and 20 (RESULTS.md "Learnability" item 14). Measured
+# at L2 only; L3-L5 take the same settings.
 rd2_envs/LapJoint-L2-v0: &lap_search
   <<: *lap_joint
   actor_learning_rate: !!float 1e-3
   demonstration_bc_weight: 1000.0
+  callback:
+    - sb3_rd2.demonstrations.DemonstrationCallback:
+        episodes: 100
+        verbose: 1
 rd2_envs/LapJoint-L3-v0: *lap_search
 rd2_envs/LapJoint-L4-v0: *lap_search
 rd2_envs/LapJoint-L5-v0: *lap_search
