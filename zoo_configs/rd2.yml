@@ -33,9 +33,9 @@ rd2_envs/PegInHole-v0: *assembly
 
 # Levels 2-5 need a force-guided search in every episode, and exploration alone did not find it (PegInHole-L2:
 # 0.05 at 60k). 20 scripted demonstrations with the cloning term, and the actor at the critic's rate so that the
-# cloning term fits the demonstrated search within 10-20k steps (at 1e-4 it had not by 60k): PegInHole-L2 0.95-1.00
-# from 30k on, 2 of 2 seeds, above the demonstrator's 0.89; PegInHole-L3 0.45 at 60k (1 seed, the demonstrator
-# 0.38). Measured at L2 and L3 only (RESULTS.md "Learnability" item 15); L4-L5 take the same settings.
+# cloning term fits the demonstrated search within 10-20k steps (at 1e-4 it had not by 60k): PegInHole-L2 0.88 on
+# average from 30k on, 3 of 3 seeds, the demonstrator 0.89; one seed each at 60k: L3 0.45 (the demonstrator 0.38),
+# L4 0.20 (0.14) (RESULTS.md "Learnability" item 15); L5 takes the same settings.
 rd2_envs/PegInHole-L2-v0: &peg_search
   <<: *assembly
   actor_learning_rate: !!float 1e-3
@@ -66,8 +66,8 @@ rd2_envs/LapJoint-v0: *lap_joint
 # demonstrator's 0.84; the critic's action gradients pulled the actor off the demonstrated search. Cloning has to
 # dominate here: weight 1000 (the Q term a thousandth of it) with the actor at the critic's rate, and 100
 # demonstrated episodes (about 10 000 steps, not counted in n_timesteps): 0.90 and 0.85 at 60k (2 seeds), against
-# 0.95 / 0.60 with 20 episodes and 0.30-0.55 with weights 4 and 20 (RESULTS.md "Learnability" item 14). Measured
-# at L2 only; L3-L5 take the same settings.
+# 0.95 / 0.60 with 20 episodes and 0.30-0.55 with weights 4 and 20 (RESULTS.md "Learnability" item 14). L3: 0.75
+# at 60k (1 seed, the demonstrator 0.52, item 15); L4-L5 take the same settings.
 rd2_envs/LapJoint-L2-v0: &lap_search
   <<: *lap_joint
   actor_learning_rate: !!float 1e-3
