@@ -134,7 +134,7 @@ def test_a_lease_without_a_live_worker_is_requeued(backend: str, tmp_path: pathl
     """A worker that dies right after leasing (no beat of its own) still loses its segment to the retry."""
     import time
 
-    from sb3_rd2.pbt.worker import fail_stale_trials
+    from sb3_rd2.pbt.storage import fail_stale_trials
 
     url = storage_url(backend, tmp_path)
     storage = open_storage(url, heartbeat_interval=1, grace_period=2, max_retry=1)
@@ -150,6 +150,42 @@ def test_a_lease_without_a_live_worker_is_requeued(backend: str, tmp_path: pathl
     assert failed.state == TrialState.FAIL and retry.state == TrialState.WAITING
     assert retry.user_attrs == {"member": 3, "generation": 2}
     assert retry.system_attrs["failed_trial"] == failed.number
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_a_stale_trial_checked_by_several_processes_at_once_is_retried_once(backend: str, tmp_path: pathlib.Path) -> None:
+    """Workers and the supervisor all look for stale trials; however many look at once, one retry is queued."""
+    import threading
+    import time
+
+    from sb3_rd2.pbt.storage import fail_stale_trials
+
+    url = storage_url(backend, tmp_path)
+    name = f"stale-{uuid.uuid4().hex}"
+    storage = open_storage(url, heartbeat_interval=1, grace_period=2, max_retry=3)
+    study = optuna.create_study(study_name=name, storage=storage)
+    study.enqueue_trial({"x": 1.0}, user_attrs={"member": 0, "generation": 0})
+    assert claim(storage, study.get_trials()[0]._trial_id)
+    time.sleep(3.5)  # past the grace period: the trial is stale
+    checkers = [
+        optuna.load_study(study_name=name, storage=open_storage(url, heartbeat_interval=1, grace_period=2, max_retry=3))
+        for _ in range(4)
+    ]
+    start, failed = threading.Barrier(len(checkers)), []
+
+    def check(checker: optuna.Study) -> None:
+        start.wait()
+        failed.extend(fail_stale_trials(checker))
+
+    threads = [threading.Thread(target=check, args=(checker,)) for checker in checkers]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    trials = study.get_trials()
+    assert len(failed) == 1
+    assert [trial.state for trial in trials] == [TrialState.FAIL, TrialState.WAITING]
+    assert trials[1].system_attrs["failed_trial"] == trials[0].number
 
 
 def test_only_a_continuous_stall_stops_a_worker() -> None:

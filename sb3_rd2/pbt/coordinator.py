@@ -26,8 +26,8 @@ from sb3_rd2.pbt.population import (
     latest_per_member,
 )
 from sb3_rd2.pbt.space import PBT_KEYS, SPACE_DEFAULTS, get_space, sample
-from sb3_rd2.pbt.storage import open_storage
-from sb3_rd2.pbt.worker import fail_stale_trials, open_population, queue_next_segment, stall_seconds
+from sb3_rd2.pbt.storage import fail_stale_trials, open_storage
+from sb3_rd2.pbt.worker import open_population, queue_next_segment, stall_seconds
 
 
 def check_checkpoint_dir(path: str | os.PathLike) -> pathlib.Path:

@@ -7,6 +7,7 @@ Any SQLAlchemy URL works (SQLite for one machine, PostgreSQL for several); the s
 from __future__ import annotations
 
 import contextlib
+import copy
 import datetime
 import pathlib
 import threading
@@ -116,6 +117,44 @@ def claim(storage: RDBStorage, trial_id: int) -> bool:
         if storage.get_heartbeat_interval() is not None:
             connection.execute(insert(models.TrialHeartbeatModel.__table__).values(trial_id=trial_id))
     return True
+
+
+def fail_stale_trials(study: optuna.Study) -> list[int]:
+    """Fail the RUNNING trials whose worker stopped beating and run the retry callback once for each.
+
+    ``optuna.storages.fail_stale_trials`` fails a trial through ``set_trial_state_values``, whose read-then-write
+    SQLite does not isolate: two processes checking at once (two workers, or a worker and ``rd2 pbt``'s repair)
+    could both fail the same trial and queue two retries of it. As in :func:`claim`, one conditional UPDATE per
+    trial decides: only the caller that changed the row queues the retry.
+
+    :return: the ids of the trials this call failed
+    """
+    from optuna.storages._rdb import models
+    from sqlalchemy import update
+
+    storage = study._storage
+    backend = getattr(storage, "_backend", storage)  # load_study wraps an RDBStorage in a cache
+    if not isinstance(backend, RDBStorage) or backend.get_heartbeat_interval() is None:
+        return []
+    trials = models.TrialModel.__table__
+    failed = []
+    for trial_id in backend._get_stale_trial_ids(study._study_id):
+        fail = (
+            update(trials)
+            .where(trials.c.trial_id == trial_id, trials.c.state == TrialState.RUNNING)
+            .values(state=TrialState.FAIL, datetime_complete=datetime.datetime.now())  # Optuna's local naive time
+        )
+        with backend.engine.begin() as connection:
+            if connection.execute(fail).rowcount == 1:
+                failed.append(trial_id)
+    get_retry = getattr(backend, "get_heartbeat_stale_trial_callback", None) or backend.get_failed_trial_callback
+    retry = get_retry()  # the first name is Optuna >= 4.9's
+    if retry is not None:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+            for trial_id in failed:
+                retry(study, copy.deepcopy(storage.get_trial(trial_id)))
+    return failed
 
 
 @contextlib.contextmanager

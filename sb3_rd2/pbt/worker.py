@@ -14,7 +14,6 @@ import pathlib
 import socket
 import sys
 import time
-import warnings
 from collections.abc import Mapping
 from typing import Any
 
@@ -33,7 +32,7 @@ from sb3_rd2.pbt.population import (
     next_segment_attrs,
 )
 from sb3_rd2.pbt.space import SPACE_DEFAULTS, get_space
-from sb3_rd2.pbt.storage import claim, heartbeat, load_study, open_storage
+from sb3_rd2.pbt.storage import claim, fail_stale_trials, heartbeat, load_study, open_storage
 
 #: Default policy alias per algorithm name, when the configuration gives none.
 DEFAULT_POLICIES = {"rd2": "LSTMPolicy", "apex_ddpg": "MlpPolicy", "ppo_lstm": "MlpLstmPolicy", "ddpg": "MlpPolicy"}
@@ -50,13 +49,6 @@ def open_population(storage_url: str, study_name: str) -> tuple[optuna.Study, RD
     config = PBTConfig.from_dict(study.user_attrs[CONFIG_ATTR])
     storage = open_storage(storage_url, config.heartbeat_interval, config.grace_period, config.max_retry)
     return load_study(storage, study_name), storage, config
-
-
-def fail_stale_trials(study: optuna.Study) -> None:
-    """Fail the segments whose worker stopped beating; the retry callback queues them again."""
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
-        optuna.storages.fail_stale_trials(study)
 
 
 def _log(message: str) -> None:
