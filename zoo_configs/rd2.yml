@@ -65,7 +65,7 @@ rd2_envs/LapJoint-v0: *lap_joint
 # Lap joint, levels 2-5: the offsets exceed the clearance. With the L1 settings RD2 peaked at 0.55 against the
 # demonstrator's 0.84; the critic's action gradients pulled the actor off the demonstrated search. Cloning has to
 # dominate here: weight 1000 (the Q term a thousandth of it) with the actor at the critic's rate, and 100
-# demonstrated episodes (about 10 000 steps, not counted in n_timesteps): 0.90 and 0.85 at 60k (2 seeds), against
+# demonstrated episodes (about 10 000 steps, not counted in n_timesteps): 0.90, 0.85, 0.80 at 60k (3 seeds), against
 # 0.95 / 0.60 with 20 episodes and 0.30-0.55 with weights 4 and 20 (RESULTS.md "Learnability" item 14). L3: 0.75
 # at 60k (1 seed, the demonstrator 0.52, item 15); L4-L5 take the same settings.
 rd2_envs/LapJoint-L2-v0: &lap_search
