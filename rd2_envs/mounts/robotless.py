@@ -42,13 +42,7 @@ def _norm(v: FloatArray) -> float:
 
 def _rotvec_between(q_from: tuple[float, ...], q_to: tuple[float, ...]) -> FloatArray:
     """World-frame rotation vector of ``q_to * q_from^-1`` (shortest way), for plain-float quaternions."""
-    ax, ay, az, aw = q_to
-    bx, by, bz, bw = -q_from[0], -q_from[1], -q_from[2], q_from[3]
-    # the Hamilton product of rd2_envs.spatial.quat_multiply, written out (once per control step)
-    x = aw * bx + ax * bw + ay * bz - az * by
-    y = aw * by - ax * bz + ay * bw + az * bx
-    z = aw * bz + ax * by - ay * bx + az * bw
-    w = aw * bw - ax * bx - ay * by - az * bz
+    x, y, z, w = quat_multiply(q_to, (-q_from[0], -q_from[1], -q_from[2], q_from[3])).tolist()
     if w < 0.0:
         x, y, z, w = -x, -y, -z, -w
     v = np.array((x, y, z))
