@@ -2,8 +2,9 @@
 
 No critic and no RL term: the actor is fitted with RD2's own cloning loss (``_behaviour_cloning_loss``) on the
 demonstration buffer's zero-state windows, then its deterministic policy and the scripted controller are
-evaluated on the same episodes (the same evaluation seeds). If cloning alone reaches the demonstrator, a gap in
-RL training comes from the RL term or from too few actor updates, not from what the actor can represent.
+evaluated on the same episodes (the same evaluation seeds and rollout loop). If cloning alone reaches the
+demonstrator, a gap in RL training comes from the RL term or from too few actor updates, not from what the actor
+can represent.
 
     OMP_NUM_THREADS=1 nice -n 10 .venv/bin/python benchmarks/clone_probe.py --env rd2_envs/LapJoint-L2-v0 \\
         --lr 1e-3 --eval-at 2500 7500 20000 --eval-episodes 50
@@ -25,6 +26,7 @@ from stable_baselines3.common.env_util import make_vec_env
 import rd2_envs  # noqa: F401  (registers the assembly envs)
 from sb3_rd2 import RD2
 from sb3_rd2.demonstrations import add_demonstrations
+from sb3_rd2.evaluation import SCRIPTED, load_policy
 
 
 def demonstrated_episodes(model: RD2) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -50,20 +52,6 @@ def carried_state_loss(model: RD2, episodes: list[tuple[np.ndarray, np.ndarray]]
     return float(np.concatenate(errors).mean())
 
 
-def scripted_success(eval_env, seed: int, episodes: int) -> float:
-    """The scripted controller's success on the evaluation episodes (the same seeds as the policy's)."""
-    eval_env.seed(seed)
-    controller = eval_env.env_method("scripted_controller")[0]
-    controller.reset()
-    obs, outcomes = eval_env.reset(), []
-    while len(outcomes) < episodes:
-        obs, _, dones, infos = eval_env.step(controller(obs[0])[None])
-        if dones[0]:
-            outcomes.append(bool(infos[0].get("is_success", False)))
-            controller.reset()
-    return float(np.mean(outcomes))
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--env", default="rd2_envs/LapJoint-L2-v0")
@@ -82,7 +70,9 @@ def main() -> None:
     model = RD2("LSTMPolicy", env, seed=args.seed, demonstration_bc_weight=1.0, **settings)
     demos = add_demonstrations(model, env.env_method("scripted_controller"), args.demonstrations, seed=args.seed)
     print(f"demonstrations: {len(demos.returns)} episodes, {demos.steps} steps, success {demos.success_rate:.2f}")
-    print(f"scripted controller on the evaluation episodes: {scripted_success(eval_env, eval_seed, args.eval_episodes):.2f}")
+    eval_env.seed(eval_seed)
+    _, scripted_success, _ = evaluate(load_policy(SCRIPTED, eval_env), eval_env, args.eval_episodes)
+    print(f"scripted controller on the evaluation episodes: {scripted_success:.2f}")
     episodes = demonstrated_episodes(model)
     optimizer = th.optim.Adam(model.actor.parameters(), lr=args.lr)
     start, window_losses = time.time(), []
