@@ -1,14 +1,19 @@
 """AssemblyEnv: a Task (geometry, goal, reward) composed with a Mount (what holds the tool), in its own PyBullet client.
 
 Observation: ``Box(-10, 10, (6,), float32)``, the gravity-compensated wrench ``(fx, fy, fz, tx, ty, tz)`` on the
-held tool, in the robotless sensor frame (see :mod:`rd2_envs.mounts.base`), divided by ``FORCE_SCALE`` /
-``TORQUE_SCALE``; ``info["wrench"]`` has it in N / Nm (before any noise).
+held tool, in the robotless sensor frame (see :mod:`rd2_envs.mounts.base`), as a real wrist sensor reads it
+(additive noise and a per-episode bias, :data:`SENSOR_NOISE`, :data:`SENSOR_BIAS`), divided by ``FORCE_SCALE`` /
+``TORQUE_SCALE``; ``info["wrench"]`` has the true wrench in N / Nm.
 
 Action: ``Box(-1, 1, (6,))``, the twist ``(vx, vy, vz, wx, wy, wz)`` of the piece centre in the task (target)
 frame, times ``MAX_LINEAR_SPEED`` / ``MAX_ANGULAR_SPEED``; the same policy therefore works wherever the assembly
 is placed (``target_position`` / ``target_orientation``).
 
-Reward (the paper's): ``r = -d``, plus ``SUCCESS_REWARD`` and termination when ``d <= task.eps``, with
+Start: the level's offset is drawn (:class:`rd2_envs.tasks.base.Level`), then a guarded approach (outside the
+learning problem) lowers the piece until it touches the fixture; the first observation is in contact.
+
+Reward (the paper's): ``r = -d``, plus ``SUCCESS_REWARD`` and termination when the piece is seated
+(:meth:`rd2_envs.tasks.base.Task.is_seated`; the paper's ``d <= task.eps`` implies it), with
 ``d = |dp| / 1 cm + angle / 10 deg`` (:mod:`rd2_envs.tasks.base`). The episode is truncated after
 ``max_episode_steps`` control steps, or at once with ``info["sim_error"]`` if the simulation blows up.
 
@@ -56,8 +61,19 @@ TORQUE_SCALE = 2.5
 OBS_LIMIT = 10.0
 #: the paper's bonus R for reaching the goal
 SUCCESS_REWARD = 100.0
-#: episode length in control steps (6 s at 25 Hz): about five times what a direct insertion needs
-DEFAULT_MAX_EPISODE_STEPS = 150
+#: episode length in control steps (16 s at 25 Hz, as in the authors' earlier code): the scripted force-guided search finishes within it at
+#: every level (benchmarks/RESULTS.md, "Horizon")
+DEFAULT_MAX_EPISODE_STEPS = 400
+#: guarded approach at reset: descend at this speed (m/s) ...
+APPROACH_SPEED = 0.01
+#: ... until the contact force exceeds this (N), as a robot integrator's guarded move does
+APPROACH_FORCE = 2.0
+#: additive F/T noise, standard deviation per reading (N, Nm): the authors' earlier environment code (an ATI
+#: Mini45-class wrist sensor read at tens of Hz)
+SENSOR_NOISE = (0.5, 0.05)
+#: per-episode F/T offset, standard deviation (N, Nm), the authors' earlier code: what is left of a tare after
+#: thermal drift and gravity-compensation error
+SENSOR_BIAS = (2.0, 0.2)
 #: a wrench above this (N or Nm) means the solver exploded
 WRENCH_LIMIT = 1e4
 #: reward given on a simulation error (the distance is meaningless then); a bad outcome, not an extreme one
@@ -83,6 +99,11 @@ def _vector(value: Any, size: int, name: str) -> FloatArray:
     return array
 
 
+def _force_torque(value: Any, name: str) -> tuple[float, float]:
+    force, torque = _vector(value, 2, name).tolist()
+    return _non_negative(force, name), _non_negative(torque, name)
+
+
 def _non_negative(value: float, name: str) -> float:
     if not np.isfinite(value) or value < 0:
         raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
@@ -97,10 +118,12 @@ class AssemblyEnv(gym.Env):
     :param robot: mount name, ``None`` / ``"robotless"`` or an arm registered in :data:`rd2_envs.mounts.MOUNTS`.
     :param render_mode: ``None``, ``"rgb_array"`` (TinyRenderer, headless) or ``"human"`` (PyBullet GUI).
     :param max_episode_steps: truncation limit in control steps.
-    :param ft_noise: Gaussian F/T noise, standard deviation as a fraction of each reading's magnitude (the
-        paper evaluates 0.2).
-    :param ft_bias: per-episode constant F/T offset, standard deviation in units of the observation scale
-        (``0.1`` is 2.5 N / 0.25 Nm).
+    :param sensor_noise: additive Gaussian F/T noise per reading, standard deviation ``(force N, torque Nm)``
+        (default :data:`SENSOR_NOISE`); ``(0, 0)`` is an ideal sensor.
+    :param sensor_bias: per-episode F/T offset, standard deviation ``(force N, torque Nm)`` of each component
+        (default :data:`SENSOR_BIAS`).
+    :param ft_noise: the paper's multiplicative F/T noise on top: standard deviation as a fraction of each
+        reading's magnitude (its "0 mean and 20 % variance" condition read as a standard deviation of 0.2).
     :param friction_noise: per-episode friction coefficient ``mu * (1 + N(0, friction_noise))`` (the paper: 0.2).
     :param target_position: world position of the task frame (m).
     :param target_orientation: world orientation of the task frame, quaternion ``(x, y, z, w)``.
@@ -120,8 +143,9 @@ class AssemblyEnv(gym.Env):
         robot: str | None = None,
         render_mode: str | None = None,
         max_episode_steps: int = DEFAULT_MAX_EPISODE_STEPS,
+        sensor_noise: tuple[float, float] = SENSOR_NOISE,
+        sensor_bias: tuple[float, float] = SENSOR_BIAS,
         ft_noise: float = 0.0,
-        ft_bias: float = 0.0,
         friction_noise: float = 0.0,
         target_position: tuple[float, float, float] = (0.0, 0.0, 0.0),
         target_orientation: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0),
@@ -147,7 +171,8 @@ class AssemblyEnv(gym.Env):
             raise ValueError(f"max_episode_steps must be a positive int, got {max_episode_steps!r}")
         self.max_episode_steps = int(max_episode_steps)
         self.ft_noise = _non_negative(ft_noise, "ft_noise")
-        self.ft_bias = _non_negative(ft_bias, "ft_bias")
+        self.sensor_noise = _force_torque(sensor_noise, "sensor_noise")
+        self.sensor_bias = _force_torque(sensor_bias, "sensor_bias")
         self.friction_noise = _non_negative(friction_noise, "friction_noise")
         self.target_position = _vector(target_position, 3, "target_position")
         q = _vector(target_orientation, 4, "target_orientation")
@@ -248,18 +273,42 @@ class AssemblyEnv(gym.Env):
         rng = self.np_random
         self._place_assembly(options, rng)
         self._randomise_friction(rng)
-        self._bias = rng.normal(0.0, self.ft_bias, 6) * self._obs_scale if self.ft_bias > 0 else np.zeros(6)
+        self._bias = rng.normal(0.0, 1.0, 6) * np.repeat(self.sensor_bias, 3)
         lin, ang = self._level.sample(rng)
         if "linear_offset" in options:
             lin = _vector(options["linear_offset"], 3, "linear_offset")
         if "angular_offset" in options:
             ang = _vector(options["angular_offset"], 3, "angular_offset")
         self.mount.reset(self._world_pose(*self.task.start_pose(lin, ang)))
+        wrench, approach_steps = self._guarded_approach()
         self._steps = 0
         self._needs_reset = False
-        wrench = np.zeros(6)
         obs = self._observe(wrench, rng)
-        return obs, self._info(wrench)
+        return obs, {**self._info(wrench), "approach_steps": approach_steps}
+
+    def _guarded_approach(self) -> tuple[FloatArray, int]:
+        """Lower the piece along task -z until it touches the fixture or reaches the entry; return the wrench.
+
+        This is the scripted guarded move of a robot cell, outside the learning problem: it reads the true contact
+        force (a tared sensor) and stops at :data:`APPROACH_FORCE`, or at ``task.entry_height`` when nothing is in
+        the way (a start within the fit's clearance). The piece then starts the episode in the contact-rich phase.
+        """
+        down = self._task_R @ np.array([0.0, 0.0, -APPROACH_SPEED])
+        zero = np.zeros(3)
+        step = APPROACH_SPEED / CONTROL_HZ
+        limit = int(math.ceil((self.task.approach_height - self.task.entry_height) / step)) + 10
+        wrench = np.zeros(6)
+        for steps in range(limit + 1):
+            p, _ = self.piece_pose_task()
+            if float(p[2]) - self.task.goal_position[2] <= self.task.entry_height:
+                break
+            if math.sqrt(float(wrench[:3] @ wrench[:3])) > APPROACH_FORCE or steps == limit:
+                break
+            self.mount.command(down, zero)
+            self.mount.advance(SUBSTEPS, PHYSICS_DT, self._step_physics)
+            wrench = self.mount.wrench()
+        self.mount.command(zero, zero)
+        return wrench, steps
 
     def _place_assembly(self, options: dict[str, Any], rng: np.random.Generator) -> None:
         p = _vector(options.get("target_position", self.target_position), 3, "target_position")
@@ -304,10 +353,12 @@ class AssemblyEnv(gym.Env):
         return self._observe(wrench, self.np_random), float(reward), terminated, truncated, info
 
     def _observe(self, wrench: FloatArray, rng: np.random.Generator) -> np.ndarray:
-        measured = wrench
+        """The sensor's reading of ``wrench``: multiplicative (paper) and additive noise, the episode's bias."""
+        measured = wrench + self._bias
         if self.ft_noise > 0:
-            measured = measured + rng.normal(0.0, 1.0, 6) * self.ft_noise * np.abs(measured)
-        measured = measured + self._bias
+            measured = measured + rng.normal(0.0, 1.0, 6) * self.ft_noise * np.abs(wrench)
+        if self.sensor_noise != (0.0, 0.0):
+            measured = measured + rng.normal(0.0, 1.0, 6) * np.repeat(self.sensor_noise, 3)
         return np.clip(measured / self._obs_scale, -OBS_LIMIT, OBS_LIMIT).astype(np.float32)
 
     def _info(self, wrench: FloatArray) -> dict[str, Any]:
@@ -320,7 +371,17 @@ class AssemblyEnv(gym.Env):
             info["wrench"] = np.zeros(6)
             return info
         d, pos_mm, ang_deg = self.task.errors(p, q)
-        info.update(is_success=bool(d <= self.task.eps), distance=d, position_error_mm=pos_mm, orientation_error_deg=ang_deg)
+        info.update(
+            is_success=self.task.is_seated(p, q),
+            distance=d,
+            position_error_mm=pos_mm,
+            orientation_error_deg=ang_deg,
+            seating_depth_mm=(float(p[2]) - self.task.goal_position[2]) * 1e3,
+            lateral_error_mm=(
+                (float(p[0]) - self.task.goal_position[0]) * 1e3,
+                (float(p[1]) - self.task.goal_position[1]) * 1e3,
+            ),
+        )
         return info
 
     def _sim_error(self, p: FloatArray, q: FloatArray, wrench: FloatArray) -> str | None:

@@ -34,10 +34,10 @@ from typing import Any
 
 import numpy as np
 
-from rd2_envs.assembly_env import CONTROL_HZ, FORCE_SCALE, MAX_LINEAR_SPEED, TORQUE_SCALE
+from rd2_envs.assembly_env import CONTROL_HZ, FORCE_SCALE, MAX_ANGULAR_SPEED, MAX_LINEAR_SPEED, TORQUE_SCALE
 from rd2_envs.spatial import FloatArray
 
-APPROACH, SEARCH, INSERT = "approach", "search", "insert"
+TARE, APPROACH, SEARCH, INSERT = "tare", "approach", "search", "insert"
 #: which way the entry lies from the centre of pressure, per task (see ``ScriptedController.cop_sign``)
 COP_SIGNS = {"peg_in_hole": (-1.0, -1.0), "lap_joint": (-1.0, 1.0)}
 
@@ -65,22 +65,30 @@ class ScriptedController:
 
     sensor_to_piece: tuple[float, float, float] = (0.0, 0.0, -0.09)
     contact_force: float = 3.0
-    press_force: float = 8.0
+    press_force: float = 15.0
     insert_force: float = 25.0
     force_gain: float = 0.05
     lateral_gain: float = 0.03
-    torque_gain: float = 0.5
+    torque_gain: float = 3.0
     spiral_pitch: float = 1.5e-3
     spiral_speed: float = 0.012
     cop_sign: tuple[float, float] = (-1.0, -1.0)
     cop_min: float = 3e-3
-    cop_speed: float = 0.01
+    cop_speed: float = 0.015
     drop_depth: float = 1.5e-3
     stall_steps: int = 5
-    phase: str = field(default=APPROACH, init=False)
+    tare_steps: int = 6
+    smoothing: float = 0.3
+    tilt_limit: float = math.radians(2.0)
+    yaw_gain: float = 0.5
+    phase: str = field(default=TARE, init=False)
+    _t: int = field(default=0, init=False)
+    _offset: FloatArray = field(default_factory=lambda: np.zeros(6), init=False)
+    _filtered: FloatArray | None = field(default=None, init=False)
     _z: float = field(default=0.0, init=False)
     _z_contact: float = field(default=0.0, init=False)
     _xy: FloatArray = field(default_factory=lambda: np.zeros(2), init=False)
+    _rotation: FloatArray = field(default_factory=lambda: np.zeros(3), init=False)
     _theta: float = field(default=0.0, init=False)
     _stalled: int = field(default=0, init=False)
 
@@ -99,18 +107,27 @@ class ScriptedController:
 
     def reset(self) -> None:
         """Forget the episode (call at every ``env.reset``)."""
-        self.phase = APPROACH
+        self.phase = TARE
+        self._t = 0
+        self._offset = np.zeros(6)
+        self._filtered = None
         self._z = self._z_contact = self._theta = 0.0
         self._xy = np.zeros(2)
+        self._rotation = np.zeros(3)
         self._stalled = 0
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         """The action (6,) in [-1, 1] for one scaled observation."""
-        f = np.asarray(obs[:3], dtype=np.float64) * FORCE_SCALE
-        tau_sensor = np.asarray(obs[3:], dtype=np.float64) * TORQUE_SCALE
-        # torque about the piece centre: tau_p = tau_s - r x f, r = piece centre relative to the sensor
-        tau = tau_sensor - np.cross(np.asarray(self.sensor_to_piece), f)
+        raw = np.asarray(obs, dtype=np.float64) * np.array([FORCE_SCALE] * 3 + [TORQUE_SCALE] * 3)
         action = np.zeros(6)
+        if self.phase == TARE:
+            return self._tare(raw)
+        reading = raw - self._offset
+        # first-order low-pass: the additive sensor noise (0.5 N) is the size of a light contact force
+        self._filtered = reading if self._filtered is None else self._filtered + self.smoothing * (reading - self._filtered)
+        f = self._filtered[:3]
+        # torque about the piece centre: tau_p = tau_s - r x f, r = piece centre relative to the sensor
+        tau = self._filtered[3:] - np.cross(np.asarray(self.sensor_to_piece), f)
         if self.phase == APPROACH:
             action[2] = -1.0
             if f[2] > self.contact_force:
@@ -119,7 +136,12 @@ class ScriptedController:
             target = self.press_force if self.phase == SEARCH else self.insert_force
             action[2] = float(np.clip(-self.force_gain * (target - f[2]), -1.0, 1.0))
             action[:2] = self.lateral_gain * f[:2]
-            action[3:] = self.torque_gain * tau
+            action[3:5] = self.torque_gain * tau[:2]
+            action[5] = self.yaw_gain * tau[2]
+            # comply in tilt only within tilt_limit of the start: a piece half over the entry would tip into it
+            beyond = np.abs(self._rotation[:2]) >= self.tilt_limit
+            away = np.sign(action[3:5]) == np.sign(self._rotation[:2])
+            action[3:5][beyond & away] = 0.0
             if self.phase == SEARCH:
                 action[:2] += self._search_step(f, tau)
                 if self._z < self._z_contact - self.drop_depth:
@@ -129,6 +151,20 @@ class ScriptedController:
                 if self._stalled >= self.stall_steps:
                     self._search_from_here()
         action = np.clip(action, -1.0, 1.0)
+        self._dead_reckon(action)
+        return action.astype(np.float32)
+
+    def _tare(self, raw: FloatArray) -> np.ndarray:
+        """Lift off the contact, then average the free-space readings: the sensor's offset for this episode."""
+        self._t += 1
+        action = np.zeros(6)
+        lift_steps = self.tare_steps // 2
+        if self._t <= lift_steps:
+            action[2] = 0.5
+        else:
+            self._offset += raw / (self.tare_steps - lift_steps)
+            if self._t >= self.tare_steps:
+                self.phase = APPROACH
         self._dead_reckon(action)
         return action.astype(np.float32)
 
@@ -160,6 +196,7 @@ class ScriptedController:
         dt = 1.0 / CONTROL_HZ
         self._xy = self._xy + action[:2] * MAX_LINEAR_SPEED * dt
         self._z += float(action[2]) * MAX_LINEAR_SPEED * dt
+        self._rotation = self._rotation + action[3:] * MAX_ANGULAR_SPEED * dt
 
 
 def run_episode(env: Any, controller: ScriptedController, seed: int | None = None, options: dict | None = None) -> dict:

@@ -29,28 +29,52 @@ DISTANCE_ANGLE_DEG = 10.0
 
 @dataclass(frozen=True)
 class Level:
-    """Ranges of the uniform initial offset of the piece from the start pose, per axis of the task frame.
+    """The distribution of the piece's initial offset from the start pose, in the task frame.
 
-    :param linear: (x, y, z) in metres: x and y are drawn in ``[-x, x]``, ``[-y, y]``; z is extra height, drawn
-        in ``[0, z]``, so that no start is closer to the fixture than the task's approach height.
-    :param angular: (x, y, z) half ranges of the rotation vector components in radians.
+    Each lateral component (x, y) has a magnitude drawn uniformly in ``lateral`` and a random sign, so a level's
+    starts surround the goal on every side: no constant motion reaches more than a quadrant of them. The tilt
+    components (about x, y) are drawn in ``[-tilt, tilt]``; the yaw (about z) has a magnitude in ``yaw`` and a
+    random sign. Heights are not drawn: the env's guarded approach lowers the piece from the start pose until it
+    touches the fixture (:meth:`rd2_envs.assembly_env.AssemblyEnv.reset`).
+
+    :param lateral: ``(min, max)`` magnitude of the x and y offsets (m).
+    :param tilt: half range of the rotation-vector components about x and y (rad).
+    :param yaw: ``(min, max)`` magnitude of the rotation about z (rad).
     """
 
-    linear: tuple[float, float, float]
-    angular: tuple[float, float, float]
+    lateral: tuple[float, float]
+    tilt: float
+    yaw: tuple[float, float]
 
     @classmethod
-    def mm_deg(cls, linear_mm: tuple[float, float, float], angular_deg: tuple[float, float, float]) -> Level:
-        """A level from half ranges in millimetres and degrees (how the level tables are written)."""
-        lin = tuple(float(v) * 1e-3 for v in linear_mm)
-        ang = tuple(float(np.deg2rad(v)) for v in angular_deg)
-        return cls((lin[0], lin[1], lin[2]), (ang[0], ang[1], ang[2]))
+    def mm_deg(cls, lateral_mm: tuple[float, float], tilt_deg: float, yaw_deg: tuple[float, float]) -> Level:
+        """A level from ranges in millimetres and degrees (how the level tables are written)."""
+        lo, hi = (float(v) * 1e-3 for v in lateral_mm)
+        ylo, yhi = (math.radians(float(v)) for v in yaw_deg)
+        return cls((lo, hi), math.radians(float(tilt_deg)), (ylo, yhi))
 
     def sample(self, rng: np.random.Generator) -> tuple[FloatArray, FloatArray]:
-        """Draw ``(linear_offset, rotation_vector)`` uniformly within the ranges."""
-        lin = rng.uniform([-1.0, -1.0, 0.0], 1.0) * np.asarray(self.linear)
-        ang = rng.uniform(-1.0, 1.0, 3) * np.asarray(self.angular)
-        return lin, ang
+        """Draw ``(linear_offset, rotation_vector)``: magnitudes uniform in their ranges, signs uniform."""
+        signs = rng.choice((-1.0, 1.0), 3)
+        magnitudes = rng.uniform(self.lateral[0], self.lateral[1], 2)
+        tilt = rng.uniform(-1.0, 1.0, 2) * self.tilt
+        yaw = signs[2] * rng.uniform(self.yaw[0], self.yaw[1])
+        return np.array([signs[0] * magnitudes[0], signs[1] * magnitudes[1], 0.0]), np.array([tilt[0], tilt[1], yaw])
+
+
+@dataclass(frozen=True)
+class SeatTolerance:
+    """When a piece counts as assembled: seated on its seat, laterally within the fit, square to the fixture.
+
+    :param depth: how far (m) above its seat the piece may still be (along the insertion axis).
+    :param lateral: largest x and y error (m) of a seated piece: half the fit's clearance, plus the contact
+        penetration Bullet allows.
+    :param angle: largest orientation error (rad).
+    """
+
+    depth: float
+    lateral: float
+    angle: float
 
 
 class Task(abc.ABC):
@@ -69,9 +93,15 @@ class Task(abc.ABC):
     fixture: PartSpec
     #: piece centre at the goal, task frame (m)
     goal_position: tuple[float, float, float]
-    #: the start pose is the goal lifted by this much along task z (m): the piece just above the entry
+    #: the start pose is the goal lifted by this much along task z (m): clear of the fixture at every level's
+    #: offset, a few millimetres above the first possible contact
     approach_height: float
-    #: success when ``d <= eps`` (distance units, see the module docstring)
+    #: height (m) of the piece centre above the goal at which an aligned piece enters the fixture: the guarded
+    #: approach stops here when it meets nothing on the way (a start within the fit's clearance)
+    entry_height: float
+    #: when the piece is assembled (:meth:`is_seated`); success, the bonus and termination mean seated
+    seat: SeatTolerance
+    #: the paper's threshold: ``d <= eps`` implies seated (``eps`` distance units are ``eps`` cm and ``10 eps`` deg)
     eps: float
     #: level number -> initial offset ranges
     levels: dict[int, Level]
@@ -92,6 +122,17 @@ class Task(abc.ABC):
         """Piece-centre pose ``(p, R)`` in the task frame: the goal lifted by ``approach_height``, then offset."""
         p = np.asarray(self.goal_position, dtype=np.float64) + np.array([0.0, 0.0, self.approach_height])
         return p + np.asarray(linear_offset, dtype=np.float64), rotvec_to_matrix(angular_offset)
+
+    def is_seated(self, p_task: FloatArray, q_task: FloatArray) -> bool:
+        """Whether a piece at ``(p_task, q_task)`` (task frame) is assembled: within :attr:`seat` of its seat."""
+        x, y, z = (float(c) for c in p_task)
+        gx, gy, gz = self.goal_position
+        return (
+            z - gz <= self.seat.depth
+            and abs(x - gx) <= self.seat.lateral
+            and abs(y - gy) <= self.seat.lateral
+            and quat_angle(q_task) <= self.seat.angle
+        )
 
     def errors(self, p_task: FloatArray, q_task: FloatArray) -> tuple[float, float, float]:
         """``(d, position error in mm, orientation error in deg)`` of a piece pose given in the task frame."""

@@ -15,7 +15,9 @@ level-5 tilt lowers the member's edges by up to 4.3 mm; ``tests/test_envs.py`` c
 
 from __future__ import annotations
 
-from rd2_envs.tasks.base import Level, Task
+import math
+
+from rd2_envs.tasks.base import Level, SeatTolerance, Task
 from rd2_envs.tool import Box, GripperSpec, PartSpec
 
 WIDTH = 0.06
@@ -89,16 +91,22 @@ class LapJoint(Task):
     piece = _notched(1, notch_on_top=False, rgba=(0.85, 0.7, 0.5, 1.0), mass=0.42)
     fixture = _fixed_member()
     goal_position = (0.0, 0.0, THICKNESS / 2)
-    approach_height = THICKNESS + 0.006
-    #: seated anywhere within the 2 mm clearance (lateral error up to 1.4 mm, a degree of yaw) is d <= 0.25; a
-    #: centred member still 2.5 mm above its seat also passes (87 % inserted)
-    eps = 0.3
+    #: the legs start 3 mm above the fixed member's top, where the first contact of a start off in y happens
+    approach_height = THICKNESS + 0.003
+    #: legs 1 mm above the fixed member's top
+    entry_height = THICKNESS + 0.001
+    #: seated: within 0.5 mm of the seat, laterally within the 1 mm half clearance (+0.2 mm contact
+    #: penetration), square within 1 degree
+    seat = SeatTolerance(depth=5e-4, lateral=1.2e-3, angle=math.radians(1.0))
+    eps = 0.05
     friction = FRICTION
-    #: L1: within the clearance (straight down works); L2+: the member lands on the edges and must search
+    #: L1: within the clearance (straight down assembles it: the open-loop level); L2+: both x and y off by more
+    #: than the clearance, on random sides, so the member lands on the fixed member's edge and must search; from
+    #: L3 on the yaw is beyond what the 2 mm clearance admits over the 60 mm crossing (about 1.9 deg)
     levels = {
-        1: Level.mm_deg((0.6, 0.6, 2), (0.5, 0.5, 0.5)),
-        2: Level.mm_deg((3, 3, 3), (1.0, 1.0, 2.0)),
-        3: Level.mm_deg((5, 5, 4), (2.0, 2.0, 3.0)),
-        4: Level.mm_deg((8, 8, 5), (3.0, 3.0, 5.0)),
-        5: Level.mm_deg((12, 12, 6), (4.0, 4.0, 8.0)),
+        1: Level.mm_deg((0.0, 0.6), 0.5, (0.0, 0.5)),
+        2: Level.mm_deg((2.0, 4.0), 0.5, (0.0, 1.0)),
+        3: Level.mm_deg((3.0, 6.0), 1.0, (2.0, 3.0)),
+        4: Level.mm_deg((4.0, 8.0), 1.0, (2.5, 5.0)),
+        5: Level.mm_deg((6.0, 12.0), 1.5, (3.0, 8.0)),
     }

@@ -17,7 +17,9 @@ Contact engineering that makes a 0 mm fit insert in PyBullet 3.2.7 without jammi
 
 from __future__ import annotations
 
-from rd2_envs.tasks.base import Level, Task
+import math
+
+from rd2_envs.tasks.base import Level, SeatTolerance, Task
 from rd2_envs.tool import Box, GripperSpec, PartSpec, square_loft
 
 PEG_HALF = 0.01
@@ -70,16 +72,20 @@ class PegInHole(Task):
     piece = _peg()
     fixture = _hole()
     goal_position = (0.0, 0.0, PEG_HALF_LENGTH)
-    approach_height = HOLE_DEPTH + 0.002
-    #: 1 mm-equivalent: at 0 mm clearance an inserted peg has no lateral error, so this means "on the floor"
-    eps = 0.1
+    #: the tip starts 3 mm above the hole's top surface
+    approach_height = HOLE_DEPTH + 0.003
+    #: tip 1 mm above the surface
+    entry_height = HOLE_DEPTH + 0.001
+    #: inserted to within 0.5 mm of the hole's floor; at 0 mm clearance an inserted peg is centred and square
+    seat = SeatTolerance(depth=5e-4, lateral=5e-4, angle=math.radians(1.0))
+    eps = 0.05
     friction = FRICTION
-    #: L1: within the taper (pure downward motion inserts); L2+: the tip can land on the surface and must search.
-    #: The taper's reach is about 3 mm: the 2 mm chamfer plus the hull margin's rounding of the tip's edge.
+    #: L1: within the taper (pure downward motion inserts: the open-loop level); L2+: x and y both off by more
+    #: than the taper reaches (about 3 mm: the 2 mm chamfer plus the hull margin's rounding), on random sides
     levels = {
-        1: Level.mm_deg((1.5, 1.5, 1), (0.3, 0.3, 1.0)),
-        2: Level.mm_deg((4, 4, 2), (0.5, 0.5, 2.0)),
-        3: Level.mm_deg((6, 6, 3), (1.0, 1.0, 3.0)),
-        4: Level.mm_deg((9, 9, 4), (1.5, 1.5, 4.0)),
-        5: Level.mm_deg((12, 12, 5), (2.0, 2.0, 5.0)),
+        1: Level.mm_deg((0.0, 1.5), 0.3, (0.0, 1.0)),
+        2: Level.mm_deg((3.0, 5.0), 0.5, (0.0, 2.0)),
+        3: Level.mm_deg((4.0, 7.0), 1.0, (1.0, 3.0)),
+        4: Level.mm_deg((5.0, 8.0), 1.5, (2.0, 4.0)),
+        5: Level.mm_deg((6.0, 10.0), 2.0, (3.0, 5.0)),
     }

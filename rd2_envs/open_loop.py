@@ -1,0 +1,237 @@
+"""Open-loop baselines: policies that never read the F/T sensor, and the searches that find the best of them.
+
+A level is force-guided only if no open-loop policy solves it. Two families are searched, both on fixed episode
+seeds (every candidate sees the same starts, so candidates are compared on equal draws):
+
+- **constant actions**: one twist held for the whole episode (:func:`search_constant`: random candidates over the
+  action box plus the obvious structured ones, the best few re-evaluated on more episodes);
+- **piecewise-constant sequences**: ``segments`` twists, each held for an equal share of the horizon
+  (:func:`search_sequence`: the cross-entropy method, started from the best constant action).
+
+:class:`OpenLoopPolicy` plays either behind SB3's ``predict`` interface, indexed by the step in the episode.
+``rd2_envs/open_loop_baselines.json`` holds the best found per environment id (written by
+``benchmarks/open_loop_search.py``); :func:`best_open_loop` reads it.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+#: the shipped search results, one entry per environment id
+BASELINES_PATH = Path(__file__).with_name("open_loop_baselines.json")
+
+
+@dataclass(frozen=True)
+class OpenLoopPlan:
+    """A piecewise-constant action sequence: ``actions[k]`` is held for steps ``k * segment_steps`` onwards.
+
+    :param actions: ``(segments, 6)`` twists in the action box; one row is a constant action.
+    :param segment_steps: control steps per segment; the last segment is held to the end of the episode.
+    """
+
+    actions: np.ndarray
+    segment_steps: int
+
+    def action(self, step: int) -> np.ndarray:
+        """The action at ``step`` (0-based) of the episode."""
+        index = min(step // self.segment_steps, len(self.actions) - 1)
+        return self.actions[index]
+
+    def to_json(self) -> dict[str, Any]:
+        return {"actions": np.round(self.actions, 4).tolist(), "segment_steps": self.segment_steps}
+
+    @classmethod
+    def from_json(cls, data: dict[str, Any]) -> OpenLoopPlan:
+        actions = np.clip(np.asarray(data["actions"], dtype=np.float32).reshape(-1, 6), -1.0, 1.0)
+        return cls(actions, int(data["segment_steps"]))
+
+
+class OpenLoopPolicy:
+    """An :class:`OpenLoopPlan` behind SB3's recurrent ``predict``: the observation is ignored, the step counts.
+
+    :param plan: the sequence to play.
+    """
+
+    def __init__(self, plan: OpenLoopPlan) -> None:
+        self.plan = plan
+        self._steps = np.zeros(0, dtype=np.int64)
+
+    def predict(
+        self, observation: np.ndarray, state: Any = None, episode_start: np.ndarray | None = None, deterministic: bool = True
+    ) -> tuple[np.ndarray, Any]:
+        """Actions for a batch ``(n, 6)`` (or one ``(6,)``); each env's step counter restarts at ``episode_start``."""
+        obs = np.asarray(observation)
+        n = 1 if obs.ndim == 1 else len(obs)
+        if len(self._steps) != n:
+            self._steps = np.zeros(n, dtype=np.int64)
+        if episode_start is not None:
+            self._steps[np.asarray(episode_start, dtype=bool).reshape(-1)] = 0
+        actions = np.stack([self.plan.action(int(t)) for t in self._steps]).astype(np.float32)
+        self._steps += 1
+        return (actions[0] if obs.ndim == 1 else actions), state
+
+
+def best_open_loop(env_id: str, path: str | Path = BASELINES_PATH) -> OpenLoopPlan:
+    """The best open-loop plan found for ``env_id`` by ``benchmarks/open_loop_search.py``.
+
+    :raises ValueError: when the file has no entry for ``env_id`` (the message lists those it has).
+    """
+    entries = json.loads(Path(path).read_text()) if Path(path).exists() else {}
+    key = env_id.split(":")[-1]
+    if key not in entries:
+        raise ValueError(f"no open-loop baseline for env id {env_id!r}; searched ids: {sorted(entries)}")
+    return OpenLoopPlan.from_json(entries[key]["best"])
+
+
+def rollout(env: Any, plan: OpenLoopPlan, seed: int) -> tuple[bool, float]:
+    """One seeded episode of ``plan`` in ``env``: ``(success, return)``."""
+    env.reset(seed=seed)
+    total, step = 0.0, 0
+    while True:
+        _, reward, terminated, truncated, info = env.step(plan.action(step))
+        total += float(reward)
+        step += 1
+        if terminated or truncated:
+            return bool(info.get("is_success", False)), total
+
+
+#: scores plans on episode seeds: ``(len(plans), 2)``, success rate and mean return of each
+Evaluator = Callable[[Sequence[OpenLoopPlan], Sequence[int]], np.ndarray]
+
+
+def _rank(scores: np.ndarray) -> np.ndarray:
+    """Indices best first: success rate, then mean return."""
+    return np.lexsort((-scores[:, 1], -scores[:, 0]))
+
+
+def structured_constants() -> list[np.ndarray]:
+    """The constant actions a person would try first: straight down, and down with each diagonal push."""
+    candidates = [np.array([0.0, 0.0, -1.0, 0.0, 0.0, 0.0])]
+    for sx in (-1.0, 1.0):
+        for sy in (-1.0, 1.0):
+            for push in (0.2, 0.5):
+                for down in (-0.2, -1.0):
+                    candidates.append(np.array([sx * push, sy * push, down, 0.0, 0.0, 0.0]))
+    return candidates
+
+
+def search_constant(
+    evaluate: Evaluator,
+    horizon: int,
+    candidates: int = 32,
+    episodes: int = 10,
+    finalists: int = 5,
+    final_episodes: int = 30,
+    seed: int = 0,
+) -> tuple[OpenLoopPlan, np.ndarray]:
+    """The best constant action: ``candidates`` random ones plus :func:`structured_constants`, the best
+    ``finalists`` re-scored on ``final_episodes`` episodes. Returns the plan and its final score.
+
+    :param evaluate: scores plans on episode seeds (:func:`make_evaluator`).
+    :param horizon: the env's episode length (one segment spans it).
+    """
+    rng = np.random.default_rng(seed)
+    actions = [*structured_constants(), *rng.uniform(-1.0, 1.0, (candidates, 6))]
+    plans = [OpenLoopPlan(np.asarray(a, dtype=np.float32)[None], horizon) for a in actions]
+    first = evaluate(plans, range(episodes))
+    best = [plans[i] for i in _rank(first)[:finalists]]
+    final = evaluate(best, range(1000, 1000 + final_episodes))
+    winner = int(_rank(final)[0])
+    return best[winner], final[winner]
+
+
+def search_sequence(
+    evaluate: Evaluator,
+    horizon: int,
+    start: OpenLoopPlan,
+    segments: int = 8,
+    population: int = 16,
+    elites: int = 4,
+    iterations: int = 4,
+    episodes: int = 8,
+    final_episodes: int = 30,
+    seed: int = 0,
+) -> tuple[OpenLoopPlan, np.ndarray]:
+    """The cross-entropy method over ``segments`` piecewise-constant twists, started around ``start``.
+
+    Each iteration samples ``population`` sequences from a diagonal Gaussian (clipped to the action box), scores
+    them on the same ``episodes`` seeds, and refits the Gaussian to the ``elites`` best. The best sequence seen is
+    re-scored on ``final_episodes`` fresh episodes. Returns the plan and its final score.
+    """
+    rng = np.random.default_rng(seed)
+    segment_steps = max(1, math.ceil(horizon / segments))
+    mean = np.repeat(start.actions[:1], segments, axis=0).astype(np.float64)
+    std = np.full_like(mean, 0.6)
+    best_plan, best_score = OpenLoopPlan(mean.astype(np.float32), segment_steps), np.array([-1.0, -math.inf])
+    for iteration in range(iterations):
+        samples = np.clip(rng.normal(mean, std, (population, *mean.shape)), -1.0, 1.0)
+        samples[0] = mean  # the current mean is always a candidate
+        plans = [OpenLoopPlan(s.astype(np.float32), segment_steps) for s in samples]
+        scores = evaluate(plans, range(100 * (iteration + 1), 100 * (iteration + 1) + episodes))
+        order = _rank(scores)
+        if tuple(scores[order[0]]) > tuple(best_score):
+            best_plan, best_score = plans[order[0]], scores[order[0]]
+        elite = samples[order[:elites]]
+        mean, std = elite.mean(axis=0), np.maximum(elite.std(axis=0), 0.05)
+    final = evaluate([best_plan], range(2000, 2000 + final_episodes))
+    return best_plan, final[0]
+
+
+def _evaluate_chunk(args: tuple[str, dict[str, Any], list[dict[str, Any]], list[int]]) -> list[tuple[float, float]]:
+    import gymnasium as gym
+
+    import rd2_envs  # noqa: F401  (registers the ids)
+
+    env_id, env_kwargs, plans, seeds = args
+    env = gym.make(env_id, **env_kwargs)
+    try:
+        results = []
+        for data in plans:
+            plan = OpenLoopPlan.from_json(data)
+            outcomes = [rollout(env, plan, s) for s in seeds]
+            results.append((float(np.mean([o[0] for o in outcomes])), float(np.mean([o[1] for o in outcomes]))))
+        return results
+    finally:
+        env.close()
+
+
+def make_evaluator(env_id: str, env_kwargs: dict[str, Any] | None = None, jobs: int = 1) -> Evaluator:
+    """An :data:`Evaluator` that rolls plans out in ``env_id``, split over ``jobs`` processes."""
+    kwargs = dict(env_kwargs or {})
+
+    def evaluate(plans: Sequence[OpenLoopPlan], seeds: Sequence[int]) -> np.ndarray:
+        data = [p.to_json() for p in plans]
+        seeds = list(seeds)
+        if jobs == 1:
+            return np.array(_evaluate_chunk((env_id, kwargs, data, seeds)))
+        import multiprocessing
+
+        chunks = [(env_id, kwargs, data[i::jobs], seeds) for i in range(jobs)]
+        with multiprocessing.get_context("spawn").Pool(jobs) as pool:
+            parts = pool.map(_evaluate_chunk, chunks)
+        out = np.zeros((len(plans), 2))
+        for i, part in enumerate(parts):
+            out[i::jobs] = np.array(part).reshape(-1, 2)
+        return out
+
+    return evaluate
+
+
+__all__ = [
+    "BASELINES_PATH",
+    "OpenLoopPlan",
+    "OpenLoopPolicy",
+    "best_open_loop",
+    "make_evaluator",
+    "rollout",
+    "search_constant",
+    "search_sequence",
+    "structured_constants",
+]
