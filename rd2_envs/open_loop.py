@@ -125,16 +125,16 @@ def structured_constants() -> list[np.ndarray]:
 def search_constant(
     evaluate: Evaluator,
     horizon: int,
-    candidates: int = 32,
-    episodes: int = 10,
-    finalists: int = 5,
-    final_episodes: int = 30,
+    candidates: int = 16,
+    episodes: int = 6,
+    finalists: int = 4,
+    final_episodes: int = 20,
     seed: int = 0,
 ) -> tuple[OpenLoopPlan, np.ndarray]:
     """The best constant action: ``candidates`` random ones plus :func:`structured_constants`, the best
     ``finalists`` re-scored on ``final_episodes`` episodes. Returns the plan and its final score.
 
-    :param evaluate: scores plans on episode seeds (:func:`make_evaluator`).
+    :param evaluate: scores plans on episode seeds (:class:`PlanEvaluator`).
     :param horizon: the env's episode length (one segment spans it).
     """
     rng = np.random.default_rng(seed)
@@ -152,11 +152,11 @@ def search_sequence(
     horizon: int,
     start: OpenLoopPlan,
     segments: int = 8,
-    population: int = 16,
-    elites: int = 4,
-    iterations: int = 4,
-    episodes: int = 8,
-    final_episodes: int = 30,
+    population: int = 12,
+    elites: int = 3,
+    iterations: int = 3,
+    episodes: int = 6,
+    final_episodes: int = 20,
     seed: int = 0,
 ) -> tuple[OpenLoopPlan, np.ndarray]:
     """The cross-entropy method over ``segments`` piecewise-constant twists, started around ``start``.
@@ -184,44 +184,74 @@ def search_sequence(
     return best_plan, final[0]
 
 
+#: a worker's envs, kept between chunks: building one costs more than a rollout
+_ENVS: dict[str, Any] = {}
+
+
 def _evaluate_chunk(args: tuple[str, dict[str, Any], list[dict[str, Any]], list[int]]) -> list[tuple[float, float]]:
+    """``(success rate, mean return)`` of each plan over the seeds, in this process's env for the id and kwargs."""
     import gymnasium as gym
 
     import rd2_envs  # noqa: F401  (registers the ids)
 
     env_id, env_kwargs, plans, seeds = args
-    env = gym.make(env_id, **env_kwargs)
-    try:
-        results = []
-        for data in plans:
-            plan = OpenLoopPlan.from_json(data)
-            outcomes = [rollout(env, plan, s) for s in seeds]
-            results.append((float(np.mean([o[0] for o in outcomes])), float(np.mean([o[1] for o in outcomes]))))
-        return results
-    finally:
-        env.close()
+    key = json.dumps([env_id, env_kwargs], sort_keys=True)
+    if key not in _ENVS:
+        _ENVS[key] = gym.make(env_id, **env_kwargs)
+    env = _ENVS[key]
+    results = []
+    for data in plans:
+        plan = OpenLoopPlan.from_json(data)
+        outcomes = [rollout(env, plan, s) for s in seeds]
+        results.append((float(np.mean([o[0] for o in outcomes])), float(np.mean([o[1] for o in outcomes]))))
+    return results
 
 
-def make_evaluator(env_id: str, env_kwargs: dict[str, Any] | None = None, jobs: int = 1) -> Evaluator:
-    """An :data:`Evaluator` that rolls plans out in ``env_id``, split over ``jobs`` processes."""
-    kwargs = dict(env_kwargs or {})
+class PlanEvaluator:
+    """An :data:`Evaluator` that rolls plans out in ``env_id``, split over ``jobs`` worker processes that live
+    as long as it does (use it as a context manager, or call :meth:`close`).
 
-    def evaluate(plans: Sequence[OpenLoopPlan], seeds: Sequence[int]) -> np.ndarray:
-        data = [p.to_json() for p in plans]
-        seeds = list(seeds)
-        if jobs == 1:
-            return np.array(_evaluate_chunk((env_id, kwargs, data, seeds)))
-        import multiprocessing
+    :param env_id: a registered environment id.
+    :param env_kwargs: keyword arguments of ``gym.make``.
+    :param jobs: worker processes (1: roll out in this process).
+    """
 
-        chunks = [(env_id, kwargs, data[i::jobs], seeds) for i in range(jobs)]
-        with multiprocessing.get_context("spawn").Pool(jobs) as pool:
-            parts = pool.map(_evaluate_chunk, chunks)
+    def __init__(self, env_id: str, env_kwargs: dict[str, Any] | None = None, jobs: int = 1) -> None:
+        if jobs < 1:
+            raise ValueError(f"jobs must be >= 1, got {jobs}")
+        self.env_id, self.env_kwargs, self.jobs = env_id, dict(env_kwargs or {}), jobs
+        self._pool: Any = None
+        if jobs > 1:
+            import multiprocessing
+
+            self._pool = multiprocessing.get_context("spawn").Pool(jobs)
+
+    def __call__(self, plans: Sequence[OpenLoopPlan], seeds: Sequence[int]) -> np.ndarray:
+        data, seeds = [p.to_json() for p in plans], list(seeds)
+        if self._pool is None:
+            return np.array(_evaluate_chunk((self.env_id, self.env_kwargs, data, seeds))).reshape(-1, 2)
+        # one chunk per (plan, half of the seeds): both workers stay busy even for a single plan
+        halves = [seeds[i :: self.jobs] for i in range(self.jobs)]
+        chunks = [(self.env_id, self.env_kwargs, [d], h) for d in data for h in halves if h]
+        parts = self._pool.map(_evaluate_chunk, chunks)
+        weights = [len(h) for h in halves if h]
         out = np.zeros((len(plans), 2))
-        for i, part in enumerate(parts):
-            out[i::jobs] = np.array(part).reshape(-1, 2)
+        for i in range(len(plans)):
+            rows = np.array([parts[i * len(weights) + k][0] for k in range(len(weights))])
+            out[i] = np.average(rows, axis=0, weights=weights)
         return out
 
-    return evaluate
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.close()
+            self._pool.join()
+            self._pool = None
+
+    def __enter__(self) -> PlanEvaluator:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
 
 
 __all__ = [
@@ -229,7 +259,7 @@ __all__ = [
     "OpenLoopPlan",
     "OpenLoopPolicy",
     "best_open_loop",
-    "make_evaluator",
+    "PlanEvaluator",
     "rollout",
     "search_constant",
     "search_sequence",

@@ -7,21 +7,29 @@ tables have robots as rows and conditions as columns, like the paper's.
 
 Conditions (:data:`CONDITIONS`) map onto the environment's randomisation keyword arguments and reset options:
 
-- ``nominal``: the level's own randomised start (the training distribution), no noise.
+- ``nominal``: the level's own randomised start (the training distribution), the default wrist sensor (additive
+  noise and a per-episode bias, :data:`rd2_envs.assembly_env.SENSOR_NOISE` / ``SENSOR_BIAS``).
+- ``ideal-sensor``: the level's start with a noise-free, unbiased F/T reading.
 - ``offset-3mm`` / ``offset-5mm``: the start offset is fixed in size: 3 (5) mm along each of x, y and z of the
   task frame (z up, away from the fixture; x and y signs drawn per episode), the paper's "3 mm offset along XYZ".
 - ``rot-5deg`` / ``rot-10deg``: a 5 (10) degree rotation about the task z axis (sign drawn per episode), no linear
   offset, the paper's "5 deg offset around Z".
-- ``ft-noise-20`` / ``ft-noise-40``: Gaussian F/T noise of 20 % (40 %) of the signal (the paper's 20 %).
+- ``ft-noise-20`` / ``ft-noise-40``: Gaussian F/T noise of 20 % (40 %) of the signal on top of the default sensor:
+  the paper's "0 mean and 20 % variance" read as a standard deviation of 0.2 of each reading.
+- ``ft-noise-20-variance``: the literal reading of the paper's condition, a variance of 0.2 (a standard deviation
+  of ``sqrt(0.2)``, about 0.45, of each reading).
 - ``friction-noise-20``: friction coefficients perturbed by Gaussian noise of 20 % per episode (the paper's).
-- ``ft-bias``: a constant F/T bias per episode, standard deviation 0.1 of the observation scale (2.5 N, 0.25 Nm):
-  a sensor that was tared badly.
+- ``ft-bias``: twice the default per-episode F/T bias (standard deviation 4 N, 0.4 Nm): a sensor that was tared
+  badly.
 - ``moved-assembly``: the whole assembly placed at another pose than in training (the paper's figure 7), up to
   10 cm along each axis and up to 15 degrees about each axis; actions are in the task frame, so a policy should
   not notice, and the arms must reach the moved start by IK.
 
 Episodes are seeded: every cell uses the episode seeds ``seed, seed + 1, ...`` (the same starts on every
-robot), so robots are compared on the same draws.
+robot), so robots are compared on the same draws. A learned policy is reported beside two baselines evaluated on
+the same episodes (:data:`BASELINES`): the best open-loop policy found for the level (``open-loop``, which never
+reads the sensor: :mod:`rd2_envs.open_loop`) and the scripted force-guided controller (``scripted``). A result
+means something only where it beats ``open-loop``.
 """
 
 from __future__ import annotations
@@ -48,7 +56,12 @@ ROBOTS = ("robotless", "panda", "ur10", "kr60")
 TASK_IDS = {"lap-joint": "rd2_envs/LapJoint-v0", "peg-in-hole": "rd2_envs/PegInHole-v0"}
 #: the scripted force-guided controller of :mod:`rd2_envs.scripted` as a MODEL
 SCRIPTED = "scripted"
+#: the best open-loop plan of the level (:func:`rd2_envs.open_loop.best_open_loop`) as a MODEL
+OPEN_LOOP = "open-loop"
+#: the baselines every learned policy is reported beside, on the same episodes
+BASELINES = (OPEN_LOOP, SCRIPTED)
 CSV_COLUMNS = (
+    "policy",
     "task",
     "level",
     "robot",
@@ -102,14 +115,16 @@ CONDITIONS: dict[str, Condition] = {
     c.name: c
     for c in (
         Condition("nominal", "nominal"),
+        Condition("ideal-sensor", "ideal F/T sensor", {"sensor_noise": (0.0, 0.0), "sensor_bias": (0.0, 0.0)}),
         Condition("offset-3mm", "3 mm offset along XYZ", offset_mm=3.0),
         Condition("offset-5mm", "5 mm offset along XYZ", offset_mm=5.0),
         Condition("rot-5deg", "5 deg around Z", rotation_deg=5.0),
         Condition("rot-10deg", "10 deg around Z", rotation_deg=10.0),
         Condition("ft-noise-20", "20 % F/T noise", {"ft_noise": 0.2}),
         Condition("ft-noise-40", "40 % F/T noise", {"ft_noise": 0.4}),
+        Condition("ft-noise-20-variance", "F/T noise, variance 0.2", {"ft_noise": math.sqrt(0.2)}),
         Condition("friction-noise-20", "20 % friction noise", {"friction_noise": 0.2}),
-        Condition("ft-bias", "F/T bias", {"ft_bias": 0.1}),
+        Condition("ft-bias", "2x F/T bias", {"sensor_bias": (4.0, 0.4)}),
         Condition(
             "moved-assembly",
             "assembly moved (fig. 7)",
@@ -126,8 +141,9 @@ PAPER_TABLES = {
 
 @dataclasses.dataclass
 class Cell:
-    """The result of one (robot, condition): success count and its Wilson 95 % interval."""
+    """The result of one (policy, robot, condition): success count and its Wilson 95 % interval."""
 
+    policy: str
     task: str
     level: int
     robot: str
@@ -238,18 +254,31 @@ def _single_env(env: Any) -> Any:
     return env
 
 
+def level_env_id(env: Any) -> str:
+    """The registered id of the env's task and level, e.g. ``"rd2_envs/PegInHole-L2-v0"``."""
+    from rd2_envs import TASKS
+
+    unwrapped = env.unwrapped
+    names = {task: name for name, task in TASKS.items()}
+    return f"rd2_envs/{names[unwrapped.task.name]}-L{unwrapped.level}-v0"
+
+
 def load_policy(model: str, env: Any, algo: str | None = None) -> Any:
     """A policy with SB3's recurrent ``predict(obs, state, episode_start, deterministic)``.
 
-    :param model: ``"scripted"`` (the env's scripted controller, see :class:`ScriptedPolicy`) or the path of a
-        saved model zip.
+    :param model: ``"scripted"`` (the env's scripted controller, see :class:`ScriptedPolicy`), ``"open-loop"``
+        (the best open-loop plan of the env's level) or the path of a saved model zip.
     :param env: an environment (or DummyVecEnv) of the evaluation: the scripted controller reads its tool.
     :param algo: the registered algorithm that saved the zip; ``None`` detects it.
     """
     if model == SCRIPTED:
         return ScriptedPolicy(_single_env(env))
+    if model == OPEN_LOOP:
+        from rd2_envs.open_loop import OpenLoopPolicy, best_open_loop
+
+        return OpenLoopPolicy(best_open_loop(level_env_id(_single_env(env))))
     if not os.path.isfile(model):
-        raise ValueError(f"MODEL must be {SCRIPTED!r} or the path of a saved model zip, got {model!r}")
+        raise ValueError(f"MODEL must be {SCRIPTED!r}, {OPEN_LOOP!r} or the path of a saved model zip, got {model!r}")
     from sb3_rd2.algorithms import get_algorithm
 
     return get_algorithm(algo or detect_algorithm(model)).load(model, device="cpu")
@@ -320,6 +349,7 @@ def evaluate_cell(job: CellJob) -> Cell:
     finally:
         env.close()
     return Cell(
+        policy=policy_name(job.model),
         task=job.task,
         level=job.level,
         robot=job.robot,
@@ -328,6 +358,11 @@ def evaluate_cell(job: CellJob) -> Cell:
         seconds=time.perf_counter() - started,
         **counts,
     )
+
+
+def policy_name(model: str) -> str:
+    """How tables name a MODEL: a baseline's name, or the zip's file name without ``.zip``."""
+    return model if model in BASELINES else Path(model).stem
 
 
 def evaluate_transfer(
@@ -341,10 +376,11 @@ def evaluate_transfer(
     algo: str | None = None,
     jobs: int = 1,
     on_cell: Callable[[Cell], None] | None = None,
+    baselines: bool = True,
 ) -> list[Cell]:
-    """Evaluate ``model`` on every (robot, condition).
+    """Evaluate ``model`` on every (robot, condition), and the :data:`BASELINES` on the same episodes.
 
-    :param model: ``"scripted"`` or the path of a saved model zip.
+    :param model: ``"scripted"``, ``"open-loop"`` or the path of a saved model zip.
     :param task: ``"lap-joint"`` or ``"peg-in-hole"``.
     :param robots: mounts, from :data:`ROBOTS`.
     :param conditions: names from :data:`CONDITIONS`.
@@ -354,16 +390,23 @@ def evaluate_transfer(
     :param algo: the algorithm that saved the zip (``None``: detected).
     :param jobs: worker processes (cells run in parallel; 1 runs them here).
     :param on_cell: called with each finished cell (progress output).
-    :return: the cells, robots-major in the order given.
+    :param baselines: also evaluate the :data:`BASELINES` (those that are not ``model``) on the same cells.
+    :return: the cells, robots-major in the order given, ``model`` first in each (robot, condition).
     """
     check_names(task, robots, conditions)
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
     if jobs < 1:
         raise ValueError(f"jobs must be >= 1, got {jobs}")
-    if model != SCRIPTED:
+    if model not in BASELINES:
         algo = algo or detect_algorithm(model)  # a bad MODEL fails here, before any rollout
-    cell_jobs = [CellJob(model, algo, task, level, r, c, episodes, seed) for r in robots for c in conditions]
+    models = [model, *(b for b in BASELINES if baselines and b != model)]
+    cell_jobs = [
+        CellJob(m, algo if m == model else None, task, level, r, c, episodes, seed)
+        for r in robots
+        for c in conditions
+        for m in models
+    ]
     cells: list[Cell] = []
     if jobs == 1:
         for job in cell_jobs:
@@ -394,18 +437,22 @@ def format_cell(cell: Cell) -> str:
 
 
 def markdown_table(cells: Iterable[Cell], title: str | None = None) -> str:
-    """Robots as rows, conditions as columns (the paper's layout); success % with its Wilson 95 % interval."""
+    """Robots as rows, conditions as columns (the paper's layout), one column per policy within each condition;
+    success % with its Wilson 95 % interval."""
     cells = list(cells)
     robots = list(dict.fromkeys(c.robot for c in cells))
     conditions = list(dict.fromkeys(c.condition for c in cells))
-    by_key = {(c.robot, c.condition): c for c in cells}
+    policies = list(dict.fromkeys(c.policy for c in cells))
+    columns = [(c, p) for c in conditions for p in policies]
+    by_key = {(c.robot, c.condition, c.policy): c for c in cells}
     lines = []
     if title:
         lines += [f"**{title}**", ""]
-    lines.append("| Robots | " + " | ".join(CONDITIONS[c].title for c in conditions) + " |")
-    lines.append("|---|" + "---|" * len(conditions))
+    headers = [CONDITIONS[c].title + (f": {p}" if len(policies) > 1 else "") for c, p in columns]
+    lines.append("| Robots | " + " | ".join(headers) + " |")
+    lines.append("|---|" + "---|" * len(columns))
     for robot in robots:
-        entries = [format_cell(by_key[robot, c]) if (robot, c) in by_key else "" for c in conditions]
+        entries = [format_cell(by_key[robot, c, p]) if (robot, c, p) in by_key else "" for c, p in columns]
         lines.append(f"| {ROBOT_TITLES.get(robot, robot)} | " + " | ".join(entries) + " |")
     if cells:
         first = cells[0]

@@ -68,43 +68,48 @@ def test_same_seed_and_actions_give_the_same_observations(task):
             e.close()
 
 
-def test_offsets_are_drawn_within_the_level_ranges():
-    env = AssemblyEnv(task="peg_in_hole", level=2)
+def test_offsets_are_drawn_within_the_level_ranges_on_every_side():
+    env = AssemblyEnv(task="peg_in_hole", level=2, sensor_noise=(0.0, 0.0), sensor_bias=(0.0, 0.0))
     try:
         level = env.task.levels[2]
-        start = np.asarray(env.task.goal_position) + np.array([0.0, 0.0, env.task.approach_height])
-        offsets = []
-        for seed in range(30):
+        offsets, yaws = [], []
+        for seed in range(40):
             env.reset(seed=seed)
-            offsets.append(env.piece_pose_task()[0] - start)
-        offsets = np.array(offsets)
-        assert (np.abs(offsets) <= np.asarray(level.linear) + 1e-9).all()
-        assert (offsets[:, 2] >= 0).all(), "z is extra height: never closer than the approach height"
-        # a fixed offset could be solved open loop: the draws must spread over the range
-        assert (offsets.std(axis=0) > 0.2 * np.asarray(level.linear)).all()
+            p, q = env.piece_pose_task()
+            offsets.append(p[:2] - np.asarray(env.task.goal_position[:2]))
+            yaws.append(2 * np.arctan2(q[2], q[3]))
+        offsets, yaws = np.array(offsets), np.array(yaws)
+        lo, hi = level.lateral
+        # the approach may slide the piece a little on first contact
+        assert (np.abs(offsets) >= lo - 2e-4).all() and (np.abs(offsets) <= hi + 2e-4).all()
+        # no constant direction reaches more than a quadrant of the starts
+        assert (offsets > 0).any(axis=0).all() and (offsets < 0).any(axis=0).all()
+        assert (np.abs(yaws) <= level.yaw[1] + np.radians(0.5)).all() and (yaws > 0).any() and (yaws < 0).any()
     finally:
         env.close()
 
 
 @pytest.mark.parametrize("task", ["lap_joint", "peg_in_hole"])
-def test_no_start_pose_of_any_level_touches_the_fixture(task):
-    env = AssemblyEnv(task=task)
-    try:
-        for level in range(1, 6):
-            ranges = env.task.levels[level]
-            corners = [
-                (np.array(ranges.linear) * [sx, sy, 0.0], np.array(ranges.angular) * [ax, ay, az])
-                for sx in (-1, 1)
-                for sy in (-1, 1)
-                for ax in (-1, 1)
-                for ay in (-1, 1)
-                for az in (-1, 1)
-            ]
-            for lin, ang in corners:
-                env.reset(seed=0, options={"linear_offset": lin, "angular_offset": ang})
-                assert not env.client.getClosestPoints(env.tool.body, env.fixture, 0.0005), (level, lin, ang)
-    finally:
-        env.close()
+def test_episodes_start_in_contact_from_level_2_and_at_the_entry_at_level_1(task):
+    """The guarded approach ends in light contact (or, within the fit's clearance, at the entry height)."""
+    from rd2_envs.assembly_env import APPROACH_FORCE
+
+    for level in (1, 2, 5):
+        env = AssemblyEnv(task=task, level=level)
+        try:
+            for seed in range(4):
+                _, info = env.reset(seed=seed)
+                height = info["seating_depth_mm"] * 1e-3
+                touching = bool(env.client.getClosestPoints(env.tool.body, env.fixture, 1e-4))
+                assert 0 < info["approach_steps"] < 20, "the piece starts within a few millimetres of contact"
+                if level == 1:  # within the clearance: the approach ends in the fit, or on the peg's chamfer
+                    assert env.task.entry_height - 5e-4 <= height <= env.task.entry_height + 2e-3, (level, seed)
+                else:
+                    assert touching and np.linalg.norm(info["wrench"][:3]) > APPROACH_FORCE, (level, seed)
+                    assert height > env.task.entry_height, "the start is on the fixture, not in the fit"
+                assert not info["is_success"]
+        finally:
+            env.close()
 
 
 @pytest.mark.parametrize(
@@ -132,6 +137,8 @@ def test_bad_actions_raise(env, action, error):
         ({"render_mode": "ansi"}, "render_mode"),
         ({"max_episode_steps": 0}, "max_episode_steps"),
         ({"ft_noise": -0.1}, "ft_noise"),
+        ({"sensor_noise": (0.5,)}, "sensor_noise"),
+        ({"sensor_bias": (-1.0, 0.1)}, "sensor_bias"),
         ({"target_orientation": (0, 0, 0, 0)}, "target_orientation"),
         ({"mount_kwargs": {"stiffness": (1.0, 2.0)}}, "three values"),
     ],
@@ -150,7 +157,7 @@ def test_unknown_reset_option_and_step_before_reset_raise(env):
         env.reset(seed=0, options={"linear_offset": [0, 0]})
 
 
-def test_reward_and_success_follow_the_formula_up_to_the_threshold(env):
+def test_reward_and_success_follow_the_formula_and_success_means_seated(env):
     _, info = env.reset(seed=0, options=NO_OFFSET)
     eps = env.task.eps
     distances = [info["distance"]]
@@ -158,17 +165,43 @@ def test_reward_and_success_follow_the_formula_up_to_the_threshold(env):
         _, reward, terminated, truncated, info = env.step(DOWN)
         d = info["distance"]
         distances.append(d)
-        assert terminated == (d <= eps) == info["is_success"]
-        assert reward == pytest.approx(-d + (SUCCESS_REWARD if d <= eps else 0.0))
         p, q = env.piece_pose_task()
+        assert terminated == info["is_success"] == env.task.is_seated(p, q)
+        if d <= eps:
+            assert info["is_success"], "the paper's threshold implies seated"
+        if info["is_success"]:
+            assert info["seating_depth_mm"] <= 0.5 and max(abs(c) for c in info["lateral_error_mm"]) <= 1.2
+        assert reward == pytest.approx(-d + (SUCCESS_REWARD if info["is_success"] else 0.0))
         expected = np.linalg.norm(p - env.task.goal_position) / 0.01 + np.degrees(np.arccos(min(1.0, abs(q[3])))) * 2 / 10
         assert d == pytest.approx(expected, abs=1e-6)
         assert info["position_error_mm"] == pytest.approx(np.linalg.norm(p - env.task.goal_position) * 1e3)
         if terminated or truncated:
             break
     assert terminated, "an aligned piece driven straight down must be assembled"
-    assert distances[-2] > eps >= distances[-1]
     assert distances[0] > 1.0, "episodes start centimetres away (per-step reward of order one)"
+
+
+@pytest.mark.parametrize("task", ["lap_joint", "peg_in_hole"])
+def test_no_pose_above_the_seat_counts_as_success(task):
+    """Walk the piece down to its seat: success starts within 0.5 mm of it, and ``d <= eps`` implies success."""
+    from rd2_envs.tasks import make_task
+
+    t = make_task(task)
+    goal = np.asarray(t.goal_position)
+    identity = np.array([0.0, 0.0, 0.0, 1.0])
+    for height_mm in np.arange(0.0, 40.0, 0.05):
+        p = goal + np.array([0.0, 0.0, height_mm * 1e-3])
+        assert t.is_seated(p, identity) == (height_mm <= 0.5 + 1e-9), height_mm
+    rng = np.random.default_rng(0)
+    for _ in range(2000):
+        p = goal + rng.uniform([-3e-3, -3e-3, 0.0], [3e-3, 3e-3, 3e-3])
+        v = rng.normal(size=3)
+        angle = rng.uniform(0, np.radians(3))
+        q = np.append(np.sin(angle / 2) * v / np.linalg.norm(v), np.cos(angle / 2))
+        if t.errors(p, q)[0] <= t.eps:
+            assert t.is_seated(p, q)
+        if t.is_seated(p, q):
+            assert p[2] - goal[2] <= 5e-4
 
 
 def test_level_table_lists_every_level_in_mm_and_degrees():
@@ -176,7 +209,7 @@ def test_level_table_lists_every_level_in_mm_and_degrees():
 
     rows = level_table().splitlines()[2:]
     assert len(rows) == 10
-    assert rows[4] == "| lap_joint | 5 | +-12, +-12 | 0..6 | +-4, +-4 | +-8 |"
+    assert rows[4] == "| lap_joint | 5 | 6..12 | +-1.5 | 3..8 |"
 
 
 def test_task_distance_at_the_threshold():
@@ -234,7 +267,8 @@ def test_action_is_in_the_task_frame_and_observations_follow_the_assembly():
         moved.close()
 
 
-def test_info_has_the_raw_wrench_behind_the_observation(env):
+def test_info_has_the_raw_wrench_behind_the_observation():
+    env = AssemblyEnv(task="peg_in_hole", sensor_noise=(0.0, 0.0), sensor_bias=(0.0, 0.0))
     env.reset(seed=0)
     for _ in range(60):
         obs, _, terminated, truncated, info = env.step(DOWN)
@@ -242,16 +276,46 @@ def test_info_has_the_raw_wrench_behind_the_observation(env):
             break
     scale = np.array([FORCE_SCALE] * 3 + [TORQUE_SCALE] * 3)
     np.testing.assert_allclose(obs, np.clip(info["wrench"] / scale, -10, 10), rtol=1e-5, atol=1e-6)
-    assert {"is_success", "distance", "position_error_mm", "orientation_error_deg", "wrench"} <= set(info)
+    keys = {"is_success", "distance", "position_error_mm", "orientation_error_deg", "wrench", "seating_depth_mm"}
+    assert keys | {"lateral_error_mm"} <= set(info)
+    env.close()
+
+
+def test_the_default_sensor_is_noisy_and_biased_in_free_space():
+    """A real wrist sensor reads additive noise and a per-episode offset even when nothing touches the piece."""
+    from rd2_envs.assembly_env import SENSOR_BIAS, SENSOR_NOISE
+
+    env = AssemblyEnv(task="peg_in_hole", level=1)
+    ideal = AssemblyEnv(task="peg_in_hole", level=1, sensor_noise=(0.0, 0.0), sensor_bias=(0.0, 0.0))
+    scale = np.array([FORCE_SCALE] * 3 + [TORQUE_SCALE] * 3)
+    up = np.array([0.0, 0.0, 0.3, 0.0, 0.0, 0.0])  # away from the fixture: free space
+    try:
+        means = []
+        for seed in range(12):
+            readings = [env.reset(seed=seed)[0]] + [env.step(up)[0] for _ in range(30)]
+            assert np.abs(ideal.reset(seed=seed)[0]).max() == 0.0
+            forces = np.array(readings) * scale
+            np.testing.assert_allclose(forces[:, :3].std(axis=0), SENSOR_NOISE[0], rtol=0.5)
+            np.testing.assert_allclose(forces[:, 3:].std(axis=0), SENSOR_NOISE[1], rtol=0.5)
+            means.append(forces.mean(axis=0))
+        # the offset differs between episodes by about the bias's standard deviation
+        np.testing.assert_allclose(np.std(means, axis=0)[:3], SENSOR_BIAS[0], rtol=0.6)
+        np.testing.assert_allclose(np.std(means, axis=0)[3:], SENSOR_BIAS[1], rtol=0.6)
+    finally:
+        env.close()
+        ideal.close()
 
 
 def test_randomisation_options_change_what_they_should():
-    clean = AssemblyEnv(task="lap_joint", level=2)
-    noisy = AssemblyEnv(task="lap_joint", level=2, ft_noise=0.2, ft_bias=0.1, friction_noise=0.2)
+    ideal = {"sensor_noise": (0.0, 0.0), "sensor_bias": (0.0, 0.0)}
+    clean = AssemblyEnv(task="lap_joint", level=2, **ideal)
+    noisy = AssemblyEnv(task="lap_joint", level=2, ft_noise=0.2, friction_noise=0.2, **ideal)
     try:
-        obs_clean, _ = clean.reset(seed=1)
+        obs_clean, info = clean.reset(seed=1)
         obs_noisy, _ = noisy.reset(seed=1)
-        assert np.abs(obs_clean).max() == 0.0 and np.abs(obs_noisy).max() > 0.0  # the bias shows at rest
+        scale = np.array([FORCE_SCALE] * 3 + [TORQUE_SCALE] * 3)
+        np.testing.assert_allclose(obs_clean, info["wrench"] / scale, rtol=1e-5, atol=1e-7)
+        assert np.abs(obs_noisy - obs_clean).max() > 0.0  # the start is in contact: proportional noise shows
         frictions = set()
         for seed in range(4):
             noisy.reset(seed=seed)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-import numpy as np
+import math
 
 from rd2_envs.tasks.base import DISTANCE_ANGLE_DEG, DISTANCE_LENGTH, Level, Task
 from rd2_envs.tasks.lap_joint import LapJoint
@@ -12,17 +12,20 @@ TASKS: dict[str, type[Task]] = {"lap_joint": LapJoint, "peg_in_hole": PegInHole}
 
 
 def level_table() -> str:
-    """The initial-offset ranges of every task and level as a Markdown table (mm and degrees, task frame)."""
+    """The initial-offset ranges of every task and level as a Markdown table (mm and degrees, task frame).
+
+    Lateral and yaw offsets have a magnitude in the range and a random sign; the tilt is drawn in ``+-tilt``.
+    """
     lines = [
-        "| task | level | x, y (mm) | extra height z (mm) | tilt x, y (deg) | yaw z (deg) |",
-        "|---|---|---|---|---|---|",
+        "| task | level | x and y (mm, either sign) | tilt x, y (deg) | yaw z (deg, either sign) |",
+        "|---|---|---|---|---|",
     ]
     for name, cls in TASKS.items():
         for number, level in sorted(cls.levels.items()):
-            lin = np.asarray(level.linear) * 1e3
-            ang = np.degrees(level.angular)
-            cells = [name, str(number), f"+-{lin[0]:g}, +-{lin[1]:g}", f"0..{lin[2]:g}", f"+-{ang[0]:g}, +-{ang[1]:g}"]
-            lines.append("| " + " | ".join([*cells, f"+-{ang[2]:g}"]) + " |")
+            lo, hi = (v * 1e3 for v in level.lateral)
+            ylo, yhi = (math.degrees(v) for v in level.yaw)
+            cells = [name, str(number), f"{lo:g}..{hi:g}", f"+-{math.degrees(level.tilt):g}", f"{ylo:g}..{yhi:g}"]
+            lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 

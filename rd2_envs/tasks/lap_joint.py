@@ -93,8 +93,8 @@ class LapJoint(Task):
     goal_position = (0.0, 0.0, THICKNESS / 2)
     #: the legs start 3 mm above the fixed member's top, where the first contact of a start off in y happens
     approach_height = THICKNESS + 0.003
-    #: legs 1 mm above the fixed member's top
-    entry_height = THICKNESS + 0.001
+    #: legs 1 mm down the fixed member's sides: an aligned member has entered the fit
+    entry_height = THICKNESS - 0.001
     #: seated: within 0.5 mm of the seat, laterally within the 1 mm half clearance (+0.2 mm contact
     #: penetration), square within 1 degree
     seat = SeatTolerance(depth=5e-4, lateral=1.2e-3, angle=math.radians(1.0))

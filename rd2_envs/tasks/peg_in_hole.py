@@ -74,8 +74,8 @@ class PegInHole(Task):
     goal_position = (0.0, 0.0, PEG_HALF_LENGTH)
     #: the tip starts 3 mm above the hole's top surface
     approach_height = HOLE_DEPTH + 0.003
-    #: tip 1 mm above the surface
-    entry_height = HOLE_DEPTH + 0.001
+    #: tip 1 mm below the surface: an aligned peg has entered the chamfer
+    entry_height = HOLE_DEPTH - 0.001
     #: inserted to within 0.5 mm of the hole's floor; at 0 mm clearance an inserted peg is centred and square
     seat = SeatTolerance(depth=5e-4, lateral=5e-4, angle=math.radians(1.0))
     eps = 0.05

@@ -3,8 +3,12 @@
 For each task it looks for a shipped RD2 policy in ``sb3_rd2/policies/`` (``rd2_lap_joint_L2.zip``,
 ``rd2_peg_in_hole_L1.zip``) and rolls it out on robotless, Panda, UR10 and KR60 under the conditions of the
 paper's Table II (lap joint: nominal, 3 mm offset, 5 deg rotation) or Table III (peg in hole: nominal, 20 % F/T
-noise, 20 % friction noise). Without a shipped policy it runs the scripted force-guided controller instead, with
-few episodes, and says so: the tables then show the transfer gap without learning.
+noise, 20 % friction noise), from the starts of level 2, where the best open-loop policy fails. Every cell is
+shown beside the open-loop baseline and the scripted force-guided controller on the same episodes. Without a
+shipped policy it runs the two baselines alone, with few episodes, and says so.
+
+The shipped policies were trained on the environments before 0.2 (free-space starts, the old levels and success
+test, an ideal sensor): they are stale until retrained, and the demo says so beside their numbers.
 """
 
 from __future__ import annotations
@@ -19,6 +23,10 @@ HELP = "run the shipped policies (or the scripted controller) on robotless + thr
 SHIPPED = {"lap-joint": "rd2_lap_joint_L2.zip", "peg-in-hole": "rd2_peg_in_hole_L1.zip"}
 #: task -> the level its shipped policy was trained at (robotless)
 SHIPPED_LEVEL = {"lap-joint": 2, "peg-in-hole": 1}
+#: the shipped policies predate the 0.2 environments (contact starts, seated success, the wrist sensor model)
+SHIPPED_STALE = True
+#: task -> the level whose starts the tables use: the first one that the open-loop baseline fails
+TABLE_LEVEL = {"lap-joint": 2, "peg-in-hole": 2}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -53,12 +61,21 @@ def run(args: argparse.Namespace) -> int:
             )
         else:
             print(
-                f"rd2 demo: running the shipped policy {model}, {episodes} episode(s) per cell. It was trained "
-                f"robotless at level {SHIPPED_LEVEL[task]} (README, levels table); larger offsets are starts it has "
-                "never seen."
+                f"rd2 demo: running the shipped policy {model}, {episodes} episode(s) per cell, beside the open-loop "
+                f"baseline and the scripted controller. It was trained robotless at level {SHIPPED_LEVEL[task]}"
+                + (
+                    " of the environments before 0.2 (free-space starts, old levels and success test, ideal sensor): "
+                    "STALE until retrained, not a result."
+                    if SHIPPED_STALE
+                    else "."
+                )
             )
-        cells = evaluate_transfer(model, task=task, robots=ROBOTS, conditions=conditions, episodes=episodes, jobs=args.jobs)
-        title = f"Table {number} ({task}): {os.path.basename(model)} on four mounts"
+        level = TABLE_LEVEL[task]
+        cells = evaluate_transfer(
+            model, task=task, robots=ROBOTS, conditions=conditions, episodes=episodes, level=level, jobs=args.jobs
+        )
+        stale = " (stale policy)" if model != SCRIPTED and SHIPPED_STALE else ""
+        title = f"Table {number} ({task}, level {level} starts): {os.path.basename(model)}{stale} on four mounts"
         print(markdown_table(cells, title=title))
         md_path, csv_path = write_results(cells, args.out, stem=f"table_{number}_{task}")
         print(f"rd2 demo: wrote {md_path} and {csv_path}\n")

@@ -13,7 +13,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     from sb3_rd2.algorithms import ALGORITHMS
     from sb3_rd2.evaluation import CONDITIONS, ROBOTS, TASK_IDS
 
-    parser.add_argument("model", metavar="MODEL", help="'scripted' (the env's scripted controller) or a saved model zip")
+    parser.add_argument("model", metavar="MODEL",
+                        help="'scripted' (the env's scripted controller), 'open-loop' (the level's best open-loop "
+                             "policy) or a saved model zip")  # fmt: skip
     parser.add_argument("--task", choices=sorted(TASK_IDS), default="lap-joint")
     parser.add_argument("--robots", nargs="+", choices=list(ROBOTS), default=list(ROBOTS), metavar="ROBOT",
                         help=f"mounts, from {' '.join(ROBOTS)} (default: all)")  # fmt: skip
@@ -25,26 +27,31 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--algo", choices=sorted(ALGORITHMS), default=None,
                         help="algorithm that saved MODEL (default: read from the zip)")  # fmt: skip
     parser.add_argument("--jobs", type=int, default=1, help="parallel worker processes, one cell each (default 1)")
+    parser.add_argument("--no-baselines", action="store_true",
+                        help="skip the open-loop and scripted baselines on the same episodes")  # fmt: skip
     parser.add_argument("--out", default=None, help="output folder (default: runs/evaluate/<task>)")
 
 
 def run(args: argparse.Namespace) -> int:
     """Run ``rd2 evaluate``: print one line per finished cell, then the table; write it as markdown and CSV."""
-    from sb3_rd2.evaluation import evaluate_transfer, format_cell, markdown_table, write_results
+    from sb3_rd2.evaluation import evaluate_transfer, format_cell, markdown_table, policy_name, write_results
 
     def progress(cell) -> None:  # type: ignore[no-untyped-def]
-        print(f"  {cell.robot:9s} {cell.condition:18s} {format_cell(cell):18s} ({cell.seconds:.0f} s)", flush=True)
+        print(f"  {cell.policy:12s} {cell.robot:9s} {cell.condition:20s} {format_cell(cell):18s} ({cell.seconds:.0f} s)",
+              flush=True)  # fmt: skip
 
     try:
         cells = evaluate_transfer(
             args.model, task=args.task, robots=args.robots, conditions=args.conditions, episodes=args.episodes,
             level=args.level, seed=args.seed, algo=args.algo, jobs=args.jobs, on_cell=progress,
+            baselines=not args.no_baselines,
         )  # fmt: skip
     except ValueError as error:
         print(f"rd2 evaluate: error: {error}", file=sys.stderr)
         return 2
     print()
     print(markdown_table(cells, title=f"{args.model} on {args.task}"))
-    md_path, csv_path = write_results(cells, args.out or f"runs/evaluate/{args.task}")
+    stem = f"transfer_{policy_name(args.model)}_L{args.level}"
+    md_path, csv_path = write_results(cells, args.out or f"runs/evaluate/{args.task}", stem=stem)
     print(f"rd2 evaluate: wrote {md_path} and {csv_path}")
     return 0
