@@ -85,7 +85,7 @@ def main() -> None:
         "--train-env-kwargs",
         type=json.loads,
         default={},
-        help="training actors' env keyword arguments as JSON, e.g. '{\"ft_bias\": 0.1}' (evaluation stays nominal)",
+        help="training actors' env keyword arguments as JSON, e.g. '{\"friction_noise\": 0.2}' (evaluation stays nominal)",
     )
     parser.add_argument("--save-best", type=pathlib.Path, default=None, help="save the best-evaluated model here (.zip)")
     parser.add_argument("--out", type=pathlib.Path, default=pathlib.Path(__file__).parent / "results")

@@ -125,10 +125,10 @@ def structured_constants() -> list[np.ndarray]:
 def search_constant(
     evaluate: Evaluator,
     horizon: int,
-    candidates: int = 16,
-    episodes: int = 6,
-    finalists: int = 4,
-    final_episodes: int = 20,
+    candidates: int = 8,
+    episodes: int = 4,
+    finalists: int = 3,
+    final_episodes: int = 12,
     seed: int = 0,
 ) -> tuple[OpenLoopPlan, np.ndarray]:
     """The best constant action: ``candidates`` random ones plus :func:`structured_constants`, the best
@@ -152,11 +152,11 @@ def search_sequence(
     horizon: int,
     start: OpenLoopPlan,
     segments: int = 8,
-    population: int = 12,
+    population: int = 8,
     elites: int = 3,
     iterations: int = 3,
-    episodes: int = 6,
-    final_episodes: int = 20,
+    episodes: int = 4,
+    final_episodes: int = 12,
     seed: int = 0,
 ) -> tuple[OpenLoopPlan, np.ndarray]:
     """The cross-entropy method over ``segments`` piecewise-constant twists, started around ``start``.

@@ -1,15 +1,21 @@
-"""A scripted force-guided controller: force-controlled descent, compliance, and a spiral search.
+"""A scripted force-guided controller: tare, guarded approach, compliant spiral search, compliant insertion.
 
 It reads only what a learned policy reads, the 6-D scaled F/T observation (plus its own past actions), so it is
-a classical baseline for the same problem and proves that each level is physically solvable:
+a classical baseline for the same problem and shows that each level is solvable from force alone within the
+horizon. It is what a robot integrator would write:
 
+0. **Tare**: lift off the contact for a few steps and average the free-space readings: the sensor's offset for
+   this episode (the env's sensor has a per-episode bias). Every later reading is tared and low-pass filtered
+   (the additive sensor noise is the size of a light contact force).
 1. **Approach**: move down at full speed until the contact force exceeds ``contact_force``.
 2. **Search** (on the surface): hold ``press_force`` along -z with a force loop and comply with sideways
-   forces and with torques about the piece (align with what it touches). Where the contact's centre of
-   pressure (from the torques) lies off the piece axis, slide towards the entry, on the side given by
-   ``cop_sign`` (a property of the joint's geometry: a peg touches the surface on the side away from the hole;
-   the lap member's legs touch the fixed member on the side it must move to); where it is centred, follow an
-   Archimedean spiral (pitch ``spiral_pitch``, less than the capture width of the clearance or taper).
+   forces and with torques about the piece: in tilt (within ``tilt_limit`` of the start, so that a piece half
+   over the entry does not tip into it) and in yaw (``yaw_gain``: a member pressed against an edge turns into
+   line with it, the yaw search). Where the contact's centre of pressure (from the torques) lies off the piece
+   axis, slide towards the entry, on the side given by ``cop_sign`` (a property of the joint's geometry: a peg
+   touches the surface on the side away from the hole; the lap member's legs touch the fixed member on the side
+   it must move to); where it is centred, follow an Archimedean spiral (pitch ``spiral_pitch``, less than the
+   capture width of the clearance or taper).
 3. **Insert**: once the dead-reckoned depth has dropped ``drop_depth`` below the first contact (the piece
    found the entry), stop the spiral and push with ``insert_force`` while complying sideways and in tilt.
    If it stalls there (pressing with most of ``insert_force`` for ``stall_steps``), it has met the next
@@ -61,6 +67,10 @@ class ScriptedController:
     :param cop_speed: sliding speed (m/s) towards the entry.
     :param drop_depth: dead-reckoned depth below the first contact (m) that means the entry is found.
     :param stall_steps: steps of pressing without progress after which an insertion searches again.
+    :param tare_steps: steps of the tare at the start of an episode (half lifting off, half averaging).
+    :param smoothing: weight of the newest reading in the low-pass filter (1 = no filter).
+    :param tilt_limit: how far (rad) the controller tilts the piece from its start orientation while complying.
+    :param yaw_gain: angular speed fraction per Nm of torque about the insertion axis (the yaw search).
     """
 
     sensor_to_piece: tuple[float, float, float] = (0.0, 0.0, -0.09)
@@ -80,7 +90,7 @@ class ScriptedController:
     tare_steps: int = 6
     smoothing: float = 0.3
     tilt_limit: float = math.radians(2.0)
-    yaw_gain: float = 0.5
+    yaw_gain: float = 3.0
     phase: str = field(default=TARE, init=False)
     _t: int = field(default=0, init=False)
     _offset: FloatArray = field(default_factory=lambda: np.zeros(6), init=False)

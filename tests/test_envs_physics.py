@@ -23,14 +23,14 @@ def test_gravity_only_reading_is_zero_at_rest_in_any_orientation(task, rotvec):
     env = AssemblyEnv(task=task, target_orientation=tuple(q))
     try:
         env.reset(seed=0, options={"linear_offset": [0, 0, 0.05], "angular_offset": [0, 0, 0]})  # well clear
+        height = env.piece_pose_task()[0][2]  # the guarded approach's travel is bounded: it ends in free space
         env.step(HOLD)  # let the drive settle
         for _ in range(5):
             _, _, _, _, info = env.step(HOLD)
         np.testing.assert_allclose(info["wrench"][:3], 0.0, atol=0.05)
         np.testing.assert_allclose(info["wrench"][3:], 0.0, atol=0.005)
-        np.testing.assert_allclose(
-            env.piece_pose_task()[0][2] - env.task.goal_position[2], env.task.approach_height + 0.05, atol=1e-4
-        )
+        assert height - env.task.goal_position[2] > env.task.approach_height + 0.03
+        np.testing.assert_allclose(env.piece_pose_task()[0][2], height, atol=1e-4)
     finally:
         env.close()
 

@@ -13,8 +13,15 @@ from sb3_rd2.cli import main
 from sb3_rd2.evaluation import CONDITIONS, Cell, markdown_table
 
 
-def cell(robot: str, condition: str, successes: int, episodes: int = 10) -> Cell:
-    return Cell("lap-joint", 1, robot, condition, episodes, successes, 100.0, -50.0, 0, 1.0)
+def cell(robot: str, condition: str, successes: int, episodes: int = 10, policy: str = "scripted") -> Cell:
+    return Cell(policy, "lap-joint", 1, robot, condition, episodes, successes, 100.0, -50.0, 0, 1.0)
+
+
+def test_table_puts_the_baselines_beside_the_policy_in_each_condition():
+    cells = [cell("ur10", c, s, policy=p) for c in ("nominal", "ft-noise-20") for p, s in (("rd2", 9), ("open-loop", 1))]
+    lines = markdown_table(cells).splitlines()
+    assert lines[0] == "| Robots | nominal: rd2 | nominal: open-loop | 20 % F/T noise: rd2 | 20 % F/T noise: open-loop |"
+    assert lines[2].startswith("| UR10 | 90 % [60-98] | 10 % [2-40] |")
 
 
 def test_table_has_robots_as_rows_and_conditions_as_columns_with_wilson_intervals():
@@ -111,17 +118,19 @@ def test_rd2_evaluate_end_to_end(saved_model, tmp_path, capsys):
     """Two robots x two conditions x two episodes: prints the table, writes markdown and CSV."""
     code = main(
         ["evaluate", str(saved_model), "--robots", "robotless", "ur10", "--conditions", "nominal", "ft-noise-20",
-         "--episodes", "2", "--out", str(tmp_path)]
+         "--episodes", "2", "--level", "2", "--out", str(tmp_path)]
     )  # fmt: skip
     assert code == 0
     out = capsys.readouterr().out
-    assert "| Robotless |" in out and "| UR10 |" in out and "20 % F/T noise" in out
-    rows = list(csv.DictReader((tmp_path / "transfer.csv").open()))
-    assert [(r["robot"], r["condition"]) for r in rows] == [
-        ("robotless", "nominal"), ("robotless", "ft-noise-20"), ("ur10", "nominal"), ("ur10", "ft-noise-20"),
+    assert "| Robotless |" in out and "| UR10 |" in out and "20 % F/T noise: ddpg_lap" in out
+    assert "nominal: open-loop" in out and "nominal: scripted" in out
+    rows = list(csv.DictReader((tmp_path / "transfer_ddpg_lap_L2.csv").open()))
+    assert [(r["policy"], r["robot"], r["condition"]) for r in rows[:3]] == [
+        ("ddpg_lap", "robotless", "nominal"), ("open-loop", "robotless", "nominal"), ("scripted", "robotless", "nominal"),
     ]  # fmt: skip
+    assert len(rows) == 12
     assert all(int(r["episodes"]) == 2 and 0 <= int(r["successes"]) <= 2 for r in rows)
-    assert (tmp_path / "transfer.md").read_text().count("|") > 10
+    assert (tmp_path / "transfer_ddpg_lap_L2.md").read_text().count("|") > 10
 
 
 def test_scripted_policy_is_the_scripted_controller_behind_predict():

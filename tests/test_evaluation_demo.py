@@ -14,9 +14,17 @@ def recorded(monkeypatch):
     """Replace the rollouts by a record of what the demo asked for (the rollouts are tested elsewhere)."""
     calls = []
 
-    def fake_evaluate(model, task, robots, conditions, episodes, jobs):
-        calls.append({"model": model, "task": task, "robots": tuple(robots), "conditions": conditions, "episodes": episodes})
-        return [evaluation.Cell(task, 1, r, c, episodes, episodes, 30.0, 60.0, 0, 0.1) for r in robots for c in conditions]
+    def fake_evaluate(model, task, robots, conditions, episodes, level, jobs):
+        calls.append(
+            {"model": model, "task": task, "robots": tuple(robots), "conditions": conditions, "episodes": episodes,
+             "level": level}
+        )  # fmt: skip
+        return [
+            evaluation.Cell(m, task, level, r, c, episodes, episodes, 30.0, 60.0, 0, 0.1)
+            for r in robots
+            for c in conditions
+            for m in (evaluation.policy_name(model), *evaluation.BASELINES)
+        ]
 
     monkeypatch.setattr(evaluation, "evaluate_transfer", fake_evaluate)
     return calls
@@ -33,7 +41,8 @@ def test_demo_without_shipped_policies_runs_the_scripted_controller_and_says_so(
         evaluation.PAPER_TABLES["lap-joint"],
         evaluation.PAPER_TABLES["peg-in-hole"],
     ]
-    assert "Table II (lap-joint)" in out and "Table III (peg-in-hole)" in out
+    assert all(c["level"] == 2 for c in recorded), "the tables use starts that the open-loop baseline fails"
+    assert "Table II (lap-joint, level 2 starts)" in out and "Table III (peg-in-hole, level 2 starts)" in out
     assert (tmp_path / "table_II_lap-joint.md").exists() and (tmp_path / "table_III_peg-in-hole.csv").exists()
 
 
@@ -44,4 +53,5 @@ def test_demo_uses_a_shipped_policy_when_there_is_one(recorded, monkeypatch, tmp
     assert main(["demo", "--episodes", "10", "--out", str(tmp_path)]) == 0
     assert recorded[0]["model"] == str(shipped) and recorded[0]["episodes"] == 10
     assert recorded[1]["model"] == "scripted"
-    assert "running the shipped policy" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "running the shipped policy" in out and "STALE until retrained" in out and "(stale policy)" in out
