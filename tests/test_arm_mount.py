@@ -48,7 +48,8 @@ def test_unknown_robot_is_a_clear_error():
 
 
 def test_every_robot_reaches_its_start_poses_without_collisions(env):
-    """Level-5 starts and a moved assembly: the piece starts exactly where the task asked, the arm touches nothing."""
+    """Level-5 starts and a moved assembly: the piece starts where the task asked (lowered by the guarded approach
+    onto the fixture), the arm touches nothing."""
     env_moved = make(env.mount.name, target_position_range=0.1, target_rotation_range=np.deg2rad(15.0))
     try:
         for e, seeds in ((env, range(3)), (env_moved, range(3))):
@@ -59,7 +60,9 @@ def test_every_robot_reaches_its_start_poses_without_collisions(env):
                 e.reset(seed=seed, options={"linear_offset": lin, "angular_offset": ang})
                 p, q = e.piece_pose_task()
                 p_start, R_start = e.task.start_pose(lin, ang)
-                assert np.allclose(p, p_start, atol=1e-6) and np.allclose(quat_to_matrix(q), R_start, atol=1e-6)
+                # the approach moves the piece straight down; the first contact may nudge it a little
+                assert np.allclose(p[:2], p_start[:2], atol=5e-4) and p[2] <= p_start[2] + 1e-6
+                assert np.allclose(quat_to_matrix(q), R_start, atol=5e-3)
                 arm_body = getattr(e.mount, "arm_body", -1)
                 if arm_body >= 0:
                     assert e.mount.last_ik_residual < 1e-5
@@ -184,7 +187,7 @@ def test_peg_in_hole_tool_at_rest_reads_zero_on_every_arm(robot):
     """The lighter Panda-hand tool of the peg task: the same zero reading, the same start pose."""
     e = make(robot, task="PegInHole")
     try:
-        e.reset(seed=3)
+        e.reset(seed=3, options={"linear_offset": [0.0, 0.0, 0.02]})  # the approach ends in free space
         p0, _ = e.piece_pose_task()
         info = hold(e, np.zeros(6), 10)
         assert np.abs(info["wrench"][:3]).max() < 0.05 and np.abs(info["wrench"][3:]).max() < 0.005

@@ -9,6 +9,7 @@ import pytest
 import rd2_envs
 from rd2_envs.assembly_env import FORCE_SCALE, SUCCESS_REWARD, TORQUE_SCALE, AssemblyEnv
 from rd2_envs.spatial import rotvec_to_matrix
+from rd2_envs.tasks import make_task
 
 IDS = [f"rd2_envs/{name}-v0" for name in rd2_envs.TASKS] + [
     f"rd2_envs/{name}-L{level}-v0" for name in rd2_envs.TASKS for level in rd2_envs.LEVELS
@@ -80,10 +81,16 @@ def test_offsets_are_drawn_within_the_level_ranges_on_every_side():
             yaws.append(2 * np.arctan2(q[2], q[3]))
         offsets, yaws = np.array(offsets), np.array(yaws)
         lo, hi = level.lateral
+        assert level.radial, "the square peg's fit is the same in every direction: the offset's length is drawn"
+        radii = np.linalg.norm(offsets, axis=1)
         # the approach may slide the piece a little on first contact
-        assert (np.abs(offsets) >= lo - 5e-4).all() and (np.abs(offsets) <= hi + 5e-4).all()
-        # no constant direction reaches more than a quadrant of the starts
-        assert (offsets > 0).any(axis=0).all() and (offsets < 0).any(axis=0).all()
+        assert (radii >= lo - 5e-4).all() and (radii <= hi + 5e-4).all()
+        # no constant direction reaches more than a narrow cone of the starts
+        directions = np.arctan2(offsets[:, 1], offsets[:, 0])
+        assert np.histogram(directions, bins=4, range=(-np.pi, np.pi))[0].min() >= 4
+        lap = make_task("lap_joint").levels[3]
+        magnitudes = np.abs([lap.sample(np.random.default_rng(s))[0][:2] for s in range(40)])
+        assert not lap.radial and (magnitudes >= lap.lateral[0]).all() and (magnitudes <= lap.lateral[1]).all()
         assert (np.abs(yaws) <= level.yaw[1] + np.radians(0.5)).all() and (yaws > 0).any() and (yaws < 0).any()
     finally:
         env.close()
@@ -209,7 +216,8 @@ def test_level_table_lists_every_level_in_mm_and_degrees():
 
     rows = level_table().splitlines()[2:]
     assert len(rows) == 10
-    assert rows[4] == "| lap_joint | 5 | 6..12 | +-1.5 | 3..8 |"
+    assert rows[4] == "| lap_joint | 5 | 6..12 in x and in y, either sign | +-1.5 | 3..8 |"
+    assert rows[6] == "| peg_in_hole | 2 | 6..8 in any direction | +-0.5 | 0..2 |"
 
 
 def test_task_distance_at_the_threshold():

@@ -14,17 +14,19 @@ TASKS: dict[str, type[Task]] = {"lap_joint": LapJoint, "peg_in_hole": PegInHole}
 def level_table() -> str:
     """The initial-offset ranges of every task and level as a Markdown table (mm and degrees, task frame).
 
-    Lateral and yaw offsets have a magnitude in the range and a random sign; the tilt is drawn in ``+-tilt``.
+    Lateral and yaw offsets have a magnitude in the range and a random sign (or direction); the tilt is drawn in
+    ``+-tilt``.
     """
     lines = [
-        "| task | level | x and y (mm, either sign) | tilt x, y (deg) | yaw z (deg, either sign) |",
+        "| task | level | lateral offset (mm) | tilt x, y (deg) | yaw z (deg, either sign) |",
         "|---|---|---|---|---|",
     ]
     for name, cls in TASKS.items():
         for number, level in sorted(cls.levels.items()):
             lo, hi = (v * 1e3 for v in level.lateral)
             ylo, yhi = (math.degrees(v) for v in level.yaw)
-            cells = [name, str(number), f"{lo:g}..{hi:g}", f"+-{math.degrees(level.tilt):g}", f"{ylo:g}..{yhi:g}"]
+            lateral = f"{lo:g}..{hi:g} " + ("in any direction" if level.radial else "in x and in y, either sign")
+            cells = [name, str(number), lateral, f"+-{math.degrees(level.tilt):g}", f"{ylo:g}..{yhi:g}"]
             lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 

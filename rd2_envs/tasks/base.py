@@ -32,7 +32,9 @@ class Level:
     """The distribution of the piece's initial offset from the start pose, in the task frame.
 
     Each lateral component (x, y) has a magnitude drawn uniformly in ``lateral`` and a random sign, so a level's
-    starts surround the goal on every side: no constant motion reaches more than a quadrant of them. The tilt
+    starts surround the goal on every side: no constant motion reaches more than a quadrant of them. With
+    ``radial``, ``lateral`` is instead the range of the offset's length, in a uniformly random direction (for a
+    fit that is the same in every direction, where a diagonal push would reach a whole quadrant). The tilt
     components (about x, y) are drawn in ``[-tilt, tilt]``; the yaw (about z) has a magnitude in ``yaw`` and a
     random sign. Heights are not drawn: the env's guarded approach lowers the piece from the start pose until it
     touches the fixture (:meth:`rd2_envs.assembly_env.AssemblyEnv.reset`).
@@ -40,26 +42,35 @@ class Level:
     :param lateral: ``(min, max)`` magnitude of the x and y offsets (m).
     :param tilt: half range of the rotation-vector components about x and y (rad).
     :param yaw: ``(min, max)`` magnitude of the rotation about z (rad).
+    :param radial: whether ``lateral`` bounds the offset's length (direction uniform) rather than each component.
     """
 
     lateral: tuple[float, float]
     tilt: float
     yaw: tuple[float, float]
+    radial: bool = False
 
     @classmethod
-    def mm_deg(cls, lateral_mm: tuple[float, float], tilt_deg: float, yaw_deg: tuple[float, float]) -> Level:
+    def mm_deg(
+        cls, lateral_mm: tuple[float, float], tilt_deg: float, yaw_deg: tuple[float, float], radial: bool = False
+    ) -> Level:
         """A level from ranges in millimetres and degrees (how the level tables are written)."""
         lo, hi = (float(v) * 1e-3 for v in lateral_mm)
         ylo, yhi = (math.radians(float(v)) for v in yaw_deg)
-        return cls((lo, hi), math.radians(float(tilt_deg)), (ylo, yhi))
+        return cls((lo, hi), math.radians(float(tilt_deg)), (ylo, yhi), radial)
 
     def sample(self, rng: np.random.Generator) -> tuple[FloatArray, FloatArray]:
         """Draw ``(linear_offset, rotation_vector)``: magnitudes uniform in their ranges, signs uniform."""
         signs = rng.choice((-1.0, 1.0), 3)
         magnitudes = rng.uniform(self.lateral[0], self.lateral[1], 2)
+        if self.radial:
+            direction = rng.uniform(0.0, 2.0 * math.pi)
+            lateral = magnitudes[0] * np.array([math.cos(direction), math.sin(direction)])
+        else:
+            lateral = signs[:2] * magnitudes
         tilt = rng.uniform(-1.0, 1.0, 2) * self.tilt
         yaw = signs[2] * rng.uniform(self.yaw[0], self.yaw[1])
-        return np.array([signs[0] * magnitudes[0], signs[1] * magnitudes[1], 0.0]), np.array([tilt[0], tilt[1], yaw])
+        return np.array([lateral[0], lateral[1], 0.0]), np.array([tilt[0], tilt[1], yaw])
 
 
 @dataclass(frozen=True)

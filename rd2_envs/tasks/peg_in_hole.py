@@ -80,12 +80,13 @@ class PegInHole(Task):
     seat = SeatTolerance(depth=5e-4, lateral=5e-4, angle=math.radians(1.0))
     eps = 0.05
     friction = FRICTION
-    #: L1: within the taper (pure downward motion inserts: the open-loop level); L2+: x and y both off by more
-    #: than the taper reaches (about 3 mm: the 2 mm chamfer plus the hull margin's rounding), on random sides
+    #: L1: within the taper (pure downward motion inserts: the open-loop level); L2+: the tip lands on the surface
+    #: beyond the taper's reach (about 3 mm: the 2 mm chamfer plus the hull margin's rounding), in any direction
+    #: (a constant diagonal push reaches the directions within asin(3 mm / r) of its own: 12-17 % at L2)
     levels = {
         1: Level.mm_deg((0.0, 1.5), 0.3, (0.0, 1.0)),
-        2: Level.mm_deg((3.0, 5.0), 0.5, (0.0, 2.0)),
-        3: Level.mm_deg((4.0, 7.0), 1.0, (1.0, 3.0)),
-        4: Level.mm_deg((5.0, 8.0), 1.5, (2.0, 4.0)),
-        5: Level.mm_deg((6.0, 10.0), 2.0, (3.0, 5.0)),
+        2: Level.mm_deg((6.0, 8.0), 0.5, (0.0, 2.0), radial=True),
+        3: Level.mm_deg((7.0, 10.0), 1.0, (1.0, 3.0), radial=True),
+        4: Level.mm_deg((8.0, 12.0), 1.5, (2.0, 4.0), radial=True),
+        5: Level.mm_deg((9.0, 14.0), 2.0, (3.0, 5.0), radial=True),
     }
