@@ -300,8 +300,10 @@ def test_the_default_sensor_is_noisy_and_biased_in_free_space():
     try:
         means = []
         for seed in range(12):
-            readings = [env.reset(seed=seed)[0]] + [env.step(up)[0] for _ in range(30)]
-            assert np.abs(ideal.reset(seed=seed)[0]).max() < 1e-3
+            env.reset(seed=seed)
+            readings = [env.step(up)[0] for _ in range(35)][5:]  # clear of the chamfer after a few steps
+            obs, info = ideal.reset(seed=seed)
+            np.testing.assert_allclose(obs, info["wrench"] / scale, rtol=1e-5, atol=1e-7)
             forces = np.array(readings) * scale
             np.testing.assert_allclose(forces[:, :3].std(axis=0), SENSOR_NOISE[0], rtol=0.5)
             np.testing.assert_allclose(forces[:, 3:].std(axis=0), SENSOR_NOISE[1], rtol=0.5)
