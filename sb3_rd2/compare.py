@@ -24,50 +24,11 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from sb3_rd2.training import RunSpec, is_finished, prepare_run, read_evaluations, write_evaluations
+from sb3_rd2.common.stats import t_interval, wilson_interval
+from sb3_rd2.training import RunDir, RunSpec, check_env_id, evaluate, is_finished, make_env_factory, prepare_run, train
 
 SCRIPTED = "scripted"
 CURVE_COLUMNS = ("algo", "seed", "timesteps", "mean_return", "success_rate", "n_episodes")
-
-# Two-sided 95 % quantiles of Student's t for 1..30 degrees of freedom; beyond that the normal 1.96 is within 2 %.
-_T_975 = (12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160, 2.145, 2.131,
-          2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056, 2.052, 2.048, 2.045, 2.042)  # fmt: skip
-
-
-# --- statistics -------------------------------------------------------------------------------------------------
-
-
-def t_interval(values: Sequence[float]) -> tuple[float, float, float]:
-    """Mean and 95 % Student-t confidence interval of the mean of ``values`` (NaN values ignored).
-
-    :return: ``(mean, low, high)``; a single value gives a zero-width interval, no value gives NaNs
-    """
-    finite = [value for value in values if not math.isnan(value)]
-    if not finite:
-        return math.nan, math.nan, math.nan
-    mean = sum(finite) / len(finite)
-    if len(finite) == 1:
-        return mean, mean, mean
-    variance = sum((value - mean) ** 2 for value in finite) / (len(finite) - 1)
-    dof = len(finite) - 1
-    half = (_T_975[dof - 1] if dof <= len(_T_975) else 1.96) * math.sqrt(variance / len(finite))
-    return mean, mean - half, mean + half
-
-
-def wilson_interval(successes: float, trials: int, z: float = 1.96) -> tuple[float, float]:
-    """Wilson score interval of a binomial proportion (95 % for the default ``z``).
-
-    :param successes: number of successes (a float is accepted for rates times episode counts)
-    :param trials: number of trials; 0 gives ``(nan, nan)``
-    """
-    if trials <= 0:
-        return math.nan, math.nan
-    p = successes / trials
-    denominator = 1 + z**2 / trials
-    centre = (p + z**2 / (2 * trials)) / denominator
-    half = z * math.sqrt(p * (1 - p) / trials + z**2 / (4 * trials**2)) / denominator
-    return max(0.0, centre - half), min(1.0, centre + half)
-
 
 # --- planning and running ---------------------------------------------------------------------------------------
 
@@ -139,8 +100,6 @@ def plan(
 
 def check_scripted(env_id: str) -> None:
     """The scripted controller drives only the assembly environments."""
-    from sb3_rd2.training import check_env_id
-
     check_env_id(env_id)
     if not env_id.startswith("rd2_envs/"):
         raise ValueError(f"'scripted' needs an assembly env (an rd2_envs/... id), got {env_id!r}")
@@ -151,16 +110,16 @@ def run_scripted(spec: ScriptedSpec) -> None:
     from stable_baselines3.common.env_util import make_vec_env
 
     from sb3_rd2.evaluation import load_policy
-    from sb3_rd2.training import evaluate, make_env_factory
 
-    spec.run_dir.mkdir(parents=True, exist_ok=True)
+    run = RunDir(spec.run_dir)
+    run.path.mkdir(parents=True, exist_ok=True)
     env = make_vec_env(make_env_factory(spec.env_id, {}, None), n_envs=1, seed=spec.seed + 10_000)
     try:
         row = evaluate(load_policy(SCRIPTED, env), env, spec.n_episodes, timesteps=0)
     finally:
         env.close()
-    write_evaluations(spec.run_dir / "evaluations.csv", [row, {**row, "timesteps": spec.timesteps}])
-    (spec.run_dir / "done.json").write_text("{}")
+    run.write_evaluations([row, {**row, "timesteps": spec.timesteps}])
+    run.mark_done(algo=SCRIPTED, env_id=spec.env_id, seed=spec.seed, timesteps=spec.timesteps)
 
 
 def run_one(spec: RunSpec | ScriptedSpec) -> str:
@@ -178,8 +137,6 @@ def run_one(spec: RunSpec | ScriptedSpec) -> str:
     if isinstance(spec, ScriptedSpec):
         run_scripted(spec)
     else:
-        from sb3_rd2.training import train
-
         train(spec)
     print(f"rd2 compare: {spec.run_dir} finished in {time.perf_counter() - start:.0f} s", flush=True)
     return str(spec.run_dir)
@@ -221,7 +178,7 @@ def collect(runs: Sequence[RunSpec | ScriptedSpec]) -> list[dict[str, Any]]:
     rows = []
     for spec in runs:
         algo = SCRIPTED if isinstance(spec, ScriptedSpec) else spec.algo
-        for row in read_evaluations(spec.run_dir / "evaluations.csv"):
+        for row in RunDir(spec.run_dir).read_evaluations():
             rows.append({"algo": algo, "seed": spec.seed, **{key: row[key] for key in CURVE_COLUMNS[2:]}})
     return rows
 

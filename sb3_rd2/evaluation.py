@@ -40,7 +40,7 @@ from typing import Any
 
 import numpy as np
 
-from sb3_rd2.compare import wilson_interval
+from sb3_rd2.common.stats import wilson_interval
 
 #: mounts in the paper's order, robotless first
 ROBOTS = ("robotless", "panda", "ur10", "kr60")

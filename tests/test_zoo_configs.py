@@ -9,11 +9,11 @@ import yaml
 import rd2_envs
 from sb3_rd2.algorithms import ALGORITHMS, get_algorithm
 from sb3_rd2.training import (
+    build_model,
     build_vec_env,
     check_hyperparams,
     default_config_path,
     eval_expression,
-    model_kwargs,
     prepare_run,
 )
 
@@ -41,9 +41,9 @@ def test_every_task_id_has_a_valid_entry(algo):
 @pytest.mark.parametrize("algo", sorted(ALGORITHMS))
 def test_pendulum_entry_builds_a_model(algo, tmp_path):
     spec = prepare_run(algo, "PendulumNoVel-v1", tmp_path, total_timesteps=10)
-    env = build_vec_env(spec, int(spec.hyperparams.get("n_envs", 1)), seed=0, monitor_dir=None)
+    env = build_vec_env(spec, spec.n_envs, seed=0, monitor_dir=None)
     try:
-        model = get_algorithm(algo)(env=env, device="cpu", **model_kwargs(spec, n_actions=1))
-        assert model.n_envs == spec.hyperparams.get("n_envs", 1)
+        model = build_model(spec, env)
+        assert isinstance(model, get_algorithm(algo)) and model.n_envs == spec.hyperparams.get("n_envs", 1)
     finally:
         env.close()

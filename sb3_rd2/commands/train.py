@@ -44,7 +44,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``rd2 train``: check everything first, then train (resuming a run directory that has a checkpoint)."""
-    from sb3_rd2.training import is_finished, prepare_run, read_evaluations, tensorboard_available, train
+    from sb3_rd2.training import RunDir, prepare_run, tensorboard_available, train
 
     run_dir = args.run_dir or Path("runs") / "train" / args.algo / args.env.replace("/", "_") / f"seed_{args.seed}"
     try:
@@ -57,16 +57,26 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as error:
         print(f"rd2 train: error: {error}", file=sys.stderr)
         return 2
+    run = RunDir(spec.run_dir)
     if spec.tensorboard and not tensorboard_available():
         print("rd2 train: the tensorboard package is not installed; no TensorBoard logs (pip install tensorboard)")
-    if is_finished(spec.run_dir):
-        print(f"rd2 train: {spec.run_dir} is already finished (remove done.json to train again)")
-    model_path = train(spec)
-    rows = read_evaluations(spec.run_dir / "evaluations.csv")
+    if run.is_finished():
+        print(f"rd2 train: {run.path} is already finished (remove {run.done.name} to train again)")
+    try:
+        model_path = train(spec)
+    except ValueError as error:
+        print(f"rd2 train: error: {error}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        rows = run.read_evaluations()
+        step = f"step {int(rows[-1]['timesteps'])}" if run.has_checkpoint() and rows else "the start"
+        print(f"rd2 train: interrupted; the same command resumes {run.path} from {step}", file=sys.stderr)
+        return 130
+    rows = run.read_evaluations()
     last = rows[-1] if rows else {}
     print(
         f"rd2 train: {spec.algo} on {spec.env_id}, {int(last.get('timesteps', 0))} timesteps; final evaluation: "
         f"mean return {last.get('mean_return', float('nan')):.2f}, success rate {last.get('success_rate', float('nan')):.2f}"
     )
-    print(f"rd2 train: model {model_path}, evaluations {spec.run_dir / 'evaluations.csv'}")
+    print(f"rd2 train: model {model_path}, evaluations {run.evaluations}")
     return 0

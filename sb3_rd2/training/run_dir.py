@@ -1,0 +1,251 @@
+"""A run's folder: the one place that knows its file names (and those of a PBT segment's checkpoint).
+
+Run folder layout (:class:`RunDir`)::
+
+    run_dir/
+        hyperparams.yml    the entry actually used (after overrides)
+        evaluations.csv    timesteps, mean_return, std_return, success_rate, n_episodes (one row per evaluation)
+        checkpoint/        the latest checkpoint (a checkpoint folder, below)
+        <model file>       the final model (the name of a checkpoint's model file)
+        vecnormalize.pkl   the final normalisation statistics (when ``normalize`` is set)
+        monitor/           SB3's Monitor files, one per training env (appended to on resume)
+        tb/                TensorBoard logs
+        done.json          written last: the run is finished
+
+A checkpoint folder holds the model (:data:`~sb3_rd2.common.checkpoint.MODEL_FILE`), the replay buffer
+(:data:`~sb3_rd2.common.checkpoint.REPLAY_BUFFER_FILE`) of an off-policy model and the VecNormalize statistics;
+the model is written last, so a folder whose model exists is complete. A PBT segment's checkpoint is such a folder,
+``<checkpoint dir>/member_<member>/trial_<trial>/`` (:func:`segment_checkpoint_dir`).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import pickle
+import shutil
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import yaml
+
+if TYPE_CHECKING:
+    from stable_baselines3.common.base_class import BaseAlgorithm
+    from stable_baselines3.common.vec_env import VecEnv
+
+# sb3_rd2.common.checkpoint imports SB3 (and torch); it is imported where it is used so that the command line's
+# help, which imports this package, stays fast.
+
+#: Columns of the evaluation log.
+EVAL_COLUMNS = ("timesteps", "mean_return", "std_return", "success_rate", "n_episodes")
+VEC_NORMALIZE_FILE = "vecnormalize.pkl"
+
+
+class RunDir:
+    """The files of one run (see the module docstring for the layout).
+
+    :param path: the run folder
+    """
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+
+    def __repr__(self) -> str:
+        return f"RunDir({str(self.path)!r})"
+
+    @property
+    def evaluations(self) -> Path:
+        """The evaluation log."""
+        return self.path / "evaluations.csv"
+
+    @property
+    def done(self) -> Path:
+        """Written last: the run is finished."""
+        return self.path / "done.json"
+
+    @property
+    def model(self) -> Path:
+        """The final model."""
+        from sb3_rd2.common.checkpoint import MODEL_FILE
+
+        return self.path / MODEL_FILE
+
+    @property
+    def vec_normalize(self) -> Path:
+        """The final VecNormalize statistics."""
+        return self.path / VEC_NORMALIZE_FILE
+
+    @property
+    def hyperparams(self) -> Path:
+        """The entry the run used."""
+        return self.path / "hyperparams.yml"
+
+    @property
+    def checkpoint(self) -> Path:
+        """The checkpoint folder (the latest evaluated step)."""
+        return self.path / "checkpoint"
+
+    @property
+    def monitor(self) -> Path:
+        """SB3's Monitor files."""
+        return self.path / "monitor"
+
+    @property
+    def tensorboard(self) -> Path:
+        """TensorBoard logs."""
+        return self.path / "tb"
+
+    # --- state ---
+
+    def is_finished(self) -> bool:
+        """Whether the run completed (``done`` is written last)."""
+        return self.done.exists()
+
+    def mark_done(self, **record: Any) -> None:
+        """Write the ``done`` record (algorithm, env, seed, timesteps ...): the run is finished."""
+        self.done.write_text(json.dumps(record))
+
+    def done_record(self) -> dict[str, Any]:
+        """What :meth:`mark_done` wrote (``{}`` for an unfinished run)."""
+        return json.loads(self.done.read_text()) if self.is_finished() else {}
+
+    def write_hyperparams(self, hyperparams: dict[str, Any]) -> None:
+        """Record the entry the run uses."""
+        self.hyperparams.write_text(yaml.safe_dump(hyperparams, sort_keys=True))
+
+    # --- the evaluation log ---
+
+    def read_evaluations(self) -> list[dict[str, float]]:
+        """Rows of the evaluation log as floats (``success_rate`` is NaN for envs without ``is_success``)."""
+        return read_evaluations(self.evaluations)
+
+    def write_evaluations(self, rows: list[dict[str, float]]) -> None:
+        """Write the evaluation log atomically (a resumed run rewrites it up to its checkpoint)."""
+        write_evaluations(self.evaluations, rows)
+
+    def append_evaluation(self, row: dict[str, float]) -> None:
+        """Append one evaluation row (atomically rewrites the small log)."""
+        self.write_evaluations([*self.read_evaluations(), row])
+
+    # --- models ---
+
+    def save_checkpoint(self, model: BaseAlgorithm) -> Path:
+        """Write the run's checkpoint folder (see :func:`save_checkpoint`)."""
+        return save_checkpoint(model, self.checkpoint)
+
+    def has_checkpoint(self) -> bool:
+        """Whether a complete checkpoint exists."""
+        return checkpoint_files(self.checkpoint)[0].exists()
+
+    def load_checkpoint(self, algo_class: type[BaseAlgorithm], env: VecEnv, device: str) -> BaseAlgorithm | None:
+        """The checkpointed model attached to ``env`` (replay buffer and normalisation included), or ``None``."""
+        if not self.has_checkpoint():
+            return None
+        return load_checkpoint_dir(self.checkpoint, algo_class, env, device)
+
+    def save_final(self, model: BaseAlgorithm) -> Path:
+        """Write the final model and its normalisation statistics; return the model's path."""
+        from sb3_rd2.common.checkpoint import atomic_save
+
+        _save_vec_normalize(model, self.vec_normalize)
+        return atomic_save(model, self.model)
+
+
+def read_evaluations(path: str | Path) -> list[dict[str, float]]:
+    """Rows of an evaluation log as floats (``success_rate`` is NaN for envs without ``is_success``)."""
+    path = Path(path)
+    if not path.exists():
+        return []
+    with path.open(newline="") as file:
+        return [{key: float(value) for key, value in row.items()} for row in csv.DictReader(file)]
+
+
+def write_evaluations(path: str | Path, rows: list[dict[str, float]]) -> None:
+    """Write ``rows`` to ``path`` atomically."""
+    from sb3_rd2.common.checkpoint import atomic_write
+
+    text = io.StringIO()
+    writer = csv.DictWriter(text, fieldnames=EVAL_COLUMNS)
+    writer.writeheader()
+    writer.writerows({**row, "timesteps": int(row["timesteps"]), "n_episodes": int(row["n_episodes"])} for row in rows)
+    atomic_write(path, lambda file: file.write(text.getvalue().encode()))
+
+
+def save_checkpoint(model: BaseAlgorithm, directory: str | Path) -> Path:
+    """Write a checkpoint folder atomically: replay buffer first, then normalisation statistics, then the model.
+
+    The model file is written last so that a checkpoint whose model exists is complete.
+
+    :return: the model file
+    """
+    from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+
+    from sb3_rd2.common.checkpoint import MODEL_FILE, REPLAY_BUFFER_FILE, atomic_save, atomic_save_replay_buffer
+
+    directory = Path(directory)
+    if isinstance(model, OffPolicyAlgorithm) and model.replay_buffer is not None:
+        atomic_save_replay_buffer(model, directory / REPLAY_BUFFER_FILE)
+    _save_vec_normalize(model, directory / VEC_NORMALIZE_FILE)
+    return atomic_save(model, directory / MODEL_FILE)
+
+
+def checkpoint_files(directory: str | Path) -> tuple[Path, Path | None]:
+    """The model file of a checkpoint folder and its replay buffer file (``None`` when there is none)."""
+    from sb3_rd2.common.checkpoint import MODEL_FILE, REPLAY_BUFFER_FILE
+
+    directory = Path(directory)
+    buffer = directory / REPLAY_BUFFER_FILE
+    return directory / MODEL_FILE, buffer if buffer.exists() else None
+
+
+def load_checkpoint_dir(
+    directory: str | Path,
+    algo_class: type[BaseAlgorithm],
+    env: VecEnv,
+    device: str,
+    replay_buffer: bool = True,
+    **kwargs: Any,
+) -> BaseAlgorithm:
+    """Load a checkpoint folder's model onto ``env``, with its normalisation statistics and (optionally) buffer.
+
+    :param directory: the checkpoint folder
+    :param algo_class: the algorithm class
+    :param env: the env to continue on (a VecNormalize gets the saved statistics)
+    :param device: torch device
+    :param replay_buffer: also load the replay buffer when the folder has one
+    :param kwargs: attributes to change on load (passed to ``algo_class.load``)
+    :raises ValueError: for a checkpoint that cannot be loaded
+    """
+    from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from sb3_rd2.common.checkpoint import load_checkpoint, load_replay_buffer_checkpoint
+
+    directory = Path(directory)
+    if isinstance(env, VecNormalize) and (directory / VEC_NORMALIZE_FILE).exists():
+        saved = VecNormalize.load(str(directory / VEC_NORMALIZE_FILE), env.venv)
+        env.obs_rms, env.ret_rms = saved.obs_rms, saved.ret_rms
+    model_file, buffer = checkpoint_files(directory)
+    model = load_checkpoint(algo_class, model_file, env=env, device=device, **kwargs)
+    if replay_buffer and isinstance(model, OffPolicyAlgorithm) and buffer is not None:
+        load_replay_buffer_checkpoint(model, buffer)
+    return model
+
+
+def segment_checkpoint_dir(checkpoint_dir: str | Path, member: int, trial_number: int) -> Path:
+    """The checkpoint folder of a PBT segment (trial ``trial_number`` of ``member``)."""
+    return Path(checkpoint_dir) / f"member_{member:02d}" / f"trial_{trial_number:05d}"
+
+
+def remove_checkpoint_dir(directory: str | Path) -> None:
+    """Delete a checkpoint folder (a PBT segment's that the population no longer needs)."""
+    shutil.rmtree(directory, ignore_errors=True)
+
+
+def _save_vec_normalize(model: BaseAlgorithm, path: Path) -> None:
+    from sb3_rd2.common.checkpoint import atomic_write
+
+    vec_normalize = model.get_vec_normalize_env()
+    if vec_normalize is not None:  # VecNormalize.save pickles the wrapper the same way
+        atomic_write(path, lambda file: pickle.dump(vec_normalize, file))
