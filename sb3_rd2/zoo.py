@@ -5,22 +5,26 @@ and the Optuna samplers of ``rl_zoo3.hyperparams_opt``. :func:`register` does th
 (the names of :mod:`sb3_rd2.algorithms`) and imports this package's environments, then the zoo's own scripts run
 unchanged, ``--optimize --storage URL`` included::
 
-    python -m sb3_rd2.zoo train --algo rd2 --env rd2_envs/PegInHole-L1-v0 -conf zoo_configs/rd2.yml -f logs
+    python -m sb3_rd2.zoo train --algo rd2 --env rd2_envs/PegInHole-L1-v0 -f logs
     python -m sb3_rd2.zoo enjoy --algo rd2 --env rd2_envs/PegInHole-L1-v0 -f logs --no-render
-    python -m sb3_rd2.zoo plot_train --algo rd2 --env rd2_envs-PegInHole-L1-v0 -f logs -y success
+    python -m sb3_rd2.zoo plot_train --algo rd2 --env rd2_envs/PegInHole-L1-v0 -f logs -y success
 
-``rd2 zoo ...`` is the same command. rl_zoo3 names log folders after the env id with ``/`` replaced by ``-``
-(``logs/rd2/rd2_envs-PegInHole-L1-v0_1``), so its plot scripts take that form of the id.
+``rd2 zoo ...`` is the same command. Without ``-conf``, ``train`` reads this package's own config of ``rd2`` and
+``apex_ddpg`` (``zoo_configs/<algo>.yml``, shipped inside the package) instead of rl_zoo3's, which has none.
+rl_zoo3 names log folders after the env id with ``/`` replaced by ``-`` (``logs/rd2/rd2_envs-PegInHole-L1-v0_1``);
+the plot scripts here take either form of the id, and on a machine without a display they save their figures as
+PNG files (named on the terminal) where rl_zoo3 would show them.
 """
 
 from __future__ import annotations
 
 import sys
 from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from sb3_rd2.algorithms import get_algorithm
-from sb3_rd2.training import check_env_id, check_hyperparams, import_env_modules, read_zoo_config
+from sb3_rd2.training import check_entry, check_env_id, default_config_path, import_env_modules, read_zoo_config
 
 if TYPE_CHECKING:
     import optuna
@@ -105,26 +109,79 @@ def register() -> list[str]:
     return list(ZOO_ALGOS)
 
 
-def check_train_arguments(arguments: Sequence[str]) -> None:
-    """Check ``--algo``, ``--env`` and a yml ``-conf`` entry of a zoo ``train`` before rl_zoo3 builds anything.
-
-    :raises ValueError: for an unknown algorithm or env id, an unreadable config, or unknown keys in its entry
-    """
+def _train_parser() -> Any:
     import argparse
-
-    import rl_zoo3.utils as zoo_utils
 
     parser = argparse.ArgumentParser(add_help=False)
     parser.add_argument("--algo", default="ppo")
     parser.add_argument("--env", default="CartPole-v1")
     parser.add_argument("-conf", "--conf-file", default=None)
-    known, _ = parser.parse_known_args(list(arguments))
+    parser.add_argument("-n", "--n-timesteps", type=int, default=None)
+    return parser
+
+
+def train_arguments(arguments: Sequence[str]) -> list[str]:
+    """Check ``--algo``, ``--env``, ``-n`` and the yml ``-conf`` entry of a zoo ``train`` before rl_zoo3 builds
+    anything; return the arguments with this package's own config added for ``rd2`` and ``apex_ddpg`` when ``-conf``
+    is not given.
+
+    :raises ValueError: for an unknown algorithm or env id, a budget below 1, an unreadable config, or an entry
+        that ``rd2 train`` would reject
+    """
+    import rl_zoo3.utils as zoo_utils
+
+    arguments = list(arguments)
+    known, _ = _train_parser().parse_known_args(arguments)
     if known.algo not in zoo_utils.ALGOS:
         raise ValueError(f"unknown algorithm {known.algo!r}; rl_zoo3 knows {', '.join(sorted(zoo_utils.ALGOS))}")
+    if known.n_timesteps is not None and known.n_timesteps < 1:
+        raise ValueError(f"-n/--n-timesteps must be a positive number of steps, got {known.n_timesteps}")
     check_env_id(known.env)
+    if known.conf_file is None and known.algo in ZOO_ALGOS:
+        known.conf_file = str(default_config_path(known.algo))
+        arguments += ["-conf", known.conf_file]
     if known.conf_file is not None and known.conf_file.endswith((".yml", ".yaml")):
         entry = read_zoo_config(known.conf_file, known.env)
-        check_hyperparams(known.algo, zoo_utils.ALGOS[known.algo], entry, f"{known.conf_file} [{known.env}]")
+        check_entry(known.algo, zoo_utils.ALGOS[known.algo], entry, f"{known.conf_file} [{known.env}]")
+    return arguments
+
+
+def _plot_arguments(arguments: Sequence[str]) -> list[str]:
+    """rl_zoo3's plot scripts match log folders by name, where ``/`` of an env id is ``-``: take either form."""
+    result, in_envs = [], False
+    for argument in arguments:
+        if argument in ("-e", "--env"):
+            in_envs = True
+        elif argument.startswith("-"):
+            in_envs = False
+        elif in_envs:
+            argument = argument.replace("/", "-")
+        result.append(argument)
+    return result
+
+
+def _save_figures_when_headless(script: str) -> Callable[[], None]:
+    """Make ``plt.show`` save the open figures as ``<script>_<n>.png`` when there is no display; return the undo."""
+    import matplotlib
+
+    if matplotlib.get_backend().lower() not in ("agg", "pdf", "svg", "ps", "cairo", "template"):
+        return lambda: None
+    import matplotlib.pyplot as plt
+
+    show = plt.show
+
+    def save(*_args: Any, **_kwargs: Any) -> None:
+        for number in plt.get_fignums():
+            path = Path(f"{script}_{number}.png")
+            plt.figure(number).savefig(path, dpi=120, bbox_inches="tight")
+            print(f"sb3_rd2.zoo {script}: no display; saved {path.resolve()}")
+
+    plt.show = save
+
+    def undo() -> None:
+        plt.show = show
+
+    return undo
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -139,13 +196,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     register()
     script, arguments = argv[0], argv[1:]
+    plot = script.endswith("plots") or script.startswith("plot_")
     if script == "train":
         try:
-            check_train_arguments(arguments)
+            arguments = train_arguments(arguments)
         except ValueError as error:
             print(f"sb3_rd2.zoo train: error: {error}", file=sys.stderr)
             return 2
-    module = f"rl_zoo3.plots.{script}" if script.endswith("plots") or script.startswith("plot_") else f"rl_zoo3.{script}"
+    undo = lambda: None  # noqa: E731
+    if plot:
+        arguments = _plot_arguments(arguments)
+        undo = _save_figures_when_headless(script)
+    module = f"rl_zoo3.plots.{script}" if plot else f"rl_zoo3.{script}"
     function = getattr(__import__(module, fromlist=[script]), script)
     saved_argv = sys.argv
     sys.argv = [f"sb3_rd2.zoo {script}", *arguments]
@@ -153,6 +215,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         function()
     finally:
         sys.argv = saved_argv
+        undo()
     return 0
 
 

@@ -104,6 +104,10 @@ def test_wheel_installs_and_works_outside_the_checkout(tmp_path: Path) -> None:
         RD2("LSTMPolicy", "Pendulum-v1", learning_starts=0)
         from sb3_rd2.training import default_config_path, read_zoo_config
         assert read_zoo_config(default_config_path("rd2"), "rd2_envs/PegInHole-L1-v0")["n_envs"] == 2
+        from sb3_rd2.zoo import register, train_arguments
+        register()
+        zoo_args = train_arguments(["--algo", "rd2", "--env", "rd2_envs/LapJoint-L1-v0"])
+        assert zoo_args[-1].startswith({target!r}) and zoo_args[-1].endswith("rd2.yml"), zoo_args
         print("ok")
         """
     )

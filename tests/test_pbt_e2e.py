@@ -54,13 +54,21 @@ def kill_a_worker_mid_segment(study: optuna.Study, coordinator: subprocess.Popen
 def check_lineage(trials: list[FrozenTrial]) -> None:
     by_number = {trial.number: trial for trial in trials}
     complete = [trial for trial in trials if trial.state == TrialState.COMPLETE]
-    cells = sorted((trial.user_attrs["member"], trial.user_attrs["generation"]) for trial in complete)
-    assert cells == [(m, g) for m in range(POPULATION) for g in range(GENERATIONS)]  # every segment, once
+    budget = GENERATIONS * SEGMENT
+    for member in range(POPULATION):
+        mine = sorted((t for t in complete if t.user_attrs["member"] == member), key=lambda t: t.user_attrs["generation"])
+        assert [t.user_attrs["generation"] for t in mine] == list(range(len(mine)))  # every generation, once
+        # trained until its model has the budget (a copy of a lagging member takes over its steps)
+        assert mine[-1].user_attrs["member_steps_end"] == budget
+        assert all(t.user_attrs["member_steps_end"] < budget for t in mine[:-1])
+        # the checkpoints of the last two segments are kept, the others deleted
+        for index, trial in enumerate(mine):
+            assert pathlib.Path(trial.user_attrs["checkpoint"]).is_file() == (index >= len(mine) - 2)
     for trial in complete:
         attrs = trial.user_attrs
-        assert attrs["member_steps_start"] == attrs["generation"] * SEGMENT
-        assert attrs["member_steps_end"] == attrs["member_steps_start"] + SEGMENT
-        assert pathlib.Path(attrs["checkpoint"]).is_file()
+        # the member's steps are its model's steps
+        assert attrs["member_steps_start"] == attrs["num_timesteps_start"]
+        assert attrs["member_steps_end"] == attrs["num_timesteps"] == attrs["num_timesteps_start"] + SEGMENT
         if attrs["generation"] == 0:
             assert attrs["parent_trial"] is None and attrs["num_timesteps_start"] == 0
             continue
@@ -68,7 +76,6 @@ def check_lineage(trials: list[FrozenTrial]) -> None:
         assert parent.state == TrialState.COMPLETE
         assert attrs["load_model"] == parent.user_attrs["checkpoint"]
         assert attrs["num_timesteps_start"] == parent.user_attrs["num_timesteps"]
-        assert attrs["num_timesteps"] == attrs["num_timesteps_start"] + SEGMENT
         own_previous = next(
             t
             for t in complete
@@ -147,7 +154,7 @@ def test_pbt_survives_a_killed_worker(backend: str, tmp_path: pathlib.Path) -> N
     assert len(retries) == 1 and retries[0].state == TrialState.COMPLETE
     assert retries[0].user_attrs["member"] == trials[killed].user_attrs["member"]
     assert retries[0].params == trials[killed].params or not trials[killed].params
-    assert sum(trial.state == TrialState.COMPLETE for trial in trials) == POPULATION * GENERATIONS
+    assert sum(trial.state == TrialState.COMPLETE for trial in trials) >= POPULATION * GENERATIONS
     check_lineage(trials)
     check_no_member_trained_twice_at_once(trials)
 
@@ -155,7 +162,7 @@ def test_pbt_survives_a_killed_worker(backend: str, tmp_path: pathlib.Path) -> N
     segments = lineage["segments"]
     # The weights' history: it starts from scratch and may skip members' generations (a copy of a lagging member).
     assert segments[0]["generation"] == 0 and segments[0]["num_timesteps_start"] == 0
-    assert segments[-1]["member"] == lineage["best_member"] and segments[-1]["generation"] == GENERATIONS - 1
+    assert segments[-1]["member"] == lineage["best_member"] and segments[-1]["num_timesteps_end"] == GENERATIONS * SEGMENT
     for before, after in itertools.pairwise(segments):
         assert after["num_timesteps_start"] == before["num_timesteps_end"]
     model = load_checkpoint(DDPG, checkpoint_dir / "best_model.zip")

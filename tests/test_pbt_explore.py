@@ -14,6 +14,7 @@ from sb3_rd2.pbt.population import (
     is_finished,
     latest_per_member,
     lineage,
+    needed_checkpoints,
     next_segment_attrs,
     quantile_size,
 )
@@ -252,3 +253,35 @@ def test_config_roundtrip_and_segment_steps() -> None:
     assert config.segment_steps({}, 0) == 150
     assert config.segment_steps({}, 300) == 100  # the last segment is cut at the budget
     assert config.segment_steps({"iteration_steps": 20}, 0) == 60
+
+
+def test_a_copy_takes_over_the_parents_steps_and_never_goes_back() -> None:
+    # member 3 is at 100 steps, the best member (2) at 300: the copy continues from the 300-step model
+    trials = [_trial(0, 0, 0, -100.0), _trial(1, 1, 0, -50.0), _trial(2, 2, 2, -10.0), _trial(3, 3, 0, -500.0)]
+    config = _config(budget=1000)
+    decision = decide(config, trials, trials[3], np.random.default_rng(0))
+    assert decision.exploited_from == 2
+    attrs = next_segment_attrs(config, trials[3], decision)
+    assert attrs["member_steps_start"] == 300 == trials[2].user_attrs["num_timesteps"]
+    assert attrs["generation"] == 1  # the member's own count of segments goes on
+    # member 3 at 300 steps does not copy the best member's 100-step model: it continues
+    behind = [_trial(0, 0, 0, -100.0), _trial(1, 1, 0, -50.0), _trial(2, 2, 0, -10.0), _trial(3, 3, 2, -500.0)]
+    kept = decide(config, behind, behind[3], np.random.default_rng(0))
+    assert kept.exploited_from is None and kept.parent.number == 3
+
+
+def test_a_member_that_spent_its_budget_is_not_copied() -> None:
+    # member 2 is the best but at the budget (300): a copy would have nothing left to train
+    trials = [_trial(0, 0, 0, -100.0), _trial(1, 1, 0, -50.0), _trial(2, 2, 2, -10.0), _trial(3, 3, 0, -500.0)]
+    decision = decide(_config(budget=300), trials, trials[3], np.random.default_rng(0))
+    assert decision.exploited_from is None and decision.parent.number == 3
+    assert decide(_config(budget=400), trials, trials[3], np.random.default_rng(0)).exploited_from == 2
+
+
+def test_needed_checkpoints_are_the_last_two_per_member_and_what_is_queued() -> None:
+    trials = [_trial(number, number % 2, number // 2, -1.0) for number in range(6)]  # 3 generations of 2 members
+    attrs = {"member": 0, "generation": 3, "load_model": "/ck/0.zip", "load_replay_buffer": None}
+    queued = optuna.trial.create_trial(state=TrialState.WAITING, user_attrs=attrs)
+    needed = needed_checkpoints([*trials, queued])
+    assert needed == {f"/ck/{n}.{ext}" for n in (2, 3, 4, 5) for ext in ("zip", "pkl")} | {"/ck/0.zip"}
+    assert "/ck/1.zip" not in needed and "/ck/0.pkl" not in needed

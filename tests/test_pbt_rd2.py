@@ -53,8 +53,8 @@ def test_rd2_population(tmp_path: pathlib.Path, monkeypatch) -> None:
     assert [trial.state for trial in trials] == [TrialState.COMPLETE] * 6
     by_number = {trial.number: trial for trial in trials}
     exploited = [trial for trial in trials if trial.user_attrs["exploited_from"] is not None]
-    # With two members and quantile 0.5 the worse one copies the better one at every ready point.
-    assert len(exploited) == 2
+    # With two members and quantile 0.5 the worse one copies the better one, when that one is at least as far.
+    assert len(exploited) >= 1
     for trial in trials:
         if trial.user_attrs["generation"] == 0:
             continue
@@ -68,6 +68,7 @@ def test_rd2_population(tmp_path: pathlib.Path, monkeypatch) -> None:
         assert trial.user_attrs["replay_buffer_kept"] is (not layout_changed)
         parent = by_number[trial.user_attrs["parent_trial"]]
         assert trial.user_attrs["num_timesteps_start"] == parent.user_attrs["num_timesteps"]
+        assert parent.user_attrs["member_steps_end"] >= previous.user_attrs["member_steps_end"]  # never an older model
 
     kept = [trial.user_attrs["replay_buffer_kept"] for trial in trials if trial.user_attrs["generation"] > 0]
     assert set(kept) == {True, False}  # this seed exercises both: a kept buffer and a changed window layout

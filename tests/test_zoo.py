@@ -9,8 +9,8 @@ import pytest
 import yaml
 
 from sb3_rd2.algorithms import get_algorithm
-from sb3_rd2.training import constructor_parameters
-from sb3_rd2.zoo import SAMPLERS, ZOO_ALGOS, convert_params, main, register
+from sb3_rd2.training import constructor_parameters, default_config_path
+from sb3_rd2.zoo import SAMPLERS, ZOO_ALGOS, _plot_arguments, convert_params, main, register, train_arguments
 
 TINY_APEX = {
     "n_timesteps": 200,
@@ -71,11 +71,15 @@ TINY_RD2 = {
         (["--algo", "rd2", "--env", "Pendulum-v9"], "unknown env id 'Pendulum-v9'"),
         (["--algo", "apex_ddpg", "--env", "Pendulum-v1", "-conf", "missing.yml"], "cannot read zoo config"),
         (["--algo", "apex_ddpg", "--env", "Pendulum-v1", "-conf", "bad.yml"], "unknown hyperparameter.*'nstep'"),
+        (["--algo", "rd2", "--env", "Pendulum-v1", "-n", "-5"], r"-n/--n-timesteps must be a positive number.*-5"),
+        (["--algo", "rd2", "--env", "Pendulum-v1", "-n", "0"], r"-n/--n-timesteps must be a positive number.*0"),
+        (["--algo", "apex_ddpg", "--env", "Pendulum-v1", "-conf", "typo.yml"], "policy_kwargs.*'net_arc'"),
     ],
 )
 def test_zoo_train_bad_input_fails_before_rl_zoo3_starts(tmp_path, monkeypatch, capsys, arguments, message):
     monkeypatch.chdir(tmp_path)
     (tmp_path / "bad.yml").write_text(yaml.safe_dump({"Pendulum-v1": {**TINY_APEX, "nstep": 3}}))
+    (tmp_path / "typo.yml").write_text(yaml.safe_dump({"Pendulum-v1": {**TINY_APEX, "policy_kwargs": "dict(net_arc=[8])"}}))
     assert main(["train", *arguments, "-f", "logs"]) == 2
     assert re.search(message, capsys.readouterr().err)
     assert not (tmp_path / "logs").exists()
@@ -139,3 +143,39 @@ def test_zoo_train_takes_the_demonstration_callback_from_the_config(tmp_path, mo
     model = get_algorithm("rd2").load(run / "rd2_envs-LapJoint-L1-v0.zip")
     assert model.demonstration_bc_weight == 4.0
     assert len(model.demonstration_steps) > 30  # one scripted insertion: about 45 steps at L1
+
+
+def test_plot_scripts_take_the_namespaced_env_id():
+    arguments = ["--algo", "rd2", "-e", "rd2_envs/LapJoint-L1-v0", "PendulumNoVel-v1", "-f", "logs/a/b"]
+    assert _plot_arguments(arguments) == [
+        "--algo",
+        "rd2",
+        "-e",
+        "rd2_envs-LapJoint-L1-v0",
+        "PendulumNoVel-v1",
+        "-f",
+        "logs/a/b",
+    ]
+    assert _plot_arguments(["--env", "a/b"]) == ["--env", "a-b"]
+
+
+@pytest.mark.slow
+def test_zoo_train_without_conf_reads_the_packages_config_and_plot_train_saves_a_file(tmp_path, monkeypatch, capsys):
+    """What a new user types: no -conf (rl_zoo3 has no rd2.yml), then a plot on a machine without a display."""
+    import matplotlib
+
+    monkeypatch.chdir(tmp_path)
+    arguments = train_arguments(["--algo", "rd2", "--env", "rd2_envs/LapJoint-L1-v0"])
+    assert arguments[-2:] == ["-conf", str(default_config_path("rd2"))] and default_config_path("rd2").is_file()
+    argv = ["train", "--algo", "rd2", "--env", "rd2_envs/LapJoint-L1-v0", "-n", "400", "-f", "logs", "--seed", "1"]
+    assert main(argv) == 0
+    (run,) = (tmp_path / "logs" / "rd2").glob("rd2_envs-LapJoint-L1-v0_*")
+    model = get_algorithm("rd2").load(run / "rd2_envs-LapJoint-L1-v0.zip")
+    assert model.sequence_length == 16 and model.n_envs == 2  # the shipped entry's values
+    assert len(model.demonstration_steps) > 0  # its DemonstrationCallback ran
+    capsys.readouterr()
+    matplotlib.use("Agg")
+    plot = ["plot_train", "--algo", "rd2", "--env", "rd2_envs/LapJoint-L1-v0", "-f", "logs", "-y", "success", "-w", "1"]
+    assert main(plot) == 0
+    assert (tmp_path / "plot_train_1.png").stat().st_size > 5_000
+    assert "saved" in capsys.readouterr().out

@@ -43,9 +43,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--resample-probability", type=float, help="resample instead of perturb (default 0.25)")
     parser.add_argument("--copy-replay-buffer", action="store_true", default=None, help="exploit copies the buffer too")
     parser.add_argument("--space", help="hyperparameter space name (default: the algorithm's; see sb3_rd2.pbt.space)")
-    parser.add_argument("--policy", help="policy alias (default per algorithm)")
-    parser.add_argument("--algo-kwargs", type=_json_object, help="fixed algorithm kwargs as a JSON object")
-    parser.add_argument("--n-envs", type=int, help="environments per member (default 1)")
+    parser.add_argument("--config", help="rl-zoo yml file whose entry builds every member (default zoo_configs/<algo>.yml)")
+    parser.add_argument("--policy", help="policy alias (default: the entry's)")
+    parser.add_argument("--algo-kwargs", type=_json_object, help="algorithm kwargs over the entry's, as a JSON object")
+    parser.add_argument("--n-envs", type=int, help="environments per member (default: the entry's)")
     parser.add_argument("--eval-episodes", type=int, help="evaluation episodes per ready point (default 5)")
     parser.add_argument("--seed", type=int, help="base seed (default 0)")
     parser.add_argument("--device", help="torch device (default auto)")
@@ -78,8 +79,8 @@ def run(args: argparse.Namespace) -> int:
                 raise ValueError("give --study NAME to resume a study, or --algo and --env for a new one")
             study = _default_study_name(args.algo, args.env_id)
         fields = ("algo", "env_id", "population", "budget", "checkpoint_dir", "ready_every", "iteration_steps",
-                  "quantile", "resample_probability", "copy_replay_buffer", "space", "policy", "algo_kwargs", "n_envs",
-                  "eval_episodes", "seed", "device", "heartbeat_interval", "grace_period", "max_retry")  # fmt: skip
+                  "quantile", "resample_probability", "copy_replay_buffer", "space", "config", "policy", "algo_kwargs",
+                  "n_envs", "eval_episodes", "seed", "device", "heartbeat_interval", "grace_period", "max_retry")  # fmt: skip
         options = {name: getattr(args, name) for name in fields}
         if args.algo is not None:  # a new study gets the documented defaults; a resumed one keeps its own
             options["population"] = options["population"] or 8

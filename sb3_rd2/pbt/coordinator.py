@@ -27,7 +27,7 @@ from sb3_rd2.pbt.population import (
 )
 from sb3_rd2.pbt.space import PBT_KEYS, SPACE_DEFAULTS, get_space, sample
 from sb3_rd2.pbt.storage import fail_stale_trials, open_storage
-from sb3_rd2.pbt.worker import open_population, queue_next_segment, stall_seconds
+from sb3_rd2.pbt.worker import member_spec, open_population, queue_next_segment, stall_seconds
 
 
 def check_checkpoint_dir(path: str | os.PathLike) -> pathlib.Path:
@@ -46,12 +46,15 @@ def check_checkpoint_dir(path: str | os.PathLike) -> pathlib.Path:
 
 
 def check_config(config: PBTConfig) -> None:
-    """Fail before any training on an unknown algorithm, env id or a space the algorithm does not accept."""
+    """Fail before any training on an unknown algorithm, env id, a zoo entry ``rd2 train`` would reject, or a space
+    the algorithm does not accept."""
+    import numpy as np
+
     from sb3_rd2.algorithms import get_algorithm
-    from sb3_rd2.training import check_env_id, constructor_parameters
+    from sb3_rd2.training import constructor_parameters
 
     algo_class = get_algorithm(config.algo)
-    check_env_id(config.env_id)
+    member_spec(config, sample(get_space(config.space_name), np.random.default_rng(0)))
     accepted = constructor_parameters(algo_class)
     mutable = set(get_space(config.space_name)) - PBT_KEYS
     unknown = sorted((mutable | set(config.algo_kwargs)) - accepted)
@@ -151,8 +154,9 @@ def prepare_study(storage_url: str, study_name: str, options: Mapping[str, Any])
         if CONFIG_ATTR not in study.user_attrs:
             raise ValueError(f"study {study_name!r} exists but is not a PBT study (no {CONFIG_ATTR!r} user attribute)")
         stored = study.user_attrs[CONFIG_ATTR]
-        if "checkpoint_dir" in options:
-            options["checkpoint_dir"] = str(pathlib.Path(options["checkpoint_dir"]).resolve())
+        for key in ("checkpoint_dir", "config"):
+            if key in options:
+                options[key] = str(pathlib.Path(options[key]).resolve())
         conflicts = _differences(stored, options)
         if conflicts:
             raise ValueError(f"study {study_name!r} exists with another configuration ({'; '.join(conflicts)})")
@@ -163,6 +167,8 @@ def prepare_study(storage_url: str, study_name: str, options: Mapping[str, Any])
     if missing:
         raise ValueError(f"a new study needs {', '.join(missing)} (study {study_name!r} is not in {storage_url})")
     options["checkpoint_dir"] = str(pathlib.Path(options["checkpoint_dir"]).resolve())
+    if "config" in options:  # workers may start in another folder
+        options["config"] = str(pathlib.Path(options["config"]).resolve())
     known = {field.name for field in dataclasses.fields(PBTConfig)}
     config = PBTConfig(**{key: value for key, value in options.items() if key in known})
     check_config(config)

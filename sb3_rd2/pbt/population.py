@@ -6,7 +6,9 @@ Every trial is one *segment*: one member trained for ``ready_every`` iterations 
 ``member``, ``generation``
     which member and which of its segments (0, 1, ...)
 ``member_steps_start``, ``member_steps_end``
-    the member's own environment steps before and after the segment (the budget is counted in these)
+    the training steps of the member's model before and after the segment (the budget is counted in these); a
+    member that copies another takes over the copied model's steps, so these are always the steps of the model
+    the segment trains
 ``parent_trial``
     the trial number whose checkpoint the segment starts from (its own previous segment, or after an exploit the
     better member's latest), ``None`` for generation 0
@@ -16,6 +18,17 @@ Every trial is one *segment*: one member trained for ``ready_every`` iterations 
     the member copied at the ready point before it, or ``None``
 ``checkpoint``, ``replay_buffer``, ``num_timesteps``, ``mean_return``, ``success_rate``
     written when it completes
+
+Members at unequal steps: the population is asynchronous, so at a ready point the members' latest evaluations
+can be of models at different steps (workers take the segment of the member with the fewest steps first, which
+keeps them close). :func:`decide` ranks the latest evaluations as they are (Jaderberg et al.'s asynchronous
+exploit), but a member copies only a member at least as far as itself: a copy never goes back to an older model.
+A member that copies one further ahead continues from that model's steps, not its own, so a model's step count is
+the one its lineage records and every member's last model has trained for the budget. A member that has spent its
+budget is ranked but not copied (nothing would be left to train).
+
+Checkpoints: :func:`needed_checkpoints` names the files the population can still load; the workers delete the
+others (:func:`sb3_rd2.pbt.worker.prune_checkpoints`), so that disk use stays at about two checkpoints per member.
 
 These functions only read lists of :class:`optuna.trial.FrozenTrial`, so they are tested without a storage.
 """
@@ -52,9 +65,11 @@ class PBTConfig:
     :param copy_replay_buffer: an exploiting member also copies the better member's replay buffer (otherwise it
         keeps its own experience)
     :param space: a name of :data:`sb3_rd2.pbt.space.SPACES` (default: the algorithm's)
-    :param policy: the policy alias
-    :param algo_kwargs: fixed keyword arguments of the algorithm
-    :param n_envs: environments per member
+    :param config: the rl-zoo yml file whose entry for ``env_id`` every member is built from, as ``rd2 train``
+        builds it (default: the shipped ``zoo_configs/<algo>.yml``)
+    :param policy: the policy alias (default: the entry's)
+    :param algo_kwargs: fixed keyword arguments of the algorithm, over the entry's
+    :param n_envs: environments per member (default: the entry's)
     :param eval_episodes: evaluation episodes at each ready point
     :param checkpoint_dir: absolute directory shared by all workers
     :param seed: base seed
@@ -75,9 +90,10 @@ class PBTConfig:
     resample_probability: float = 0.25
     copy_replay_buffer: bool = False
     space: str | None = None
+    config: str | None = None
     policy: str | None = None
     algo_kwargs: Mapping[str, Any] = dataclasses.field(default_factory=dict)
-    n_envs: int = 1
+    n_envs: int | None = None
     eval_episodes: int = 5
     seed: int = 0
     device: str = "auto"
@@ -90,7 +106,8 @@ class PBTConfig:
         check_int("budget", self.budget, 1)
         check_int("ready_every", self.ready_every, 1)
         check_int("iteration_steps", self.iteration_steps, 1)
-        check_int("n_envs", self.n_envs, 1)
+        if self.n_envs is not None:
+            check_int("n_envs", self.n_envs, 1)
         check_int("eval_episodes", self.eval_episodes, 1)
         check_int("heartbeat_interval", self.heartbeat_interval, 1)
         check_int("max_retry", self.max_retry, 0)
@@ -177,8 +194,9 @@ def decide(config: PBTConfig, trials: Sequence[FrozenTrial], finished: FrozenTri
 
     The ranking uses every member's latest completed segment (``finished`` included), once every member has
     one (before that, comparing a few freshly initialised members would be noise). A member in the bottom
-    quantile copies the checkpoint of a member drawn uniformly from the top quantile and explores its
-    hyperparameters; any other member continues unchanged.
+    quantile copies the checkpoint of a member drawn uniformly from the top quantile (of those at least as far as
+    itself, with budget left) and explores its hyperparameters; any other member continues unchanged. See the
+    module docstring for members at unequal steps.
 
     :param config: the population's configuration
     :param trials: all trials of the study
@@ -194,7 +212,14 @@ def decide(config: PBTConfig, trials: Sequence[FrozenTrial], finished: FrozenTri
     bottom = {trial.user_attrs["member"] for trial in ranked[:size]}
     if finished.user_attrs["member"] not in bottom:
         return Decision(parent=finished, params=dict(finished.params), exploited_from=None)
-    top = ranked[len(ranked) - size :]
+    steps = finished.user_attrs["member_steps_end"]
+    top = [
+        trial
+        for trial in ranked[len(ranked) - size :]
+        if trial.user_attrs["member_steps_end"] >= steps and not is_member_done(config, trial)
+    ]
+    if not top:
+        return Decision(parent=finished, params=dict(finished.params), exploited_from=None)
     parent = top[int(rng.integers(len(top)))]
     params = explore(parent.params, get_space(config.space_name), rng, config.resample_probability)
     return Decision(parent=parent, params=params, exploited_from=parent.user_attrs["member"])
@@ -207,7 +232,8 @@ def next_segment_attrs(config: PBTConfig, finished: FrozenTrial, decision: Decis
     return {
         "member": finished.user_attrs["member"],
         "generation": finished.user_attrs["generation"] + 1,
-        "member_steps_start": finished.user_attrs["member_steps_end"],
+        # the loaded model's steps: after an exploit, the copied member's
+        "member_steps_start": decision.parent.user_attrs["member_steps_end"],
         "parent_trial": decision.parent.number,
         "load_model": decision.parent.user_attrs["checkpoint"],
         "load_replay_buffer": buffer,
@@ -241,6 +267,35 @@ def is_finished(config: PBTConfig, trials: Sequence[FrozenTrial]) -> bool:
     """True when every member has spent its budget."""
     latest = latest_per_member(trials)
     return all(is_member_done(config, latest.get(member)) for member in range(config.population))
+
+
+#: Completed segments per member whose checkpoints are kept. The latest is what the member continues from and
+#: what others copy; the one before covers a worker that ranked the population just before the latest completed
+#: and queues a copy of the previous one.
+KEEP_PER_MEMBER = 2
+
+
+def needed_checkpoints(trials: Sequence[FrozenTrial]) -> set[str]:
+    """The checkpoint files (models and replay buffers) that a segment of the population can still load.
+
+    These are the files of each member's :data:`KEEP_PER_MEMBER` latest completed segments, and those that a queued
+    or running segment, or a lost one that ``rd2 pbt`` would re-queue, starts from.
+    """
+    files: list[Any] = []
+    by_member: dict[int, list[FrozenTrial]] = {}
+    for trial in completed(trials):
+        by_member.setdefault(trial.user_attrs["member"], []).append(trial)
+    latest_generation: dict[Any, int] = {}
+    for member, group in by_member.items():
+        group.sort(key=lambda trial: trial.user_attrs["generation"])
+        latest_generation[member] = group[-1].user_attrs["generation"]
+        files += [trial.user_attrs.get(key) for trial in group[-KEEP_PER_MEMBER:] for key in ("checkpoint", "replay_buffer")]
+    for trial in trials:
+        attrs = trial.user_attrs
+        lost = trial.state == TrialState.FAIL and attrs.get("generation", 0) > latest_generation.get(attrs.get("member"), -1)
+        if trial.state in (TrialState.WAITING, TrialState.RUNNING) or lost:
+            files += [attrs.get("load_model"), attrs.get("load_replay_buffer")]
+    return {str(path) for path in files if path is not None}
 
 
 def best_trial(trials: Sequence[FrozenTrial]) -> FrozenTrial:

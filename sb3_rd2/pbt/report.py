@@ -2,7 +2,8 @@
 
 ``<checkpoint_dir>/``
     ``best_model.zip``       the best member's latest checkpoint
-    ``best_lineage.json``    the segments that produced it, oldest first, with their hyperparameters
+    ``best_lineage.json``    the segments that produced it, oldest first, with their hyperparameters (the workers
+                             delete the checkpoints of all but the last two segments of each member)
     ``population.json``      every completed segment
     ``scores.png``           each member's evaluation over its own steps (crosses mark exploits)
     ``hyperparameters.png``  each hyperparameter's schedule per member and along the best lineage
@@ -113,16 +114,15 @@ def plot_hyperparameters(trials: Sequence[FrozenTrial], chain: Sequence[FrozenTr
             x = [trial.user_attrs["member_steps_start"] for trial in group] + [group[-1].user_attrs["member_steps_end"]]
             y = [trial.params.get(name) for trial in group]
             axis.step(x, [*y, y[-1]], where="post", alpha=0.5, label=f"member {member}")
-        lineage_x = [trial.user_attrs.get("num_timesteps_start", 0) for trial in chain] + [
-            chain[-1].user_attrs.get("num_timesteps")
-        ]
+        # member steps are the steps of the model each segment trains, so the lineage shares the members' axis
+        lineage_x = [trial.user_attrs["member_steps_start"] for trial in chain] + [chain[-1].user_attrs["member_steps_end"]]
         lineage_y = [trial.params.get(name) for trial in chain]
         axis.step(lineage_x, [*lineage_y, lineage_y[-1]], where="post", color="k", lw=2, label="best lineage")
         axis.set_ylabel(name, fontsize=8)
         axis.grid(alpha=0.3)
     axes[0, 0].legend(fontsize=7, ncol=3)
-    axes[0, 0].set_title("PBT hyperparameter schedules (best lineage over its model's timesteps)")
-    axes[-1, 0].set_xlabel("environment steps")
+    axes[0, 0].set_title("PBT hyperparameter schedules (thick: the best model's lineage)")
+    axes[-1, 0].set_xlabel("training steps of the member's model")
     figure.tight_layout()
     figure.savefig(path, dpi=100)
     plt.close(figure)

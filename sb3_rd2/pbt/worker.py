@@ -21,21 +21,29 @@ import optuna
 from optuna.storages import RDBStorage
 from optuna.trial import FrozenTrial, TrialState
 
+from sb3_rd2.algorithms import get_algorithm
 from sb3_rd2.pbt.population import (
     CONFIG_ATTR,
     PBTConfig,
     algorithm_kwargs,
+    completed,
     decide,
     decision_rng,
     is_finished,
     is_member_done,
+    needed_checkpoints,
     next_segment_attrs,
 )
 from sb3_rd2.pbt.space import SPACE_DEFAULTS, get_space
 from sb3_rd2.pbt.storage import claim, fail_stale_trials, heartbeat, load_study, open_storage
-
-#: Default policy alias per algorithm name, when the configuration gives none.
-DEFAULT_POLICIES = {"rd2": "LSTMPolicy", "apex_ddpg": "MlpPolicy", "ppo_lstm": "MlpLstmPolicy", "ddpg": "MlpPolicy"}
+from sb3_rd2.training import RunSpec, build_callbacks, build_model, build_vec_env, evaluate, prepare_run
+from sb3_rd2.training.run_dir import (
+    checkpoint_files,
+    load_model_checkpoint,
+    remove_segment_checkpoint,
+    save_checkpoint,
+    segment_checkpoint_dir,
+)
 
 
 def open_population(storage_url: str, study_name: str) -> tuple[optuna.Study, RDBStorage, PBTConfig]:
@@ -163,7 +171,24 @@ def run_segment(study: optuna.Study, storage: RDBStorage, config: PBTConfig, tri
             f"{result['member_steps_end']} steps, return {result['mean_return']:.1f}, success {result['success_rate']}"
         )
     queue_next_segment(study, config, finished, verbose=verbose)
+    prune_checkpoints(study.get_trials(deepcopy=False))
     return finished
+
+
+def prune_checkpoints(trials: list[FrozenTrial]) -> int:
+    """Delete the checkpoints of completed segments that no segment can load any more; return how many.
+
+    :param trials: all trials of the study (see :func:`sb3_rd2.pbt.population.needed_checkpoints`)
+    """
+    needed = needed_checkpoints(trials)
+    removed = 0
+    for trial in completed(trials):
+        model_file = trial.user_attrs.get("checkpoint")
+        if model_file is None or model_file in needed or not pathlib.Path(model_file).exists():
+            continue
+        remove_segment_checkpoint(model_file, trial.user_attrs.get("replay_buffer"))
+        removed += 1
+    return removed
 
 
 def queue_next_segment(study: optuna.Study, config: PBTConfig, finished: FrozenTrial, verbose: int = 0) -> None:
@@ -181,56 +206,63 @@ def _segment_seed(config: PBTConfig, member: int, generation: int) -> int:
     return config.seed + 10_000 * member + generation
 
 
+def member_spec(config: PBTConfig, params: Mapping[str, Any]) -> RunSpec:
+    """The run a member's segment builds: the zoo entry of ``config.algo`` for ``config.env_id``, as ``rd2 train``
+    reads it, with the space's fixed values, ``algo_kwargs``, the segment's hyperparameters and ``policy`` over it.
+
+    :param config: the population's configuration
+    :param params: the segment's hyperparameters
+    :raises ValueError: for an entry that ``rd2 train`` would reject
+    """
+    overrides = {**SPACE_DEFAULTS.get(config.space_name, {}), **dict(config.algo_kwargs), **algorithm_kwargs(params)}
+    if config.policy is not None:
+        overrides["policy"] = config.policy
+    return prepare_run(
+        config.algo, config.env_id, config.checkpoint_dir, config=config.config, hyperparams=overrides,
+        seed=config.seed, total_timesteps=config.budget, n_envs=config.n_envs, n_eval_episodes=config.eval_episodes,
+        tensorboard=False, device=config.device,
+    )  # fmt: skip
+
+
 def train_segment(config: PBTConfig, trial_number: int, attrs: Mapping[str, Any], params: Mapping[str, Any]) -> dict[str, Any]:
     """Build or load the member's model, train it for the segment, checkpoint it atomically and evaluate it.
 
+    The envs, a new model and the entry's callbacks are built by :mod:`sb3_rd2.training.build` from
+    :func:`member_spec`, exactly as ``rd2 train`` builds them.
+
     :param config: the population's configuration
-    :param trial_number: names the checkpoint files
+    :param trial_number: names the checkpoint folder
     :param attrs: the segment's user attributes (see :mod:`sb3_rd2.pbt.population`)
     :param params: the segment's hyperparameters
     :return: the user attributes to record (checkpoint paths, step counts, evaluation)
     """
     import torch
-    from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
-    from sb3_rd2.algorithms import get_algorithm
-    from sb3_rd2.common.checkpoint import (
-        atomic_save,
-        atomic_save_replay_buffer,
-        load_checkpoint,
-    )
-    from sb3_rd2.training import evaluate, import_env_modules
-
     torch.set_num_threads(1)
-    import_env_modules()
+    spec = member_spec(config, params)
     algo_class = get_algorithm(config.algo)
     member, generation = attrs["member"], attrs["generation"]
     seed = _segment_seed(config, member, generation)
     steps = config.segment_steps(params, attrs["member_steps_start"])
-    env = make_vec_env(config.env_id, n_envs=config.n_envs, seed=seed)
-    eval_env = make_vec_env(config.env_id, n_envs=1, seed=seed + 5_000)
+    env = build_vec_env(spec, spec.n_envs, seed, monitor_dir=None)
+    eval_env = build_vec_env(spec, 1, seed + 5_000, monitor_dir=None, eval_env=True)
     kwargs = algorithm_kwargs(params)
     try:
         buffer_kept = None
         if attrs.get("load_model"):
-            model = load_checkpoint(algo_class, attrs["load_model"], env=env, device=config.device, **kwargs)
+            model = load_model_checkpoint(attrs["load_model"], algo_class, env, device=config.device, **kwargs)
             model.set_random_seed(seed)
             if attrs.get("load_replay_buffer") and isinstance(model, OffPolicyAlgorithm):
                 buffer_kept = _load_matching_replay_buffer(model, attrs["load_replay_buffer"], kwargs)
         else:
-            policy = config.policy or DEFAULT_POLICIES.get(config.algo, "MlpPolicy")
-            fixed = {**SPACE_DEFAULTS.get(config.space_name, {}), **dict(config.algo_kwargs)}
-            model = algo_class(policy, env, seed=seed, device=config.device, verbose=0, **fixed, **kwargs)
+            model = build_model(spec, env, seed=seed)
         start = model.num_timesteps
         learn_started = time.perf_counter()
-        model.learn(steps, reset_num_timesteps=False)
+        model.learn(steps, callback=build_callbacks(spec), reset_num_timesteps=False)
         learn_seconds = time.perf_counter() - learn_started
-        stem = pathlib.Path(config.checkpoint_dir) / f"member_{member:02d}" / f"trial_{trial_number:05d}"
-        buffer_path = None
-        if isinstance(model, OffPolicyAlgorithm) and model.replay_buffer is not None:
-            buffer_path = str(atomic_save_replay_buffer(model, stem.with_name(stem.name + "_replay_buffer.pkl")))
-        model_path = atomic_save(model, stem.with_suffix(".zip"))
+        model_path = save_checkpoint(model, segment_checkpoint_dir(config.checkpoint_dir, member, trial_number))
+        _, buffer_path = checkpoint_files(model_path.parent)
         evaluation = evaluate(model, eval_env, config.eval_episodes)
     finally:
         env.close()
@@ -238,9 +270,9 @@ def train_segment(config: PBTConfig, trial_number: int, attrs: Mapping[str, Any]
     success = evaluation["success_rate"]
     return {
         "checkpoint": str(model_path),
-        "replay_buffer": buffer_path,
+        "replay_buffer": None if buffer_path is None else str(buffer_path),
         "segment_steps": steps,
-        "member_steps_end": attrs["member_steps_start"] + steps,
+        "member_steps_end": int(model.num_timesteps),
         "num_timesteps_start": int(start),
         "num_timesteps": int(model.num_timesteps),
         "mean_return": float(evaluation["mean_return"]),

@@ -140,9 +140,17 @@ class RunDir:
 
     def load_checkpoint(self, algo_class: type[BaseAlgorithm], env: VecEnv, device: str) -> BaseAlgorithm | None:
         """The checkpointed model attached to ``env`` (replay buffer and normalisation included), or ``None``."""
-        if not self.has_checkpoint():
+        from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+
+        from sb3_rd2.common.checkpoint import load_replay_buffer_checkpoint
+
+        model_file, buffer = checkpoint_files(self.checkpoint)
+        if not model_file.exists():
             return None
-        return load_checkpoint_dir(self.checkpoint, algo_class, env, device)
+        model = load_model_checkpoint(model_file, algo_class, env, device)
+        if isinstance(model, OffPolicyAlgorithm) and buffer is not None:
+            load_replay_buffer_checkpoint(model, buffer)
+        return model
 
     def save_final(self, model: BaseAlgorithm) -> Path:
         """Write the final model and its normalisation statistics; return the model's path."""
@@ -199,38 +207,27 @@ def checkpoint_files(directory: str | Path) -> tuple[Path, Path | None]:
     return directory / MODEL_FILE, buffer if buffer.exists() else None
 
 
-def load_checkpoint_dir(
-    directory: str | Path,
-    algo_class: type[BaseAlgorithm],
-    env: VecEnv,
-    device: str,
-    replay_buffer: bool = True,
-    **kwargs: Any,
+def load_model_checkpoint(
+    model_file: str | Path, algo_class: type[BaseAlgorithm], env: VecEnv, device: str, **kwargs: Any
 ) -> BaseAlgorithm:
-    """Load a checkpoint folder's model onto ``env``, with its normalisation statistics and (optionally) buffer.
+    """Load a checkpoint's model onto ``env``; a VecNormalize ``env`` gets the statistics saved beside the model.
 
-    :param directory: the checkpoint folder
+    :param model_file: the model file of a checkpoint folder
     :param algo_class: the algorithm class
-    :param env: the env to continue on (a VecNormalize gets the saved statistics)
+    :param env: the env to continue on
     :param device: torch device
-    :param replay_buffer: also load the replay buffer when the folder has one
     :param kwargs: attributes to change on load (passed to ``algo_class.load``)
-    :raises ValueError: for a checkpoint that cannot be loaded
+    :raises ValueError: for a model that cannot be loaded
     """
-    from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
     from stable_baselines3.common.vec_env import VecNormalize
 
-    from sb3_rd2.common.checkpoint import load_checkpoint, load_replay_buffer_checkpoint
+    from sb3_rd2.common.checkpoint import load_checkpoint
 
-    directory = Path(directory)
-    if isinstance(env, VecNormalize) and (directory / VEC_NORMALIZE_FILE).exists():
-        saved = VecNormalize.load(str(directory / VEC_NORMALIZE_FILE), env.venv)
+    statistics = Path(model_file).parent / VEC_NORMALIZE_FILE
+    if isinstance(env, VecNormalize) and statistics.exists():
+        saved = VecNormalize.load(str(statistics), env.venv)
         env.obs_rms, env.ret_rms = saved.obs_rms, saved.ret_rms
-    model_file, buffer = checkpoint_files(directory)
-    model = load_checkpoint(algo_class, model_file, env=env, device=device, **kwargs)
-    if replay_buffer and isinstance(model, OffPolicyAlgorithm) and buffer is not None:
-        load_replay_buffer_checkpoint(model, buffer)
-    return model
+    return load_checkpoint(algo_class, model_file, env=env, device=device, **kwargs)
 
 
 def segment_checkpoint_dir(checkpoint_dir: str | Path, member: int, trial_number: int) -> Path:
@@ -238,9 +235,15 @@ def segment_checkpoint_dir(checkpoint_dir: str | Path, member: int, trial_number
     return Path(checkpoint_dir) / f"member_{member:02d}" / f"trial_{trial_number:05d}"
 
 
-def remove_checkpoint_dir(directory: str | Path) -> None:
-    """Delete a checkpoint folder (a PBT segment's that the population no longer needs)."""
-    shutil.rmtree(directory, ignore_errors=True)
+def remove_segment_checkpoint(model_file: str | Path, replay_buffer: str | Path | None) -> None:
+    """Delete a PBT segment's checkpoint (its folder, or the two files of the earlier flat layout)."""
+    folder = Path(model_file).parent
+    if folder.name.startswith("trial_"):
+        shutil.rmtree(folder, ignore_errors=True)
+        return
+    for path in (model_file, replay_buffer):
+        if path is not None:
+            Path(path).unlink(missing_ok=True)
 
 
 def _save_vec_normalize(model: BaseAlgorithm, path: Path) -> None:
