@@ -116,3 +116,14 @@ def test_wheel_installs_and_works_outside_the_checkout(tmp_path: Path) -> None:
     result = subprocess.run([str(python), "-c", check], capture_output=True, text=True, cwd=workdir)
     assert result.returncode == 0, result.stderr
     assert result.stdout.strip().endswith("ok")
+
+
+def test_ctrl_c_is_one_line_and_exit_130(monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+    import sb3_rd2.commands.compare
+
+    def interrupted(args: object) -> int:
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(sb3_rd2.commands.compare, "run", interrupted)
+    assert main(["compare", "--env", "Pendulum-v1", "--timesteps", "10"]) == 130
+    assert capsys.readouterr().err.strip().splitlines() == ["rd2 compare: interrupted"]

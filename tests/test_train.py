@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import json
+import re
 
 import pytest
 import yaml
 
 from sb3_rd2.cli import main
-from sb3_rd2.training import prepare_run, read_evaluations, train
+from sb3_rd2.training import RunDir, prepare_run, read_evaluations, train
 
 TINY_DDPG = {
     "policy": "MlpPolicy",
@@ -95,32 +96,41 @@ def test_cli_bad_input_is_one_error_line_and_exit_2(tmp_path, capsys, ddpg_confi
 
 def test_train_writes_outputs_and_resumes(tmp_path, ddpg_config, capsys):
     run_dir = tmp_path / "run"
+    run = RunDir(run_dir)
     argv = ["train", "--algo", "ddpg", "--env", "Pendulum-v1", "--config", str(ddpg_config), "--run-dir", str(run_dir)]
     argv += ["--eval-freq", "100", "--eval-episodes", "1", "--no-tensorboard", "-v", "0"]
     assert main([*argv, "--timesteps", "200"]) == 0
     assert "final evaluation" in capsys.readouterr().out
-    first = read_evaluations(run_dir / "evaluations.csv")
+    # the documented layout
+    assert {path.name for path in run_dir.iterdir()} == {
+        "hyperparams.yml", "evaluations.csv", "checkpoint", "model.zip", "monitor", "done.json"
+    }  # fmt: skip
+    first = read_evaluations(run.evaluations)
     assert [row["timesteps"] for row in first] == [100, 200]
-    assert json.loads((run_dir / "done.json").read_text())["timesteps"] == 200
-    assert yaml.safe_load((run_dir / "hyperparams.yml").read_text())["learning_starts"] == 50
-    assert (run_dir / "checkpoint" / "model.zip").exists() and (run_dir / "checkpoint" / "replay_buffer.pkl").exists()
+    assert json.loads(run.done.read_text())["timesteps"] == 200
+    assert yaml.safe_load(run.hyperparams.read_text())["learning_starts"] == 50
+    assert {path.name for path in run.checkpoint.iterdir()} == {"model.zip", "replay_buffer.pkl"}
+    (monitor,) = run.monitor.iterdir()
+    assert len(monitor.read_text().splitlines()) == 3  # a comment, the header, one 200-step episode
 
     # An interrupted longer run: no done.json, no final model; the rerun continues from the 200-step checkpoint.
-    (run_dir / "done.json").unlink()
-    (run_dir / "model.zip").unlink()
-    assert main([*argv, "--timesteps", "300"]) == 0
-    rows = read_evaluations(run_dir / "evaluations.csv")
-    assert [row["timesteps"] for row in rows] == [100, 200, 300]
-    # the curve goes on; a restart from zero would have appended 100, 200, 300
+    run.done.unlink()
+    run.model.unlink()
+    assert main([*argv, "--timesteps", "400", "-v", "1"]) == 0
+    assert f"resuming {run_dir} from its checkpoint at step 200" in capsys.readouterr().out
+    rows = read_evaluations(run.evaluations)
+    assert [row["timesteps"] for row in rows] == [100, 200, 300, 400]
+    # the curve goes on; a restart from zero would have appended 100, 200, 300, 400
     assert [row["mean_return"] for row in rows[:2]] == [row["mean_return"] for row in first]
+    assert len(monitor.read_text().splitlines()) == 4  # the resumed episode appended, nothing overwritten
     from stable_baselines3 import DDPG
 
-    assert DDPG.load(run_dir / "model.zip").num_timesteps == 300
+    assert DDPG.load(run.model).num_timesteps == 400
 
     # A finished run is not trained again.
-    mtime = (run_dir / "model.zip").stat().st_mtime_ns
-    assert main([*argv, "--timesteps", "300"]) == 0
-    assert (run_dir / "model.zip").stat().st_mtime_ns == mtime
+    mtime = run.model.stat().st_mtime_ns
+    assert main([*argv, "--timesteps", "400"]) == 0
+    assert run.model.stat().st_mtime_ns == mtime
 
 
 def test_recurrent_ppo_with_normalisation_resumes(tmp_path):
@@ -140,9 +150,43 @@ def test_recurrent_ppo_with_normalisation_resumes(tmp_path):
     spec = prepare_run("ppo_lstm", "Pendulum-v1", tmp_path / "run", config=config, total_timesteps=128, eval_freq=64,
                        n_eval_episodes=1, tensorboard=False)  # fmt: skip
     train(spec)
-    assert (tmp_path / "run" / "vecnormalize.pkl").exists()
-    assert (tmp_path / "run" / "checkpoint" / "vecnormalize.pkl").exists()
-    (tmp_path / "run" / "done.json").unlink()
+    run = RunDir(tmp_path / "run")
+    assert run.vec_normalize.exists()
+    assert (run.checkpoint / run.vec_normalize.name).exists()
+    run.done.unlink()
     spec.total_timesteps = 192
     train(spec)
-    assert [row["timesteps"] for row in read_evaluations(tmp_path / "run" / "evaluations.csv")] == [64, 128, 192]
+    assert [row["timesteps"] for row in run.read_evaluations()] == [64, 128, 192]
+
+
+@pytest.mark.parametrize(
+    "extra, message",
+    [
+        (["--n-envs", "0"], "n_envs must be an integer >= 1, got 0"),
+        (["--hyperparams", "policy_kwargs:dict(net_arch=[16], lstm_hiden_size=8)"], "'lstm_hiden_size' .*'lstm_hidden_size'"),
+        (["--env", "CartPole-v1"], "rd2 cannot train on CartPole-v1: RD2 needs a continuous Box action space"),
+        (["--timesteps", "-5"], "total_timesteps must be a positive number"),
+    ],
+)
+def test_cli_errors_are_one_line_and_leave_no_run_folder(tmp_path, capsys, extra, message):
+    run_dir = tmp_path / "run"
+    argv = ["train", "--algo", "rd2", "--env", "Pendulum-v1", "--run-dir", str(run_dir), "--timesteps", "100", *extra]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("rd2 train: error: ") and re.search(message, err[0]), err
+    assert not run_dir.exists()
+
+
+def test_ctrl_c_is_one_line_that_says_how_to_resume(tmp_path, capsys, ddpg_config, monkeypatch):
+    import sb3_rd2.training
+
+    def interrupted(spec):
+        RunDir(spec.run_dir).path.mkdir(parents=True)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(sb3_rd2.training, "train", interrupted)
+    run_dir = tmp_path / "run"
+    argv = ["train", "--algo", "ddpg", "--env", "Pendulum-v1", "--config", str(ddpg_config), "--run-dir", str(run_dir)]
+    assert main([*argv, "--timesteps", "100"]) == 130
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"rd2 train: interrupted; the same command resumes {run_dir} from the start"]

@@ -266,7 +266,8 @@ def build_model(spec: RunSpec, env: VecEnv, seed: int | None = None, tensorboard
     :param env: its training env (from :func:`build_vec_env`)
     :param seed: the model's seed; default the run's
     :param tensorboard_log: TensorBoard folder, or ``None``
-    :raises ValueError: when the algorithm cannot be built on this env (an action space it does not support)
+    :raises ValueError: when the algorithm cannot be built on this env (an action space it does not support, or a
+        value its constructor rejects)
     """
     algo_class = get_algorithm(spec.algo)
     kwargs = model_kwargs(spec.hyperparams, n_actions=int(env.action_space.shape[0]) if env.action_space.shape else 0)
@@ -275,7 +276,7 @@ def build_model(spec: RunSpec, env: VecEnv, seed: int | None = None, tensorboard
             env=env, seed=spec.seed if seed is None else seed, tensorboard_log=tensorboard_log, verbose=spec.verbose,
             device=spec.device, **kwargs,
         )  # fmt: skip
-    except AssertionError as error:  # SB3 asserts the action and observation spaces it supports
+    except (AssertionError, TypeError) as error:  # SB3 asserts the spaces it supports; RD2 raises a TypeError
         raise ValueError(f"{spec.algo} cannot train on {spec.env_id}: {error}") from error
 
 
