@@ -1,7 +1,7 @@
 """A first look at RD2 on rd2_envs/LapJoint-L1-v0: learning curve (mean return, success rate) to CSV and PNG.
 
-Short CPU runs in the CPU regime of ``benchmarks/pendulum_novel.py`` with two SubprocVecEnv actors; the longer,
-multi-seed comparisons are ``benchmarks/compare_learners.py``. Writes ``benchmarks/results/lapjoint_l1_rd2.csv``
+Short CPU runs in the CPU regime of ``benchmarks/studies/pendulum_novel.py`` with two SubprocVecEnv actors; the longer,
+multi-seed comparisons are ``benchmarks/studies/compare_learners.py``. Writes ``benchmarks/results/lapjoint_l1_rd2.csv``
 and ``.png``.
 
     OMP_NUM_THREADS=1 nice -n 10 .venv/bin/python benchmarks/bench_rd2_lapjoint.py --timesteps 30000

@@ -1,5 +1,5 @@
 # Ape-X DDPG (sb3_rd2.apex_ddpg.ApeXDDPG): RD2 without the LSTM and the sequence replay, in rl-zoo format.
-# python -m sb3_rd2.zoo train --algo apex_ddpg --env rd2_envs/PegInHole-L1-v0 -conf zoo_configs/apex_ddpg.yml
+# python -m sb3_rd2.zoo train --algo apex_ddpg --env rd2_envs/PegInHole-L1-v0   (this file is its default config)
 # Values not given here are ApeXDDPG's defaults (n_step 5, priority_alpha 0.6 and is_beta 0.4 as in Ape-X and
 # the paper, exploration 0.3 .. 0.3^8 as RD2); each value given says why it differs. Settings RD2 also has are
 # set to RD2's values, so that the comparison isolates memory and sequence replay.

@@ -1,8 +1,11 @@
 # RD2 (sb3_rd2.RD2): recurrent distributed DDPG, in rl-zoo format.
-# python -m sb3_rd2.zoo train --algo rd2 --env rd2_envs/PegInHole-L1-v0 -conf zoo_configs/rd2.yml
-# rd2 train --algo rd2 --env rd2_envs/PegInHole-L1-v0            (this file is rd2 train's default)
-# Values not given here are RD2's defaults (the paper's where it gives them: eta 0.9, beta 0.4, Table I's
-# networks); each value given says why it differs.
+# python -m sb3_rd2.zoo train --algo rd2 --env rd2_envs/PegInHole-L1-v0
+# rd2 train --algo rd2 --env rd2_envs/PegInHole-L1-v0
+# (this file is the default config of both, and of rd2 pbt)
+# Values not given here are RD2's defaults; each value given says why it differs. Most defaults are the paper's
+# (eta 0.9, beta 0.4, Table I's networks), but not the target update: RD2's default is SB3's soft update every
+# gradient step (tau 0.005), where the paper copies the networks every 25 000-100 000 steps (its PBT range; tau 1
+# with target_update_interval, what `rd2 pbt`'s rd2 space uses).
 
 # Every assembly task id (peg in hole and lap joint, all levels) builds on the first entry (a YAML anchor); the lap
 # joint, and both tasks from level 2 on, add demonstrations. n_timesteps is the level-1 budget the environments are designed for; higher levels
@@ -93,7 +96,7 @@ PendulumNoVel-v1:
   train_freq: 4                 # one gradient step per 4 transitions
   n_step: 3                     # the low end of the paper's PBT range: short episodes, a dense reward
   policy_kwargs: "dict(net_arch=[64], lstm_hidden_size=64, head_net_arch=[64])"  # as on the assembly tasks; the
-                                #   settings of benchmarks/pendulum_novel.py (-145 over 3 seeds at 60k)
+                                #   settings of benchmarks/studies/pendulum_novel.py (-145 over 3 seeds at 60k)
 
 # Any other id: RD2's defaults.
 default:

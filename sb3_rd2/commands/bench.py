@@ -12,13 +12,19 @@ HELP = "run the benchmarks in ./benchmarks (each prints its figures; RESULTS.md 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Register the arguments of ``rd2 bench``."""
-    parser.add_argument("names", nargs="*", help="benchmark script names without .py (default: all bench_*.py)")
+    parser.add_argument("names", nargs="*", help="script names without .py: benchmarks or studies (default: all bench_*.py)")
     parser.add_argument("--dir", type=Path, default=Path("benchmarks"), help="folder holding the scripts")
     parser.add_argument("--list", action="store_true", help="list the benchmarks and exit")
 
 
+def _available(folder: Path) -> dict[str, Path]:
+    """The benchmarks (``bench_*.py``) and, by name only, the studies in ``studies/`` that produced RESULTS.md entries."""
+    paths = [*sorted(folder.glob("*.py")), *sorted((folder / "studies").glob("*.py"))]
+    return {path.stem: path for path in paths if not path.stem.startswith("_")}
+
+
 def _scripts(folder: Path, names: list[str]) -> list[Path]:
-    available = {path.stem: path for path in sorted(folder.glob("*.py")) if not path.stem.startswith("_")}
+    available = _available(folder)
     if not names:
         return [path for stem, path in available.items() if stem.startswith("bench_")]
     unknown = [name for name in names if name not in available]
@@ -34,7 +40,7 @@ def run(args: argparse.Namespace) -> int:
         return 2
     scripts = _scripts(args.dir, args.names)
     if args.list:
-        print("\n".join(path.stem for path in sorted(args.dir.glob("*.py")) if not path.stem.startswith("_")))
+        print("\n".join(f"{stem}{'' if stem.startswith('bench_') else ' (study)'}" for stem in _available(args.dir)))
         return 0
     failed = []
     for script in scripts:

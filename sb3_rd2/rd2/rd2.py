@@ -12,7 +12,7 @@ paper's networks; for learning in minutes on a laptop or a 2-core CI machine use
 ``policy_kwargs=dict(net_arch=[64], lstm_hidden_size=64, head_net_arch=[64])`` with the default
 ``train_freq=4`` (steps per env) and ``gradient_steps=1``, one gradient step per 4 steps of each actor:
 PendulumNoVel-v1 then
-reaches a mean return of about -200 within 10 000 to 30 000 steps (``benchmarks/pendulum_novel.py``).
+reaches a mean return of about -200 within 10 000 to 30 000 steps (``benchmarks/studies/pendulum_novel.py``).
 """
 
 from __future__ import annotations

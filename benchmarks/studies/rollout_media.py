@@ -4,7 +4,7 @@ Runs one deterministic episode of ``--model`` (a saved RD2 zip, or ``scripted``)
 and writes ``<out>/<stem>.gif`` (every ``--frame-every``-th control step) and ``<out>/<stem>_ft.png`` (the six
 wrench components in N / Nm, the distance ``d`` and the success threshold against time).
 
-    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/rollout_media.py \\
+    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/studies/rollout_media.py \\
         --model sb3_rd2/policies/rd2_peg_in_hole_L1.zip --env rd2_envs/PegInHole-L1-v0 --robot panda
 """
 
@@ -80,7 +80,7 @@ def main() -> None:
     parser.add_argument("--frame-every", type=int, default=2, help="control steps per GIF frame")
     parser.add_argument("--width", type=int, default=320)
     parser.add_argument("--height", type=int, default=240)
-    parser.add_argument("--out", type=pathlib.Path, default=pathlib.Path(__file__).parent / "results")
+    parser.add_argument("--out", type=pathlib.Path, default=pathlib.Path(__file__).resolve().parents[1] / "results")
     args = parser.parse_args()
     import imageio.v2 as imageio
 

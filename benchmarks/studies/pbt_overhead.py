@@ -1,14 +1,15 @@
 """PBT's cost over plain training, measured in one run.
 
 Trains a DDPG population on Pendulum-v1 with ``rd2 pbt`` (two worker processes) and, in the same run, the
-same total steps with plain ``DDPG.learn`` of the same configuration. Prints:
+same total steps with plain ``DDPG.learn`` of the same configuration (the zoo entry of ``zoo_configs/ddpg.yml`` with
+the same overrides, built by :mod:`sb3_rd2.training.build` as the members are). Prints:
 
 - the share of each segment spent inside ``learn`` (the rest: building or loading the model, checkpointing
   model and replay buffer, evaluation, storage traffic);
 - the population's wall time against the peer: the same total steps of plain ``DDPG.learn`` in as many
   processes as workers, measured before and after the population (mean of the two).
 
-Usage: ``python benchmarks/pbt_overhead.py [--population 4] [--budget 3000] [--segment 500]``
+Usage: ``python benchmarks/studies/pbt_overhead.py [--population 4] [--budget 3000] [--segment 500]``
 """
 
 from __future__ import annotations
@@ -28,11 +29,15 @@ DDPG_KWARGS = {"learning_starts": 100, "buffer_size": 20_000, "policy_kwargs": {
 
 
 def plain_learn(steps: int) -> None:
+    """The members' run without PBT: the same zoo entry and overrides, built by the same builder."""
     import torch
-    from stable_baselines3 import DDPG
+
+    from sb3_rd2.training import build_model, build_vec_env, prepare_run
 
     torch.set_num_threads(1)
-    DDPG("MlpPolicy", "Pendulum-v1", seed=0, **DDPG_KWARGS).learn(steps)
+    spec = prepare_run("ddpg", "Pendulum-v1", "unused", hyperparams=DDPG_KWARGS, total_timesteps=steps, tensorboard=False)
+    env = build_vec_env(spec, spec.n_envs, seed=0, monitor_dir=None)
+    build_model(spec, env).learn(steps)
 
 
 def plain_wall_seconds(workers: int, steps_per_worker: int) -> float:
@@ -72,6 +77,8 @@ def main() -> None:
         pbt_wall = time.perf_counter() - started
         plain_after = plain_wall_seconds(args.workers, steps_per_worker)
         trials = optuna.load_study(study_name="bench", storage=url).get_trials()
+        folders = [path for path in (pathlib.Path(directory) / "ck").rglob("trial_*") if path.is_dir()]
+        kept_bytes = sum(path.stat().st_size for folder in folders for path in folder.iterdir())
     plain = (plain_before + plain_after) / 2
 
     learn = sum(trial.user_attrs["learn_seconds"] for trial in trials)
@@ -83,6 +90,7 @@ def main() -> None:
     print(f"plain DDPG, same total steps in {args.workers} processes: {plain:.1f} s", end=" ")
     print(f"(before {plain_before:.1f}, after {plain_after:.1f})")
     print(f"PBT wall / plain wall: {pbt_wall / plain:.2f} ({pbt_wall:.1f} s vs {plain:.1f} s)")
+    print(f"segment checkpoints kept at the end: {len(folders)} of {len(trials)}, {kept_bytes / 1e6:.1f} MB")
 
 
 if __name__ == "__main__":

@@ -5,8 +5,8 @@ whole episodes and prints the success rate and mean return per component and val
 offsets are inside the clearance, so straight down succeeds; the table shows how far from zero each other
 component may be before the open-loop insertion fails, i.e. the size of the target a learner has to hit.
 
-    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/action_basin.py
-    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/action_basin.py --env rd2_envs/PegInHole-L1-v0
+    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/studies/action_basin.py
+    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/studies/action_basin.py --env rd2_envs/PegInHole-L1-v0
 """
 
 from __future__ import annotations

@@ -4,7 +4,7 @@ Runs :func:`sb3_rd2.evaluation.evaluate_transfer` with ``MODEL = scripted`` on b
 conditions (Table II for the lap joint, Table III for the peg in hole) plus the extra ones (larger offsets, 40 %
 noise, F/T bias, a moved assembly), and prints the tables (success % with Wilson 95 % intervals).
 
-Run: ``OMP_NUM_THREADS=1 .venv/bin/python benchmarks/transfer_table.py --episodes 50 --jobs 2``
+Run: ``OMP_NUM_THREADS=1 .venv/bin/python benchmarks/studies/transfer_table.py --episodes 50 --jobs 2``
 """
 
 from __future__ import annotations

@@ -3,7 +3,7 @@
 Goal of the issue: mean return >= -200 within 60 000 steps. Prints one line per evaluation and a summary, and
 writes ``benchmarks/results/pendulum_novel_<algo>.csv`` (algo, seed, timesteps, mean_return, std_return).
 
-    OMP_NUM_THREADS=1 nice -n 10 .venv/bin/python benchmarks/pendulum_novel.py --algo rd2 --seeds 0 1 2
+    OMP_NUM_THREADS=1 nice -n 10 .venv/bin/python benchmarks/studies/pendulum_novel.py --algo rd2 --seeds 0 1 2
 """
 
 from __future__ import annotations
@@ -78,7 +78,7 @@ def main() -> None:
     parser.add_argument("--set", type=json.loads, default={}, help='RD2 settings to override, JSON: {"n_step": 5}')
     parser.add_argument("--tag", default="", help="suffix of the CSV name")
     parser.add_argument("--critic-action-input", choices=["head", "lstm"], help="where the critic reads the action")
-    parser.add_argument("--out", type=pathlib.Path, default=pathlib.Path(__file__).parent / "results")
+    parser.add_argument("--out", type=pathlib.Path, default=pathlib.Path(__file__).resolve().parents[1] / "results")
     args = parser.parse_args()
     th.set_num_threads(1)
     args.out.mkdir(parents=True, exist_ok=True)

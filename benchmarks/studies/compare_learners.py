@@ -4,8 +4,8 @@ Each preset is one ``rd2 compare`` call with the shipped zoo configs; runs go to
 resume from there), the curves, plot and table are copied to ``benchmarks/compare/<preset>/``. Prints the
 markdown table of final evaluations.
 
-    OMP_NUM_THREADS=1 nice -n 10 .venv/bin/python benchmarks/compare_learners.py pendulum
-    OMP_NUM_THREADS=1 nice -n 10 .venv/bin/python benchmarks/compare_learners.py lapjoint --timesteps 30000
+    OMP_NUM_THREADS=1 nice -n 10 .venv/bin/python benchmarks/studies/compare_learners.py pendulum
+    OMP_NUM_THREADS=1 nice -n 10 .venv/bin/python benchmarks/studies/compare_learners.py lapjoint --timesteps 30000
 
 The same as one command: ``rd2 compare --env PendulumNoVel-v1 --algos rd2 apex_ddpg ppo_lstm ddpg --seeds 3
 --timesteps 50000 --eval-freq 5000``.
@@ -28,7 +28,7 @@ PRESETS = {
     "lapjoint": ("rd2_envs/LapJoint-L1-v0", ["rd2", "apex_ddpg", "ppo_lstm", "scripted"], 100_000),
     "peginhole": ("rd2_envs/PegInHole-L1-v0", ["rd2", "apex_ddpg", "ppo_lstm", "scripted"], 100_000),
 }
-FIGURES = Path(__file__).resolve().parent / "compare"
+FIGURES = Path(__file__).resolve().parents[1] / "compare"
 
 
 def main() -> None:

@@ -6,7 +6,7 @@ evaluated on the same episodes (the same evaluation seeds and rollout loop). If 
 demonstrator, a gap in RL training comes from the RL term or from too few actor updates, not from what the actor
 can represent.
 
-    OMP_NUM_THREADS=1 nice -n 10 .venv/bin/python benchmarks/clone_probe.py --env rd2_envs/LapJoint-L2-v0 \\
+    OMP_NUM_THREADS=1 nice -n 10 .venv/bin/python benchmarks/studies/clone_probe.py --env rd2_envs/LapJoint-L2-v0 \\
         --lr 1e-3 --eval-at 2500 7500 20000 --eval-episodes 50
 
 Each evaluation line prints the cloning loss on the training windows and on the demonstrated episodes unrolled
@@ -16,17 +16,21 @@ from their start with the carried LSTM state (what acting does), and the success
 from __future__ import annotations
 
 import argparse
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import torch as th
-from bench_rd2_lapjoint import SETTINGS, evaluate
 from stable_baselines3.common.env_util import make_vec_env
 
 import rd2_envs  # noqa: F401  (registers the assembly envs)
 from sb3_rd2 import RD2
 from sb3_rd2.demonstrations import add_demonstrations
 from sb3_rd2.evaluation import SCRIPTED, load_policy
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the settings of the benchmark this study probes
+from bench_rd2_lapjoint import SETTINGS, evaluate
 
 
 def demonstrated_episodes(model: RD2) -> list[tuple[np.ndarray, np.ndarray]]:

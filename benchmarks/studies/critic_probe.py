@@ -5,8 +5,8 @@ the critic (and the actor) for ``--updates`` gradient steps and prints, every ``
 mean action gradient dQ/da over a sampled batch, and the actor's mean action. On LapJoint-L1 only moving down
 (-z) shortens the distance to first order, so a critic that learned the task shows a clearly negative dQ/da_z.
 
-    OMP_NUM_THREADS=1 python benchmarks/critic_probe.py --critic-action-input lstm
-    OMP_NUM_THREADS=1 python benchmarks/critic_probe.py --critic-action-input head
+    OMP_NUM_THREADS=1 python benchmarks/studies/critic_probe.py --critic-action-input lstm
+    OMP_NUM_THREADS=1 python benchmarks/studies/critic_probe.py --critic-action-input head
 """
 
 from __future__ import annotations

@@ -4,7 +4,7 @@ Episodes are seeded 0..N-1, so the table is reproducible; each level draws its o
 ``--horizon`` other than the registered 150 steps shows what the controller reaches with more time (the levels
 are solvable; a blind search of a level-5 range does not fit in 6 s).
 
-Run: ``python benchmarks/scripted_table.py [--episodes 100] [--horizon 150]``
+Run: ``python benchmarks/studies/scripted_table.py [--episodes 100] [--horizon 150]``
 """
 
 from __future__ import annotations

@@ -4,7 +4,7 @@ Takes the CSVs that ``benchmarks/bench_rd2_lapjoint.py`` writes (``timesteps, me
 group per ``--group LABEL CSV [CSV ...]``, and draws them with :func:`sb3_rd2.compare.plot_curves` (the plot of
 ``rd2 compare``)::
 
-    python benchmarks/plot_seed_curves.py --title LapJoint-L1 --out benchmarks/results/lapjoint_l1_demos.png \\
+    python benchmarks/studies/plot_seed_curves.py --title LapJoint-L1 --out benchmarks/results/lapjoint_l1_demos.png \\
         --group "RD2 + 20 demonstrations" results/lapjoint_l1_td3_demo20_seed*.csv \\
         --group "RD2" results/lapjoint_l1_td3_rd2_seed*.csv
 """
