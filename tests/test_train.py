@@ -148,7 +148,7 @@ def test_recurrent_ppo_with_normalisation_resumes(tmp_path):
         },
     )
     spec = prepare_run("ppo_lstm", "Pendulum-v1", tmp_path / "run", config=config, total_timesteps=128, eval_freq=64,
-                       n_eval_episodes=1, tensorboard=False)  # fmt: skip
+                       n_eval_episodes=1)  # fmt: skip
     train(spec)
     run = RunDir(tmp_path / "run")
     assert run.vec_normalize.exists()
@@ -157,6 +157,8 @@ def test_recurrent_ppo_with_normalisation_resumes(tmp_path):
     spec.total_timesteps = 192
     train(spec)
     assert [row["timesteps"] for row in run.read_evaluations()] == [64, 128, 192]
+    # the resumed part is a TensorBoard run of its own, not a second series in the first run
+    assert sorted(path.name for path in run.tensorboard.iterdir()) == ["resumed_at_128_0", "run_1"]
 
 
 @pytest.mark.parametrize(

@@ -140,10 +140,13 @@ def train(spec: RunSpec) -> Path:
         run.write_hyperparams(spec.hyperparams)
         evaluation = _evaluation_callback_class()(eval_env, spec, on_evaluated=lambda: run.save_checkpoint(model))
         remaining = spec.total_timesteps - model.num_timesteps
+        # A resumed run logs into a TensorBoard run of its own: continuing the interrupted one would draw the steps
+        # between the checkpoint and the interruption twice in one series.
+        tb_log_name = f"resumed_at_{model.num_timesteps}" if resumed else "run"
         if remaining > 0:
             model.learn(
                 remaining, callback=[*build_callbacks(spec), evaluation], reset_num_timesteps=not resumed,
-                progress_bar=spec.progress_bar, tb_log_name="run",
+                progress_bar=spec.progress_bar, tb_log_name=tb_log_name,
             )  # fmt: skip
         rows = run.read_evaluations()
         if not rows or rows[-1]["timesteps"] < model.num_timesteps:
