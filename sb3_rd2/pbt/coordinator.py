@@ -14,9 +14,11 @@ import time
 from collections.abc import Mapping
 from typing import Any
 
+import numpy as np
 import optuna
 from optuna.trial import TrialState
 
+from sb3_rd2.algorithms import get_algorithm
 from sb3_rd2.pbt.population import (
     CONFIG_ATTR,
     PBTConfig,
@@ -28,6 +30,7 @@ from sb3_rd2.pbt.population import (
 from sb3_rd2.pbt.space import PBT_KEYS, SPACE_DEFAULTS, get_space, sample
 from sb3_rd2.pbt.storage import fail_stale_trials, open_storage
 from sb3_rd2.pbt.worker import member_spec, open_population, queue_next_segment, stall_seconds
+from sb3_rd2.training import constructor_parameters
 
 
 def check_checkpoint_dir(path: str | os.PathLike) -> pathlib.Path:
@@ -48,13 +51,7 @@ def check_checkpoint_dir(path: str | os.PathLike) -> pathlib.Path:
 def check_config(config: PBTConfig) -> None:
     """Fail before any training on an unknown algorithm, env id, a zoo entry ``rd2 train`` would reject, or a space
     the algorithm does not accept."""
-    import numpy as np
-
-    from sb3_rd2.algorithms import get_algorithm
-    from sb3_rd2.training import constructor_parameters
-
     algo_class = get_algorithm(config.algo)
-    member_spec(config, sample(get_space(config.space_name), np.random.default_rng(0)))
     accepted = constructor_parameters(algo_class)
     mutable = set(get_space(config.space_name)) - PBT_KEYS
     unknown = sorted((mutable | set(config.algo_kwargs)) - accepted)
@@ -71,12 +68,11 @@ def check_config(config: PBTConfig) -> None:
     fixed_and_mutable = sorted(mutable & set(config.algo_kwargs))
     if fixed_and_mutable:
         raise ValueError(f"algo_kwargs fix {', '.join(fixed_and_mutable)}, which the space {config.space_name!r} mutates")
+    member_spec(config, sample(get_space(config.space_name), np.random.default_rng(0)))  # the entry, as rd2 train checks it
 
 
 def create_population(study: optuna.Study, config: PBTConfig) -> None:
     """Store the configuration and queue generation 0 of every member, hyperparameters drawn from the space."""
-    import numpy as np
-
     study.set_user_attr(CONFIG_ATTR, config.to_dict())
     space = get_space(config.space_name)
     for member in range(config.population):
@@ -115,8 +111,6 @@ def repair(study: optuna.Study, config: PBTConfig, settle_seconds: float = 0.0) 
             fixed = {**last.system_attrs.get("fixed_params", {}), **last.params}
             study.enqueue_trial(fixed, user_attrs={key: last.user_attrs[key] for key in first_segment_attrs(member)})
         elif done is None:
-            import numpy as np
-
             study.enqueue_trial(sample(get_space(config.space_name), np.random.default_rng([config.seed, member])),
                                 user_attrs=first_segment_attrs(member))  # fmt: skip
         else:
