@@ -25,7 +25,17 @@ from pathlib import Path
 from typing import Any
 
 from sb3_rd2.common.stats import t_interval, wilson_interval
-from sb3_rd2.training import RunDir, RunSpec, check_env_id, evaluate, is_finished, make_env_factory, prepare_run, train
+from sb3_rd2.training import (
+    RunDir,
+    RunSpec,
+    check_env_id,
+    env_folder_name,
+    evaluate,
+    is_finished,
+    make_env_factory,
+    prepare_run,
+    train,
+)
 
 SCRIPTED = "scripted"
 CURVE_COLUMNS = ("algo", "seed", "timesteps", "mean_return", "success_rate", "n_episodes")
@@ -285,7 +295,7 @@ def compare(
     :param plan_kwargs: passed to :func:`plan` (config_dir, eval_freq, n_eval_episodes, n_envs, vec_env)
     :return: paths of the outputs, the markdown table and the failed runs
     """
-    out_dir = Path(out_dir) if out_dir is not None else Path("runs") / "compare" / env_id.replace("/", "_")
+    out_dir = Path(out_dir) if out_dir is not None else Path("runs") / "compare" / env_folder_name(env_id)
     runs = plan(env_id, algos, seeds, timesteps, out_dir, **plan_kwargs)
     if jobs is not None and jobs < 1:
         raise ValueError(f"jobs must be >= 1, got {jobs}")

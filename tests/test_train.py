@@ -9,7 +9,7 @@ import pytest
 import yaml
 
 from sb3_rd2.cli import main
-from sb3_rd2.training import RunDir, prepare_run, read_evaluations, train
+from sb3_rd2.training import RunDir, env_folder_name, prepare_run, read_evaluations, train
 
 TINY_DDPG = {
     "policy": "MlpPolicy",
@@ -192,3 +192,11 @@ def test_ctrl_c_is_one_line_that_says_how_to_resume(tmp_path, capsys, ddpg_confi
     assert main([*argv, "--timesteps", "100"]) == 130
     err = capsys.readouterr().err.strip().splitlines()
     assert err == [f"rd2 train: interrupted; the same command resumes {run_dir} from the start"]
+
+
+def test_default_run_folder_is_the_readmes(tmp_path, ddpg_config, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    argv = ["train", "--algo", "ddpg", "--env", "Pendulum-v1", "--config", str(ddpg_config), "--timesteps", "-1"]
+    assert main(argv) == 2  # rejected before anything is made
+    assert not (tmp_path / "runs").exists()
+    assert env_folder_name("rd2_envs/PegInHole-L1-v0") == "rd2_envs_PegInHole-L1-v0"  # README, "Command line"

@@ -17,7 +17,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )  # fmt: skip
     parser.add_argument("--seeds", type=int, default=3)
     parser.add_argument("--timesteps", type=int, required=True, help="training budget per run (the same for all)")
-    parser.add_argument("--out", default=None, help="output folder (default: runs/compare/<env>)")
+    parser.add_argument("--out", default=None, help="output folder (default: runs/compare/<env id, / as _>)")
     parser.add_argument("--config-dir", default=None, help="folder of <algo>.yml zoo configs (default: zoo_configs/)")
     parser.add_argument("--eval-freq", type=int, default=None, help="timesteps between evaluations (default: budget/10)")
     parser.add_argument("--eval-episodes", type=int, default=10)

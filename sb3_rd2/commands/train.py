@@ -34,7 +34,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--vec-env", choices=["dummy", "subproc"], default="dummy", help="subproc: one process per actor")
     parser.add_argument("--eval-freq", type=int, default=10_000, help="timesteps between evaluations and checkpoints")
     parser.add_argument("--eval-episodes", type=int, default=10)
-    parser.add_argument("--run-dir", default=None, help="output folder (default: runs/train/<algo>/<env>/seed_<seed>)")
+    parser.add_argument(
+        "--run-dir", default=None, help="output folder (default: runs/train/<algo>/<env id, / as _>/seed_<seed>)"
+    )
     parser.add_argument("--hyperparams", nargs="+", default=None, metavar="KEY:VALUE", help="override config values")
     parser.add_argument("--progress-bar", action="store_true")
     parser.add_argument("--no-tensorboard", action="store_true")
@@ -44,9 +46,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``rd2 train``: check everything first, then train (resuming a run directory that has a checkpoint)."""
-    from sb3_rd2.training import RunDir, prepare_run, tensorboard_available, train
+    from sb3_rd2.training import RunDir, env_folder_name, prepare_run, tensorboard_available, train
 
-    run_dir = args.run_dir or Path("runs") / "train" / args.algo / args.env.replace("/", "_") / f"seed_{args.seed}"
+    run_dir = args.run_dir or Path("runs") / "train" / args.algo / env_folder_name(args.env) / f"seed_{args.seed}"
     try:
         spec = prepare_run(
             args.algo, args.env, run_dir, config=args.config, hyperparams=parse_overrides(args.hyperparams),

@@ -33,7 +33,7 @@ from sb3_rd2.training.entry import (
     model_kwargs,
     read_zoo_config,
 )
-from sb3_rd2.training.run_dir import RunDir, read_evaluations, write_evaluations
+from sb3_rd2.training.run_dir import RunDir, env_folder_name, read_evaluations, write_evaluations
 from sb3_rd2.training.runner import evaluate, is_finished, tensorboard_available, train
 
 __all__ = [
@@ -50,6 +50,7 @@ __all__ = [
     "class_entries",
     "constructor_parameters",
     "default_config_path",
+    "env_folder_name",
     "eval_expression",
     "evaluate",
     "import_env_modules",

@@ -42,6 +42,11 @@ EVAL_COLUMNS = ("timesteps", "mean_return", "std_return", "success_rate", "n_epi
 VEC_NORMALIZE_FILE = "vecnormalize.pkl"
 
 
+def env_folder_name(env_id: str) -> str:
+    """An env id as a folder name in a run's default path (``rd2_envs/PegInHole-L1-v0`` -> ``rd2_envs_PegInHole-L1-v0``)."""
+    return env_id.replace("/", "_")
+
+
 class RunDir:
     """The files of one run (see the module docstring for the layout).
 
