@@ -196,7 +196,7 @@ def test_ctrl_c_is_one_line_that_says_how_to_resume(tmp_path, capsys, ddpg_confi
 
 def test_default_run_folder_is_the_readmes(tmp_path, ddpg_config, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    argv = ["train", "--algo", "ddpg", "--env", "Pendulum-v1", "--config", str(ddpg_config), "--timesteps", "-1"]
-    assert main(argv) == 2  # rejected before anything is made
-    assert not (tmp_path / "runs").exists()
+    argv = ["train", "--algo", "ddpg", "--env", "Pendulum-v1", "--config", str(ddpg_config), "--timesteps", "60"]
+    assert main([*argv, "--eval-episodes", "1", "--no-tensorboard", "-v", "0"]) == 0
+    assert RunDir(tmp_path / "runs" / "train" / "ddpg" / "Pendulum-v1" / "seed_0").is_finished()
     assert env_folder_name("rd2_envs/PegInHole-L1-v0") == "rd2_envs_PegInHole-L1-v0"  # README, "Command line"
