@@ -20,9 +20,14 @@ SHELL = ("sb3_rd2.cli", "sb3_rd2.commands", "sb3_rd2.zoo", "sb3_rd2.compare", "s
          "sb3_rd2.evaluation")  # fmt: skip
 CORE = ("sb3_rd2.rd2", "sb3_rd2.common", "sb3_rd2.apex_ddpg")
 
-#: Import cycles that exist and are still to be removed (issue 12, "rd2_envs owns its names"), as the sets of
-#: modules that import each other. This is the one list of exceptions: whoever removes a cycle deletes its entry
-#: (the test fails while an entry names a cycle that is gone).
+#: What tasks never import: the mounts, and the tool and its sensor (what mounts use).
+MOUNT_SIDE = ("rd2_envs.mounts", "rd2_envs.tool")
+
+# --- known exceptions -------------------------------------------------------------------------------------------
+# The one list of the exceptions that exist and are still to be removed (issue 12, "rd2_envs owns its names").
+# Whoever removes one deletes its entry: the tests fail while an entry names something that is gone.
+
+#: Import cycles, as the sets of modules that import each other.
 KNOWN_CYCLES = {
     # scripted.py takes four constants from assembly_env.py, which imports ScriptedController back in a function;
     # ends when the shared units and scales move to a module of their own
@@ -31,6 +36,14 @@ KNOWN_CYCLES = {
     # register; ends when arm mounts are built directly
     frozenset({"rd2_envs.mounts", "rd2_envs.mounts.arm"}),
 }
+#: Task modules that import the mount side; end when rd2_envs/tool.py is split into the parts that tasks use and
+#: the tool and sensor that mounts use.
+KNOWN_TASK_IMPORTS = {
+    ("rd2_envs.tasks.base", "rd2_envs.tool"),
+    ("rd2_envs.tasks.lap_joint", "rd2_envs.tool"),
+    ("rd2_envs.tasks.peg_in_hole", "rd2_envs.tool"),
+}
+# ----------------------------------------------------------------------------------------------------------------
 
 
 def module_name(path: Path) -> str:
@@ -153,3 +166,17 @@ def test_the_core_never_imports_the_shell(graph) -> None:
         if _in(module, CORE)
     }
     assert not {module: targets for module, targets in wrong.items() if targets}
+
+
+def test_tasks_never_import_the_mount_side(graph) -> None:
+    found = {
+        (module, target)
+        for module, targets in graph.items()
+        if _in(module, ("rd2_envs.tasks",))
+        for target in targets
+        if _in(target, MOUNT_SIDE)
+    }
+    new = sorted(found - KNOWN_TASK_IMPORTS)
+    assert not new, f"tasks import the mount side: {new}"
+    gone = sorted(KNOWN_TASK_IMPORTS - found)
+    assert not gone, f"these imports are gone; remove their entries from KNOWN_TASK_IMPORTS: {gone}"
