@@ -271,11 +271,20 @@ def test_a_copy_takes_over_the_parents_steps_and_never_goes_back() -> None:
 
 
 def test_a_member_that_spent_its_budget_is_not_copied() -> None:
-    # member 2 is the best but at the budget (300): a copy would have nothing left to train
+    # member 2 is the best but at the budget (300): a copy would have nothing left to train; member 1 is next
     trials = [_trial(0, 0, 0, -100.0), _trial(1, 1, 0, -50.0), _trial(2, 2, 2, -10.0), _trial(3, 3, 0, -500.0)]
-    decision = decide(_config(budget=300), trials, trials[3], np.random.default_rng(0))
-    assert decision.exploited_from is None and decision.parent.number == 3
+    assert decide(_config(budget=300), trials, trials[3], np.random.default_rng(0)).exploited_from == 1
     assert decide(_config(budget=400), trials, trials[3], np.random.default_rng(0)).exploited_from == 2
+    alone = [_trial(0, 0, 2, -100.0), _trial(1, 1, 2, -50.0), _trial(2, 2, 2, -10.0), _trial(3, 3, 0, -500.0)]
+    decision = decide(_config(budget=300), alone, alone[3], np.random.default_rng(0))
+    assert decision.exploited_from is None and decision.parent.number == 3  # every better member is done
+
+
+def test_a_member_copies_the_best_of_those_at_least_as_far() -> None:
+    # member 3 (worst, 200 steps): the best member (2) is at 100 steps, member 1 at 200 is the best one as far
+    trials = [_trial(0, 0, 1, -100.0), _trial(1, 1, 1, -50.0), _trial(2, 2, 0, -10.0), _trial(3, 3, 1, -500.0)]
+    decision = decide(_config(), trials, trials[3], np.random.default_rng(0))
+    assert decision.exploited_from == 1 and decision.parent.user_attrs["member_steps_end"] == 200
 
 
 def test_needed_checkpoints_are_the_last_two_per_member_and_what_is_queued() -> None:

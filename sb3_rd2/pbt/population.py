@@ -22,7 +22,9 @@ Every trial is one *segment*: one member trained for ``ready_every`` iterations 
 Members at unequal steps: the population is asynchronous, so at a ready point the members' latest evaluations
 can be of models at different steps (workers take the segment of the member with the fewest steps first, which
 keeps them close). :func:`decide` ranks the latest evaluations as they are (Jaderberg et al.'s asynchronous
-exploit), but a member copies only a member at least as far as itself: a copy never goes back to an older model.
+exploit), but a member copies only a member at least as far as itself: a copy never goes back to an older model,
+and the member copies the best of the members that are (``benchmarks/studies/pbt_exploit_rate.py`` counts what
+that costs in exploits).
 A member that copies one further ahead continues from that model's steps, not its own, so a model's step count is
 the one its lineage records and every member's last model has trained for the budget. A member that has spent its
 budget is ranked but not copied (nothing would be left to train).
@@ -194,9 +196,9 @@ def decide(config: PBTConfig, trials: Sequence[FrozenTrial], finished: FrozenTri
 
     The ranking uses every member's latest completed segment (``finished`` included), once every member has
     one (before that, comparing a few freshly initialised members would be noise). A member in the bottom
-    quantile copies the checkpoint of a member drawn uniformly from the top quantile (of those at least as far as
-    itself, with budget left) and explores its hyperparameters; any other member continues unchanged. See the
-    module docstring for members at unequal steps.
+    quantile copies the checkpoint of a member drawn uniformly from the best ranked of those that are at least as
+    far as itself, better than itself and have budget left (as many as the top quantile holds), and explores its
+    hyperparameters; any other member continues unchanged. See the module docstring for members at unequal steps.
 
     :param config: the population's configuration
     :param trials: all trials of the study
@@ -212,12 +214,15 @@ def decide(config: PBTConfig, trials: Sequence[FrozenTrial], finished: FrozenTri
     bottom = {trial.user_attrs["member"] for trial in ranked[:size]}
     if finished.user_attrs["member"] not in bottom:
         return Decision(parent=finished, params=dict(finished.params), exploited_from=None)
+    # the members it may copy: further than itself or as far, with budget left, better ranked; the best of them
     steps = finished.user_attrs["member_steps_end"]
-    top = [
+    rank = ranked.index(finished)
+    candidates = [
         trial
-        for trial in ranked[len(ranked) - size :]
+        for trial in ranked[rank + 1 :]
         if trial.user_attrs["member_steps_end"] >= steps and not is_member_done(config, trial)
     ]
+    top = candidates[len(candidates) - size :]
     if not top:
         return Decision(parent=finished, params=dict(finished.params), exploited_from=None)
     parent = top[int(rng.integers(len(top)))]
