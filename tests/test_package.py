@@ -104,6 +104,10 @@ def test_wheel_installs_and_works_outside_the_checkout(tmp_path: Path) -> None:
         RD2("LSTMPolicy", "Pendulum-v1", learning_starts=0)
         from sb3_rd2.training import default_config_path, read_zoo_config
         assert read_zoo_config(default_config_path("rd2"), "rd2_envs/PegInHole-L1-v0")["n_envs"] == 2
+        from sb3_rd2.zoo import register, train_arguments
+        register()
+        zoo_args = train_arguments(["--algo", "rd2", "--env", "rd2_envs/LapJoint-L1-v0"])
+        assert zoo_args[-1].startswith({target!r}) and zoo_args[-1].endswith("rd2.yml"), zoo_args
         print("ok")
         """
     )
@@ -112,3 +116,14 @@ def test_wheel_installs_and_works_outside_the_checkout(tmp_path: Path) -> None:
     result = subprocess.run([str(python), "-c", check], capture_output=True, text=True, cwd=workdir)
     assert result.returncode == 0, result.stderr
     assert result.stdout.strip().endswith("ok")
+
+
+def test_ctrl_c_is_one_line_and_exit_130(monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+    import sb3_rd2.commands.compare
+
+    def interrupted(args: object) -> int:
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(sb3_rd2.commands.compare, "run", interrupted)
+    assert main(["compare", "--env", "Pendulum-v1", "--timesteps", "10"]) == 130
+    assert capsys.readouterr().err.strip().splitlines() == ["rd2 compare: interrupted"]

@@ -34,7 +34,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--vec-env", choices=["dummy", "subproc"], default="dummy", help="subproc: one process per actor")
     parser.add_argument("--eval-freq", type=int, default=10_000, help="timesteps between evaluations and checkpoints")
     parser.add_argument("--eval-episodes", type=int, default=10)
-    parser.add_argument("--run-dir", default=None, help="output folder (default: runs/train/<algo>/<env>/seed_<seed>)")
+    parser.add_argument(
+        "--run-dir", default=None, help="output folder (default: runs/train/<algo>/<env id, / as _>/seed_<seed>)"
+    )
     parser.add_argument("--hyperparams", nargs="+", default=None, metavar="KEY:VALUE", help="override config values")
     parser.add_argument("--progress-bar", action="store_true")
     parser.add_argument("--no-tensorboard", action="store_true")
@@ -44,9 +46,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``rd2 train``: check everything first, then train (resuming a run directory that has a checkpoint)."""
-    from sb3_rd2.training import is_finished, prepare_run, read_evaluations, tensorboard_available, train
+    from sb3_rd2.training import RunDir, env_folder_name, prepare_run, tensorboard_available, train
 
-    run_dir = args.run_dir or Path("runs") / "train" / args.algo / args.env.replace("/", "_") / f"seed_{args.seed}"
+    run_dir = args.run_dir or Path("runs") / "train" / args.algo / env_folder_name(args.env) / f"seed_{args.seed}"
     try:
         spec = prepare_run(
             args.algo, args.env, run_dir, config=args.config, hyperparams=parse_overrides(args.hyperparams),
@@ -57,16 +59,26 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as error:
         print(f"rd2 train: error: {error}", file=sys.stderr)
         return 2
+    run = RunDir(spec.run_dir)
     if spec.tensorboard and not tensorboard_available():
         print("rd2 train: the tensorboard package is not installed; no TensorBoard logs (pip install tensorboard)")
-    if is_finished(spec.run_dir):
-        print(f"rd2 train: {spec.run_dir} is already finished (remove done.json to train again)")
-    model_path = train(spec)
-    rows = read_evaluations(spec.run_dir / "evaluations.csv")
+    if run.is_finished():
+        print(f"rd2 train: {run.path} is already finished (remove {run.done.name} to train again)")
+    try:
+        model_path = train(spec)
+    except ValueError as error:
+        print(f"rd2 train: error: {error}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        rows = run.read_evaluations()
+        step = f"step {int(rows[-1]['timesteps'])}" if run.has_checkpoint() and rows else "the start"
+        print(f"rd2 train: interrupted; the same command resumes {run.path} from {step}", file=sys.stderr)
+        return 130
+    rows = run.read_evaluations()
     last = rows[-1] if rows else {}
     print(
         f"rd2 train: {spec.algo} on {spec.env_id}, {int(last.get('timesteps', 0))} timesteps; final evaluation: "
         f"mean return {last.get('mean_return', float('nan')):.2f}, success rate {last.get('success_rate', float('nan')):.2f}"
     )
-    print(f"rd2 train: model {model_path}, evaluations {spec.run_dir / 'evaluations.csv'}")
+    print(f"rd2 train: model {model_path}, evaluations {run.evaluations}")
     return 0

@@ -22,7 +22,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 from rd2_envs import LEVELS
 from rd2_envs.assembly_env import CONTROL_HZ, DEFAULT_MAX_EPISODE_STEPS, AssemblyEnv
 from rd2_envs.scripted import ScriptedController, run_episode
-from sb3_rd2.compare import wilson_interval
+from sb3_rd2.common.stats import wilson_interval
 
 HORIZONS = (150, 250, DEFAULT_MAX_EPISODE_STEPS, 600)
 
