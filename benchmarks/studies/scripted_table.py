@@ -5,7 +5,7 @@ horizon (``--horizon``, default 600 steps = 24 s), and reports the success withi
 (:data:`rd2_envs.assembly_env.DEFAULT_MAX_EPISODE_STEPS`) and within shorter and longer ones, read from the
 step at which each episode was seated: the horizon is chosen so that the controller finishes its search.
 
-Run: ``python benchmarks/scripted_table.py [--episodes 100] [--jobs 2]``
+Run: ``python benchmarks/studies/scripted_table.py [--episodes 100] [--jobs 2]``
 """
 
 from __future__ import annotations

@@ -45,7 +45,7 @@ SelfRD2 = TypeVar("SelfRD2", bound="RD2")
 class RD2(OffPolicyAlgorithm):
     """Recurrent Distributed DDPG.
 
-    Paper: "A Learning Approach to Robot-Agnostic Force-Guided High Precision Assembly" (Hou et al., IROS 2021),
+    Paper: "A Learning Approach to Robot-Agnostic Force-Guided High Precision Assembly" (Luo and Li, IROS 2021),
     built on Ape-X DDPG (Horgan et al., 2018) and R2D2's sequence replay (Kapturowski et al., 2019).
 
     :param policy: ``"LSTMPolicy"`` or a policy class
