@@ -22,13 +22,14 @@ from stable_baselines3.td3.policies import CnnPolicy, MlpPolicy, TD3Policy
 from stable_baselines3.td3.td3 import TD3
 
 from sb3_rd2.apex_ddpg.buffers import PrioritizedNStepReplayBuffer
+from sb3_rd2.common.actors.learner import AsyncActorsMixin, check_actor_settings
 from sb3_rd2.common.exploration import PerActorGaussianNoise, actor_noise_scales
 from sb3_rd2.common.validation import check_fraction, check_int, check_non_negative
 
 SelfApeXDDPG = TypeVar("SelfApeXDDPG", bound="ApeXDDPG")
 
 
-class ApeXDDPG(TD3):
+class ApeXDDPG(AsyncActorsMixin, TD3):
     """Ape-X DDPG: distributed-actor DDPG with transition-level prioritised replay and n-step returns.
 
     :param policy: the policy model (``MlpPolicy``: an actor and one critic, SB3's TD3 policy)
@@ -49,6 +50,15 @@ class ApeXDDPG(TD3):
     :param exploration_sigma: noise scale of the most exploring actor, in the normalised action space
     :param exploration_alpha: how fast the scale falls across actors (Ape-X: 7; 0: all actors get sigma)
     :param action_noise: explicit action noise; replaces the per-actor schedule when given
+    :param actors: ``"sync"`` (SB3's loop) or ``"async"`` (Ape-X actors that never wait for the learner), as in
+        :class:`~sb3_rd2.rd2.RD2`
+    :param n_actors: actors in the asynchronous mode
+    :param actor_backend: ``"process"`` or ``"ray"``
+    :param actor_update_interval: learner updates between two publications of the actor's weights
+    :param replay_ratio_cap: asynchronous mode: learner updates per env transition at most (``None``: the
+        synchronous loop's ``gradient_steps / (train_freq * n_envs)``)
+    :param replay_ratio_floor: asynchronous mode: below this many updates per transition the learner stops
+        reading the actors' steps until it has caught up
     :param replay_buffer_kwargs: more keyword arguments of :class:`PrioritizedNStepReplayBuffer`
     :param policy_kwargs: keyword arguments of the policy (``net_arch``, ...)
     :param tensorboard_log: TensorBoard log folder
@@ -84,6 +94,12 @@ class ApeXDDPG(TD3):
         exploration_sigma: float = 0.3,
         exploration_alpha: float = 7.0,
         action_noise: ActionNoise | None = None,
+        actors: str = "sync",
+        n_actors: int = 2,
+        actor_backend: str = "process",
+        actor_update_interval: int = 100,
+        replay_ratio_cap: float | None = None,
+        replay_ratio_floor: float = 0.0,
         replay_buffer_kwargs: dict[str, Any] | None = None,
         policy_kwargs: dict[str, Any] | None = None,
         tensorboard_log: str | None = None,
@@ -94,6 +110,7 @@ class ApeXDDPG(TD3):
     ) -> None:
         check_apex_parameters(n_step, priority_alpha, is_beta, batch_size, target_update_interval, exploration_sigma)
         check_spaces(env)
+        check_actor_settings(actors, n_actors, actor_backend, actor_update_interval, replay_ratio_cap, replay_ratio_floor)
         buffer_kwargs = {"n_step": n_step, "gamma": gamma, "priority_alpha": priority_alpha}
         buffer_kwargs["priority_epsilon"] = priority_epsilon
         super().__init__(
@@ -128,11 +145,13 @@ class ApeXDDPG(TD3):
         self.priority_epsilon = priority_epsilon
         self.exploration_sigma = exploration_sigma
         self.exploration_alpha = exploration_alpha
+        self._init_actors(actors, n_actors, actor_backend, actor_update_interval, replay_ratio_cap, replay_ratio_floor)
         if _init_setup_model:
             self._setup_model()
 
     def _setup_model(self) -> None:
-        super()._setup_model()
+        with self._n_envs_as_replay_columns():
+            super()._setup_model()
         if self.action_noise is None and self.exploration_sigma > 0:
             scales = actor_noise_scales(self.n_envs, self.exploration_sigma, self.exploration_alpha)
             self.action_noise = PerActorGaussianNoise(scales, int(np.prod(self.action_space.shape or ())))
@@ -191,6 +210,8 @@ class ApeXDDPG(TD3):
         reset_num_timesteps: bool = True,
         progress_bar: bool = False,
     ) -> SelfApeXDDPG:
+        if self.actors == "async":
+            return self._learn_async(total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps, progress_bar)
         return super().learn(
             total_timesteps=total_timesteps,
             callback=callback,
@@ -199,6 +220,19 @@ class ApeXDDPG(TD3):
             reset_num_timesteps=reset_num_timesteps,
             progress_bar=progress_bar,
         )
+
+    def _acting_module(self) -> tuple[th.nn.Module, bool]:
+        return self.actor, False
+
+    def _end_open_episodes(self) -> None:
+        # n-step returns must not run from the last stored steps into the new episodes: end them as truncations
+        buffer = self.replay_buffer
+        if buffer.pos == 0 and not buffer.full:
+            return
+        last = (buffer.pos - 1) % buffer.buffer_size
+        running = buffer.dones[last] == 0
+        buffer.dones[last] = 1.0
+        buffer.timeouts[last] = np.where(running, 1.0, buffer.timeouts[last])
 
 
 def check_apex_parameters(

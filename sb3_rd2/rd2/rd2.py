@@ -33,6 +33,7 @@ from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from stable_baselines3.common.utils import FloatSchedule, polyak_update, update_learning_rate
 
+from sb3_rd2.common.actors.learner import AsyncActorsMixin, check_actor_settings
 from sb3_rd2.common.exploration import PerActorGaussianNoise, actor_noise_scales, add_exploration_noise
 from sb3_rd2.common.validation import check_fraction, check_int, check_non_negative
 from sb3_rd2.demonstrations import demonstration_buffer
@@ -42,7 +43,7 @@ from sb3_rd2.rd2.policies import LSTMPolicy, RecurrentActor, RecurrentCritic, Re
 SelfRD2 = TypeVar("SelfRD2", bound="RD2")
 
 
-class RD2(OffPolicyAlgorithm):
+class RD2(AsyncActorsMixin, OffPolicyAlgorithm):
     """Recurrent Distributed DDPG.
 
     Paper: "A Learning Approach to Robot-Agnostic Force-Guided High Precision Assembly" (Hou et al., IROS 2021),
@@ -90,6 +91,19 @@ class RD2(OffPolicyAlgorithm):
         own action (Nair et al.'s Q-filter, which lets the actor outgrow an imperfect demonstrator). Off by
         default: on LapJoint-L1 the critic, early on, rates the drifting actor above the demonstrations, the filter
         then switches the cloning off and the actor drifts away (benchmarks/RESULTS.md, "Learnability")
+    :param actors: ``"sync"``: SB3's loop, the envs of ``env`` step in lock-step with the learner; ``"async"``:
+        ``n_actors`` Ape-X actors, each with its own copies of ``env`` (rebuilt from its gymnasium spec, as many
+        as ``env`` has envs, with their own seeds), a CPU copy of the actor and its own exploration scale, step
+        without waiting for the learner (:mod:`sb3_rd2.common.actors`)
+    :param n_actors: actors in the asynchronous mode (actor i explores with ``exploration_sigma ** (1 + alpha i /
+        (N - 1))``)
+    :param actor_backend: how asynchronous actors are started: ``"process"`` (local processes) or ``"ray"`` (Ray
+        actors on the running Ray cluster, or a local one; the ``ray`` extra)
+    :param actor_update_interval: learner updates between two publications of the actor's weights
+    :param replay_ratio_cap: asynchronous mode: learner updates per env transition at most; ``None``: the ratio of
+        the synchronous loop, ``gradient_steps / (train_freq * n_envs)``
+    :param replay_ratio_floor: asynchronous mode: when the learner falls below this many updates per transition
+        it stops reading the actors' steps until it has caught up (0: the actors never wait)
     :param policy_kwargs: ``net_arch`` (FC sizes before the LSTM, default ``[256]``), ``lstm_hidden_size`` (256),
         ``head_net_arch``, ``critic_action_input``, ``n_critics`` (2 with the two settings above: TD3's learner),
         ``activation_fn``, ``optimizer_class``, ``optimizer_kwargs``
@@ -140,6 +154,12 @@ class RD2(OffPolicyAlgorithm):
         demonstration_bc_weight: float = 0.0,
         demonstration_batch_size: int = 16,
         demonstration_q_filter: bool = False,
+        actors: str = "sync",
+        n_actors: int = 2,
+        actor_backend: str = "process",
+        actor_update_interval: int = 100,
+        replay_ratio_cap: float | None = None,
+        replay_ratio_floor: float = 0.0,
         policy_kwargs: dict[str, Any] | None = None,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
@@ -149,6 +169,7 @@ class RD2(OffPolicyAlgorithm):
         _init_setup_model: bool = True,
     ) -> None:
         check_replay_parameters(sequence_length, n_step, priority_alpha, priority_eta)
+        check_actor_settings(actors, n_actors, actor_backend, actor_update_interval, replay_ratio_cap, replay_ratio_floor)
         _check_parameters(batch_size, is_beta, is_beta_final, exploration_sigma, exploration_alpha, target_update_interval)
         check_int("policy_delay", policy_delay, meaning="critic updates per actor update")
         check_non_negative("target_policy_noise", target_policy_noise)
@@ -205,6 +226,7 @@ class RD2(OffPolicyAlgorithm):
         self._last_lstm_states: tuple[np.ndarray, ...] | None = None
         if self.env is not None:
             _check_spaces(self.observation_space, self.action_space)
+        self._init_actors(actors, n_actors, actor_backend, actor_update_interval, replay_ratio_cap, replay_ratio_floor)
         if _init_setup_model:
             self._setup_model()
 
@@ -216,7 +238,8 @@ class RD2(OffPolicyAlgorithm):
             # RD2's own parameters win, also over kwargs saved with a model: RD2.load(path, sequence_length=32)
             # (as PBT does after a mutation) must build the buffer for the new value.
             self.replay_buffer_kwargs.update(self._replay_settings())
-        super()._setup_model()
+        with self._n_envs_as_replay_columns():
+            super()._setup_model()
         if self.demonstration_steps:  # a loaded model: rebuilt for the current replay settings (not saved)
             self.demonstration_buffer = demonstration_buffer(self, self.demonstration_steps)
         self.actor, self.actor_target = self.policy.actor, self.policy.actor_target
@@ -430,7 +453,15 @@ class RD2(OffPolicyAlgorithm):
         reset_num_timesteps: bool = True,
         progress_bar: bool = False,
     ) -> SelfRD2:
+        if self.actors == "async":
+            return self._learn_async(total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps, progress_bar)
         return super().learn(total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps, progress_bar)
+
+    def _acting_module(self) -> tuple[th.nn.Module, bool]:
+        return self.actor, True
+
+    def _end_open_episodes(self) -> None:
+        self.replay_buffer.truncate_open_episodes()
 
     def _excluded_save_params(self) -> list[str]:
         return [

@@ -1,0 +1,421 @@
+"""The learner side of asynchronous Ape-X collection, shared by RD2 and Ape-X DDPG.
+
+``learn`` with ``actors="async"`` starts the actors (:mod:`~sb3_rd2.common.actors.local` processes or
+:mod:`~sb3_rd2.common.actors.ray_backend` Ray actors: the messages are the same), then loops until
+``total_timesteps`` env steps have arrived:
+
+1. take the actors' chunks; steps become replay rows of one step per actor env (the replay keeps SB3's layout of
+   one column per env, so the adder, the segmenter that cuts windows, runs unchanged in the buffer);
+2. train while the replay ratio, learner updates per env transition since ``learning_starts``, is below
+   ``replay_ratio_cap``. When it falls below ``replay_ratio_floor`` the learner stops reading until it has
+   caught up, and the actors wait at the full queue (the only time they wait);
+3. publish the actor's weights every ``actor_update_interval`` updates.
+
+Callbacks run on the learner: ``on_step`` once per ``env.num_envs`` transitions ingested, as SB3's loop calls it
+once per step of its VecEnv, so ``EvalCallback(eval_freq=...)``, checkpoints and the progress bar mean the same
+as in the synchronous loop.
+
+Faults. Ctrl-C (SIGINT) or an exception in the learner stops every actor before it propagates. An exception in
+an actor ends the run with an ``ActorFailedError`` that names the actor and carries its traceback. An actor
+process that disappears (SIGKILL, out of memory) also fails the run, naming it: it is not restarted, because its
+open episodes cannot be completed and a replacement's steps would have to be spliced into its replay columns.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections import deque
+from collections.abc import Iterator
+from contextlib import contextmanager
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from gymnasium import spaces
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.type_aliases import MaybeCallback, TrainFrequencyUnit
+from torch import nn
+
+from sb3_rd2.common.actors.protocol import ActingNetwork, ActorSpec, EnvFactory, cpu_copy, env_spec_of, flat_parameters
+from sb3_rd2.common.exploration import actor_noise_scales
+from sb3_rd2.common.validation import check_int, check_non_negative
+
+ACTOR_MODES = ("sync", "async")
+ACTOR_BACKENDS = ("process", "ray")
+#: gradient steps between two looks at the actors' queue
+_TRAIN_BLOCK = 4
+#: seconds the learner waits for data when it may not train
+_WAIT_S = 0.05
+
+_ROW_KEYS = ("obs", "next_obs", "actions", "rewards", "dones", "timeouts")
+_TIMEOUT_INFO = ({"TimeLimit.truncated": False}, {"TimeLimit.truncated": True})
+
+
+class ActorFailedError(RuntimeError):
+    """An actor raised or disappeared; the run was stopped."""
+
+
+def check_actor_settings(
+    actors: str,
+    n_actors: int,
+    actor_backend: str,
+    actor_update_interval: int,
+    replay_ratio_cap: float | None,
+    replay_ratio_floor: float,
+) -> None:
+    """Raise a ``ValueError`` naming the first actor setting outside its allowed values."""
+    if actors not in ACTOR_MODES:
+        raise ValueError(f"actors must be one of {ACTOR_MODES}, got {actors!r}")
+    check_int("n_actors", n_actors, meaning="actor processes")
+    if actor_backend not in ACTOR_BACKENDS:
+        raise ValueError(f"actor_backend must be one of {ACTOR_BACKENDS}, got {actor_backend!r}")
+    check_int("actor_update_interval", actor_update_interval, meaning="learner updates between weight publications")
+    check_non_negative("replay_ratio_floor", replay_ratio_floor)
+    if replay_ratio_cap is not None:
+        check_non_negative("replay_ratio_cap", replay_ratio_cap)
+        if not replay_ratio_cap > 0 or replay_ratio_cap < replay_ratio_floor:
+            raise ValueError(
+                f"replay_ratio_cap must be > 0 and >= replay_ratio_floor ({replay_ratio_floor}), got {replay_ratio_cap!r}"
+            )
+    if actors == "async" and actor_backend == "ray":
+        try:
+            import ray  # noqa: F401
+        except ImportError as error:
+            raise ImportError('actor_backend="ray" needs Ray: pip install "sb3-rd2[ray]"') from error
+
+
+class RowAssembler:
+    """Per actor, the steps not stored yet; rows of one step of every actor as soon as each has one."""
+
+    def __init__(self, n_actors: int) -> None:
+        self.pending: list[deque[dict[str, Any]]] = [deque() for _ in range(n_actors)]
+        self.offsets = [0] * n_actors  # steps of each actor's first pending chunk already taken
+
+    def push(self, message: dict[str, Any]) -> None:
+        self.pending[message["actor"]].append(message)
+
+    def pop_rows(self) -> dict[str, np.ndarray] | None:
+        """As many whole rows as every actor has steps for, keys as in the messages, envs of actor 0 first."""
+        available = [
+            sum(len(m["versions"]) for m in chunks) - offset for chunks, offset in zip(self.pending, self.offsets, strict=True)
+        ]
+        count = min(available)
+        if count == 0:
+            return None
+        parts: dict[str, list[np.ndarray]] = {
+            key: [] for key in ("obs", "next_obs", "actions", "rewards", "dones", "timeouts")
+        }
+        versions = []
+        for actor in range(len(self.pending)):
+            taken = self._take(actor, count)
+            for key, values in parts.items():
+                values.append(np.concatenate([chunk[key] for chunk in taken], axis=0))
+            versions.append(np.concatenate([chunk["versions"] for chunk in taken]))
+        rows = {key: np.concatenate(values, axis=1) for key, values in parts.items()}
+        rows["versions"] = np.stack(versions, axis=1)  # (count, n_actors)
+        return rows
+
+    def _take(self, actor: int, count: int) -> list[dict[str, np.ndarray]]:
+        chunks, taken = self.pending[actor], []
+        while count:
+            chunk, offset = chunks[0], self.offsets[actor]
+            size = len(chunk["versions"])
+            n = min(count, size - offset)
+            taken.append({key: value[offset : offset + n] for key, value in chunk.items() if isinstance(value, np.ndarray)})
+            count -= n
+            if offset + n == size:
+                chunks.popleft()
+                self.offsets[actor] = 0
+            else:
+                self.offsets[actor] = offset + n
+        return taken
+
+
+if TYPE_CHECKING:
+    from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm as _Algorithm
+else:
+    _Algorithm = object
+
+
+class AsyncActorsMixin(_Algorithm):
+    """``actors="async"``: Ape-X actors that never wait for the learner. For OffPolicyAlgorithm subclasses.
+
+    The algorithm provides :meth:`_acting_module` (the network its actors copy) and
+    :meth:`_end_open_episodes` (what its replay does with the episodes running when actors restart).
+    """
+
+    # class defaults: models saved before these settings existed load in the synchronous mode
+    actors: str = "sync"
+    n_actors: int = 1
+    actor_backend: str = "process"
+    actor_update_interval: int = 100
+    replay_ratio_cap: float | None = None
+    replay_ratio_floor: float = 0.0
+
+    def _init_actors(
+        self,
+        actors: str,
+        n_actors: int,
+        actor_backend: str,
+        actor_update_interval: int,
+        replay_ratio_cap: float | None,
+        replay_ratio_floor: float,
+    ) -> None:
+        check_actor_settings(actors, n_actors, actor_backend, actor_update_interval, replay_ratio_cap, replay_ratio_floor)
+        self.actors = actors
+        self.n_actors = n_actors
+        self.actor_backend = actor_backend
+        self.actor_update_interval = actor_update_interval
+        self.replay_ratio_cap = replay_ratio_cap
+        self.replay_ratio_floor = replay_ratio_floor
+        if actors == "async":
+            freq = self.train_freq
+            in_episodes = isinstance(freq, tuple) and TrainFrequencyUnit(freq[1]) != TrainFrequencyUnit.STEP
+            if replay_ratio_cap is None and (in_episodes or self.gradient_steps < 0):
+                raise ValueError(
+                    'actors="async" with train_freq in episodes or gradient_steps=-1 needs an explicit replay_ratio_cap'
+                )
+            if self.env is not None:
+                env_spec_of(self.env)
+            if not getattr(self, "_noise_from_settings", self.action_noise is None):
+                raise ValueError(
+                    'action_noise is not used with actors="async": each actor explores with its own scale, '
+                    "set by exploration_sigma and exploration_alpha"
+                )
+
+    @contextmanager
+    def _n_envs_as_replay_columns(self) -> Iterator[None]:
+        """Within: ``n_envs`` is the replay's number of columns (SB3 builds the buffer with ``n_envs`` columns)."""
+        n_envs = self.n_envs
+        self.n_envs = self.replay_columns
+        try:
+            yield
+        finally:
+            self.n_envs = n_envs
+
+    actor_pool: Any = None
+    exploration_sigma: float
+    exploration_alpha: float
+
+    def _excluded_save_params(self) -> list[str]:
+        return [*super()._excluded_save_params(), "actor_pool"]
+
+    # ----------------------------------------------------------- the algorithm's part
+    def _acting_module(self) -> tuple[nn.Module, bool]:
+        """The network the actors act with, and whether it is recurrent."""
+        raise NotImplementedError
+
+    def _end_open_episodes(self) -> None:
+        """End the replay's running episodes as truncations: the actors start new ones."""
+        raise NotImplementedError
+
+    # ------------------------------------------------------------------ settings
+    @property
+    def replay_columns(self) -> int:
+        """Replay columns: one per env of every actor in the asynchronous mode, else the VecEnv's envs."""
+        if self.actors != "async":
+            return self.n_envs
+        return self.n_actors * self.n_envs
+
+    def effective_replay_ratio_cap(self) -> float:
+        """Learner updates per env transition at most: ``replay_ratio_cap``, or the synchronous loop's ratio."""
+        if self.replay_ratio_cap is not None:
+            return self.replay_ratio_cap
+        frequency = self.train_freq.frequency  # type: ignore[union-attr]  # a TrainFreq after set-up
+        return self.gradient_steps / (frequency * self.n_envs)
+
+    # ----------------------------------------------------------------- the loop
+    def _actor_specs(self) -> list[ActorSpec]:
+        module, recurrent = self._acting_module()
+        env_factory = EnvFactory(env_spec_of(self.env), self.n_envs)
+        scales = actor_noise_scales(self.n_actors, self.exploration_sigma, self.exploration_alpha)
+        entropy = int(np.random.SeedSequence().entropy)  # type: ignore[arg-type]
+        base_seed = self.seed if self.seed is not None else entropy % (2**31)
+        base_seed += self.num_timesteps  # a second learn() sees other episodes
+        remaining_warmup = max(0, self.learning_starts - self.num_timesteps)
+        random_steps = -(-remaining_warmup // self.replay_columns)
+        space = self.action_space
+        assert isinstance(space, spaces.Box)
+        return [
+            ActorSpec(
+                index=index,
+                make_envs=env_factory,
+                network=ActingNetwork(cpu_copy(module), recurrent),
+                version=self._n_updates,
+                noise_scale=float(scales[index]),
+                random_steps=random_steps,
+                seed=(base_seed + 10_007 * (index + 1)) % (2**31),
+                action_low=np.asarray(space.low, dtype=np.float32),
+                action_high=np.asarray(space.high, dtype=np.float32),
+                parent_pid=None,
+            )
+            for index in range(self.n_actors)
+        ]
+
+    def _make_actor_pool(self, specs: list[ActorSpec], n_parameters: int) -> Any:
+        if self.actor_backend == "ray":
+            from sb3_rd2.common.actors.ray_backend import RayActorPool
+
+            return RayActorPool(specs, n_parameters)
+        import os
+
+        from sb3_rd2.common.actors.local import ProcessActorPool
+
+        for spec in specs:
+            spec.parent_pid = os.getpid()
+        return ProcessActorPool(specs, n_parameters)
+
+    def _learn_async(
+        self,
+        total_timesteps: int,
+        callback: MaybeCallback,
+        log_interval: int,
+        tb_log_name: str,
+        reset_num_timesteps: bool,
+        progress_bar: bool,
+    ) -> Any:
+        total_timesteps, callback = self._setup_learn(
+            total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar
+        )
+        callback.on_training_start(locals(), globals())
+        self._end_open_episodes()
+        specs = self._actor_specs()
+        module, _ = self._acting_module()
+        pool = self._make_actor_pool(specs, flat_parameters(module).size)
+        state = _LoopState(self, callback, log_interval, total_timesteps)
+        #: the running actors (their processes or Ray handles), for callbacks and tests; not saved
+        self.actor_pool = pool
+        try:
+            pool.start()
+            self._run_learner(pool, state, total_timesteps)
+        except KeyboardInterrupt:
+            print(f"Interrupted: stopping {len(specs)} actors", file=sys.stderr)
+            raise
+        finally:
+            pool.close()
+            self.actor_pool = None
+        callback.on_training_end()
+        return self
+
+    def _run_learner(self, pool: Any, state: _LoopState, total_timesteps: int) -> None:
+        module, _ = self._acting_module()
+        cap = self.effective_replay_ratio_cap()
+        published = self._n_updates
+        while self.num_timesteps < total_timesteps and state.running:
+            allowed = state.updates_allowed(cap)
+            below_floor = self.replay_ratio_floor > 0 and allowed > 0 and state.ratio() < self.replay_ratio_floor
+            if not below_floor:
+                state.ingest(pool.receive(timeout=0.0 if allowed > 0 else _WAIT_S))
+            if not check_actors_alive(pool, state):
+                continue
+            if allowed > 0 and state.running:
+                before = self._n_updates
+                self.train(gradient_steps=min(allowed, _TRAIN_BLOCK), batch_size=self.batch_size)
+                if self._n_updates == before:  # nothing to sample yet
+                    state.ingest(pool.receive(timeout=_WAIT_S))
+                if self._n_updates - published >= self.actor_update_interval:
+                    published = self._n_updates
+                    pool.publish(published, flat_parameters(module))
+        state.record()
+
+
+def check_actors_alive(pool: Any, state: _LoopState) -> bool:
+    """Raise ``ActorFailedError`` for an actor that is gone, else return True."""
+    dead = pool.dead_actor()
+    if dead is None:
+        return True
+    # an actor that raised sent its traceback just before it exited: read what is left first
+    state.ingest(pool.receive(timeout=0.5))
+    raise ActorFailedError(f"{dead}; the run is stopped (actors are not restarted)")
+
+
+class _LoopState:
+    """Bookkeeping of one asynchronous learn(): rows into the replay, callbacks, episodes, ratio, lag."""
+
+    def __init__(self, model: Any, callback: BaseCallback, log_interval: int, total_timesteps: int) -> None:
+        self.model, self.callback, self.log_interval = model, callback, log_interval
+        self.total_timesteps = total_timesteps
+        self.assembler = RowAssembler(model.n_actors)
+        self.running = True
+        self.columns = model.replay_columns
+        self.calls_per_row, self.call_remainder = 0, 0
+        self.steps_per_call = model.n_envs
+        self.ratio_start_steps = max(model.learning_starts, model.num_timesteps)
+        self.ratio_start_updates = model._n_updates
+        self.lag_sum, self.lag_count, self.lag_max = 0.0, 0, 0
+        self.start_time, self.start_updates = time.time(), model._n_updates
+
+    def transitions(self) -> int:
+        return self.model.num_timesteps - self.ratio_start_steps
+
+    def updates(self) -> int:
+        return self.model._n_updates - self.ratio_start_updates
+
+    def ratio(self) -> float:
+        return self.updates() / max(self.transitions(), 1)
+
+    def updates_allowed(self, cap: float) -> int:
+        if self.model.num_timesteps < self.model.learning_starts or self.transitions() <= 0:
+            return 0
+        return int(cap * self.transitions()) - self.updates()
+
+    def ingest(self, messages: list[dict[str, Any]]) -> None:
+        model = self.model
+        for message in messages:
+            if message["kind"] == "error":
+                raise ActorFailedError(
+                    f"actor {message['actor']} failed; the run is stopped. Its traceback:\n{message['error']}"
+                )
+            self.assembler.push(message)
+            self._episodes(message)
+        rows = self.assembler.pop_rows() if self.running else None
+        if rows is None:
+            return
+        buffer = model.replay_buffer
+        infos_by_row = [[_TIMEOUT_INFO[int(flag)] for flag in row] for row in rows["timeouts"]]
+        lags = model._n_updates - rows["versions"]
+        self.lag_sum += float(lags.sum())
+        self.lag_count += lags.size
+        self.lag_max = max(self.lag_max, int(lags.max()))
+        for t in range(len(rows["versions"])):
+            buffer.add(
+                rows["obs"][t], rows["next_obs"][t], rows["actions"][t], rows["rewards"][t], rows["dones"][t], infos_by_row[t]
+            )
+            model.num_timesteps += self.columns
+            self.call_remainder += self.columns
+            self.callback.update_locals({"dones": rows["dones"][t], "infos": infos_by_row[t]})
+            while self.call_remainder >= self.steps_per_call:
+                self.call_remainder -= self.steps_per_call
+                if not self.callback.on_step():
+                    self.running = False
+            if not self.running or model.num_timesteps >= self.total_timesteps:
+                self.running = False
+                break
+        model._update_current_progress_remaining(model.num_timesteps, model._total_timesteps)
+
+    def _episodes(self, message: dict[str, Any]) -> None:
+        model = self.model
+        count = len(message["episode_returns"])
+        if count == 0:
+            return
+        for r, length, success in zip(
+            message["episode_returns"], message["episode_lengths"], message["episode_successes"], strict=True
+        ):
+            model.ep_info_buffer.extend([{"r": float(r), "l": int(length), "t": time.time() - self.start_time}])
+            if not np.isnan(success):
+                model.ep_success_buffer.append(bool(success))
+        before = model._episode_num
+        model._episode_num += count
+        if self.log_interval and before // self.log_interval != model._episode_num // self.log_interval:
+            self.record()
+            model.dump_logs()
+
+    def record(self) -> None:
+        logger = self.model.logger
+        if self.lag_count:
+            logger.record("async/policy_lag_mean", self.lag_sum / self.lag_count)
+            logger.record("async/policy_lag_max", self.lag_max)
+        logger.record("async/replay_ratio", self.ratio())
+        elapsed = max(time.time() - self.start_time, 1e-9)
+        logger.record("async/updates_per_s", (self.model._n_updates - self.start_updates) / elapsed)
+        self.lag_sum, self.lag_count, self.lag_max = 0.0, 0, 0

@@ -1,0 +1,130 @@
+"""Actors as local processes: a ``multiprocessing`` queue for the steps, shared memory for the weights.
+
+Each actor is a process started by a fork server (SB3's SubprocVecEnv default: no fork of a process that holds
+torch threads) that has imported torch and this package once, so a second ``learn`` starts its actors quickly.
+As with SubprocVecEnv, a script must start training under ``if __name__ == "__main__":``. Steps travel as chunks of
+numpy arrays through one bounded queue (one pickled message per chunk, not per step). The learner writes each
+new version of the weights once into a shared float32 array that every actor reads when the version counter
+moved. Actors ignore SIGINT: Ctrl-C reaches the learner, which stops them; an actor whose learner is gone
+(killed) stops on its own at its next chunk.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import multiprocessing as mp
+import queue
+import signal
+from typing import Any
+
+import numpy as np
+
+from sb3_rd2.common.actors.protocol import ActorSpec, run_actor
+
+#: chunks each actor may have in flight before a put blocks
+QUEUE_CHUNKS_PER_ACTOR = 8
+#: seconds an actor waits at a full queue before it looks at the stop flag again
+_PUT_POLL_S = 0.1
+
+
+class LocalChannel:
+    """The actor's end: a shared queue, the shared weights and their version, and the stop flag."""
+
+    def __init__(self, data: Any, weights: Any, version: Any, stop: Any) -> None:
+        self.data, self.weights, self.version, self.stop = data, weights, version, stop
+
+    def put(self, message: dict[str, Any]) -> None:
+        while not self.stop.is_set():
+            try:
+                self.data.put(message, timeout=_PUT_POLL_S)
+                return
+            except queue.Full:
+                continue
+
+    def newer_weights(self, version: int) -> tuple[int, np.ndarray] | None:
+        if self.version.value == version:  # no lock: a stale read only delays the update by one chunk
+            return None
+        with self.weights.get_lock():
+            return int(self.version.value), np.frombuffer(self.weights.get_obj(), dtype=np.float32).copy()
+
+    def stopped(self) -> bool:
+        return self.stop.is_set()
+
+
+def _process_main(spec: ActorSpec, channel: LocalChannel) -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the learner handles Ctrl-C and stops the actors
+    channel.data.cancel_join_thread()  # exit without waiting for the learner to read what is left
+    run_actor(spec, channel)
+
+
+class ProcessActorPool:
+    """Starts one process per actor spec and gives the learner their messages.
+
+    :param specs: one spec per actor
+    :param n_parameters: size of the flat weight vector
+    :param start_method: ``multiprocessing`` start method (``"forkserver"``, or ``"spawn"``)
+    """
+
+    backend = "process"
+
+    def __init__(self, specs: list[ActorSpec], n_parameters: int, start_method: str = "forkserver") -> None:
+        self._ctx: Any = mp.get_context(start_method)
+        if start_method == "forkserver":
+            self._ctx.set_forkserver_preload(["sb3_rd2.common.actors.protocol"])
+        self.specs = specs
+        self._data = self._ctx.Queue(maxsize=QUEUE_CHUNKS_PER_ACTOR * len(specs))
+        self._weights = self._ctx.Array(ctypes.c_float, n_parameters, lock=True)
+        self._version = self._ctx.Value(ctypes.c_long, specs[0].version if specs else 0, lock=False)
+        self._stop = self._ctx.Event()
+        self._channel = LocalChannel(self._data, self._weights, self._version, self._stop)
+        self.processes: list[Any] = []
+
+    def start(self) -> None:
+        for spec in self.specs:
+            process = self._ctx.Process(
+                target=_process_main, args=(spec, self._channel), name=f"rd2-actor-{spec.index}", daemon=True
+            )
+            process.start()
+            self.processes.append(process)
+
+    def publish(self, version: int, flat: np.ndarray) -> None:
+        """Make ``flat`` the weights of ``version`` for every actor."""
+        with self._weights.get_lock():
+            np.frombuffer(self._weights.get_obj(), dtype=np.float32)[:] = flat  # type: ignore[call-overload]
+            self._version.value = version  # type: ignore[assignment]
+
+    def receive(self, timeout: float, max_messages: int = 64) -> list[dict[str, Any]]:
+        """Messages waiting now, or the first to arrive within ``timeout`` seconds (possibly none)."""
+        messages = []
+        try:
+            messages.append(self._data.get(timeout=timeout) if timeout > 0 else self._data.get_nowait())
+            while len(messages) < max_messages:
+                messages.append(self._data.get_nowait())
+        except queue.Empty:
+            pass
+        return messages
+
+    def dead_actor(self) -> str | None:
+        """A description of the first actor process that has exited, or ``None`` while all run."""
+        for spec, process in zip(self.specs, self.processes, strict=True):
+            code = process.exitcode
+            if code is None:
+                continue
+            how = f"was killed by {signal.Signals(-code).name}" if code < 0 else f"exited with code {code}"
+            return f"actor {spec.index} (process {process.pid}) {how}"
+        return None
+
+    def close(self) -> None:
+        """Stop every actor and wait for it; terminate, then kill, those that do not stop in time."""
+        self._stop.set()
+        for process in self.processes:
+            process.join(timeout=5.0)
+        for process in self.processes:
+            if process.is_alive():
+                process.terminate()
+                process.join(timeout=2.0)
+            if process.is_alive():
+                process.kill()
+                process.join()
+        self._data.close()
+        self._data.cancel_join_thread()

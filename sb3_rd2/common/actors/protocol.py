@@ -1,0 +1,298 @@
+"""The actor side of asynchronous Ape-X collection, whatever starts the actors (local processes or Ray).
+
+An actor holds its own envs (rebuilt from the env's spec, with its own seeds), a CPU copy of the acting network
+(with its LSTM state when recurrent) and its own exploration scale, and steps without waiting for the learner.
+It writes its steps into a :class:`ChunkWriter` (preallocated numpy arrays) and sends each full chunk, one
+message of a few arrays, through its :class:`ActorChannel`; between chunks it asks the channel for newer weights.
+Each step carries the version of the weights that chose its action.
+
+A backend provides the channel: :mod:`sb3_rd2.common.actors.local` (a ``multiprocessing`` queue and shared
+memory) or :mod:`sb3_rd2.common.actors.ray_backend` (a Ray queue and a Ray actor holding the weights).
+
+Messages (plain dicts of numpy arrays and numbers):
+
+- ``{"kind": "steps", "actor": i, "obs": (T, E, obs), "next_obs": ..., "actions": (T, E, act) normalised,
+  "rewards": (T, E), "dones": (T, E), "timeouts": (T, E), "versions": (T,), "episode_returns": (k,),
+  "episode_lengths": (k,), "episode_successes": (k,) (NaN where the env reports none)}``
+- ``{"kind": "error", "actor": i, "error": traceback text}``: the actor failed and stops.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import os
+import traceback
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import gymnasium as gym
+import numpy as np
+import torch as th
+from gymnasium.envs.registration import EnvSpec
+from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecNormalize
+from torch import nn
+
+#: steps of each actor per message: few enough messages that pickling costs nothing per step, small enough
+#: that the learner sees fresh data within milliseconds
+DEFAULT_CHUNK_STEPS = 32
+
+
+class ActorChannel(Protocol):
+    """What an actor needs from its backend."""
+
+    def put(self, message: dict[str, Any]) -> None:
+        """Send a message to the learner (may block while the learner applies back-pressure)."""
+
+    def newer_weights(self, version: int) -> tuple[int, np.ndarray] | None:
+        """The latest published ``(version, flat parameters)`` if newer than ``version``, else ``None``."""
+
+    def stopped(self) -> bool:
+        """True once the learner asked the actors to stop."""
+
+
+def env_spec_of(env: Any) -> EnvSpec:
+    """The gymnasium spec to rebuild ``env`` from: an id, an env or a VecEnv (its first env's spec).
+
+    :raises ValueError: for an env that was not made from a registered id (nothing to rebuild it from), or a
+        ``VecNormalize`` (its running statistics live in the learner's process)
+    """
+    if isinstance(env, str):
+        return gym.spec(env)
+    if isinstance(env, VecNormalize):
+        raise ValueError('actors="async" does not support VecNormalize: give the env without it')
+    spec = env.get_attr("spec", indices=[0])[0] if isinstance(env, VecEnv) else getattr(env, "spec", None)
+    if spec is None:
+        raise ValueError(
+            'actors="async" rebuilds the env in each actor from its gymnasium spec, but this env has none: '
+            "register it (gymnasium.register) and pass its id, gymnasium.make(id), or a VecEnv of such envs"
+        )
+    # Wrappers without recorded arguments (SB3's Monitor among them, which the actors add themselves) cannot be
+    # rebuilt by gymnasium.make.
+    kept = tuple(w for w in spec.additional_wrappers if w.kwargs is not None and w.name != "Monitor")
+    return dataclasses.replace(spec, additional_wrappers=kept)
+
+
+@dataclass
+class EnvFactory:
+    """Builds an actor's envs from a spec: ``gymnasium.make(spec)`` with SB3's Monitor, each with its own seed."""
+
+    spec: EnvSpec
+    n_envs: int = 1
+
+    def __call__(self, seed: int) -> DummyVecEnv:
+        def make(rank: int):
+            def build() -> gym.Env:
+                env = gym.make(self.spec)
+                return Monitor(env)
+
+            return build
+
+        envs = DummyVecEnv([make(rank) for rank in range(self.n_envs)])
+        envs.seed(seed)
+        return envs
+
+
+def cpu_copy(module: nn.Module) -> nn.Module:
+    """A CPU copy of ``module`` for acting, without the optimiser SB3 and RD2 attach to trained networks."""
+    optimizer = module.__dict__.pop("optimizer", None)
+    try:
+        clone = copy.deepcopy(module)
+    finally:
+        if optimizer is not None:
+            module.optimizer = optimizer  # type: ignore[assignment]
+    clone = clone.cpu().eval()
+    clone.requires_grad_(False)
+    return clone
+
+
+def flat_parameters(module: nn.Module) -> np.ndarray:
+    """The module's parameters as one float32 vector (what the learner publishes)."""
+    with th.no_grad():
+        return th.nn.utils.parameters_to_vector(module.parameters()).detach().cpu().numpy().astype(np.float32)
+
+
+class ActingNetwork:
+    """The actor's copy of the policy network; recurrent networks keep one LSTM state per env.
+
+    :param module: a network mapping observations to normalised actions in [-1, 1]: RD2's
+        :class:`~sb3_rd2.rd2.policies.RecurrentActor` (``recurrent=True``, sequences in, ``(actions, state)`` out)
+        or SB3's TD3 actor (``recurrent=False``)
+    :param recurrent: whether ``module`` is recurrent
+    """
+
+    def __init__(self, module: nn.Module, recurrent: bool) -> None:
+        self.module = module
+        self.recurrent = recurrent
+        self._state: tuple[th.Tensor, th.Tensor] | None = None
+
+    def load_flat(self, flat: np.ndarray) -> None:
+        th.nn.utils.vector_to_parameters(th.from_numpy(np.asarray(flat, dtype=np.float32)), self.module.parameters())
+
+    @th.no_grad()
+    def act(self, observations: np.ndarray, episode_starts: np.ndarray) -> np.ndarray:
+        """Normalised actions for one observation per env; a recurrent state restarts where an episode starts."""
+        obs = th.as_tensor(observations, dtype=th.float32)
+        if not self.recurrent:
+            return self.module(obs).numpy()
+        n_envs = obs.shape[0]
+        if self._state is None:
+            hidden = int(self.module.lstm.hidden_size)  # type: ignore[union-attr, arg-type]
+            self._state = (th.zeros(1, n_envs, hidden), th.zeros(1, n_envs, hidden))
+        keep = th.as_tensor(1.0 - np.asarray(episode_starts, dtype=np.float32)).view(1, -1, 1)
+        state = (self._state[0] * keep, self._state[1] * keep)
+        actions, self._state = self.module(obs.reshape(n_envs, 1, -1), state)
+        return actions[:, 0].numpy()
+
+
+@dataclass
+class ActorSpec:
+    """Everything one actor needs, sent once when it starts (picklable).
+
+    :param index: the actor's number (0 explores the most)
+    :param make_envs: builds the actor's envs from a seed
+    :param network: the acting network with the learner's weights at start
+    :param version: the version of those weights (the learner's update count)
+    :param noise_scale: std of the Gaussian noise on the normalised actions (0: none)
+    :param random_steps: steps (per env) of uniformly random actions first (the learner's ``learning_starts``)
+    :param seed: seeds the envs (``seed + j`` for env j) and the actor's noise
+    :param action_low: the action space's lower bounds
+    :param action_high: the action space's upper bounds
+    :param chunk_steps: steps per message
+    :param parent_pid: the learner's process id: a local actor stops when that process is gone
+    """
+
+    index: int
+    make_envs: EnvFactory
+    network: ActingNetwork
+    version: int
+    noise_scale: float
+    random_steps: int
+    seed: int
+    action_low: np.ndarray
+    action_high: np.ndarray
+    chunk_steps: int = DEFAULT_CHUNK_STEPS
+    parent_pid: int | None = field(default=None)
+
+
+class ChunkWriter:
+    """Preallocated arrays for ``chunk_steps`` steps of ``n_envs`` envs, handed over as one message."""
+
+    def __init__(self, index: int, chunk_steps: int, n_envs: int, obs_shape: tuple[int, ...], action_dim: int) -> None:
+        self.index = index
+        self.chunk_steps, self.n_envs = chunk_steps, n_envs
+        self.obs_shape, self.action_dim = obs_shape, action_dim
+        self._new_arrays()
+
+    def _new_arrays(self) -> None:
+        steps, envs = self.chunk_steps, self.n_envs
+        self.obs = np.empty((steps, envs, *self.obs_shape), dtype=np.float32)
+        self.next_obs = np.empty_like(self.obs)
+        self.actions = np.empty((steps, envs, self.action_dim), dtype=np.float32)
+        self.rewards = np.empty((steps, envs), dtype=np.float32)
+        self.dones = np.empty((steps, envs), dtype=bool)
+        self.timeouts = np.empty((steps, envs), dtype=bool)
+        self.versions = np.empty(steps, dtype=np.int64)
+        self.episodes: list[tuple[float, int, float]] = []
+        self.size = 0
+
+    def add(self, obs, next_obs, actions, rewards, dones, timeouts, version: int) -> bool:
+        """Store one step of every env; True when the chunk is full."""
+        t = self.size
+        self.obs[t], self.next_obs[t], self.actions[t] = obs, next_obs, actions
+        self.rewards[t], self.dones[t], self.timeouts[t] = rewards, dones, timeouts
+        self.versions[t] = version
+        self.size += 1
+        return self.size == self.chunk_steps
+
+    def message(self) -> dict[str, Any]:
+        """The filled part as a message; the writer starts a new chunk."""
+        n = self.size
+        episodes = np.array(self.episodes, dtype=np.float64).reshape(-1, 3)
+        message = {
+            "kind": "steps",
+            "actor": self.index,
+            "obs": self.obs[:n],
+            "next_obs": self.next_obs[:n],
+            "actions": self.actions[:n],
+            "rewards": self.rewards[:n],
+            "dones": self.dones[:n],
+            "timeouts": self.timeouts[:n],
+            "versions": self.versions[:n],
+            "episode_returns": episodes[:, 0],
+            "episode_lengths": episodes[:, 1].astype(np.int64),
+            "episode_successes": episodes[:, 2],
+        }
+        self._new_arrays()  # the sent arrays may still be read by a queue's feeder thread
+        return message
+
+
+def run_actor(spec: ActorSpec, channel: ActorChannel) -> None:
+    """The actor loop: step, write, send full chunks, take newer weights; until the channel says stop.
+
+    An exception is sent to the learner as an ``"error"`` message naming the actor, then raised.
+    """
+    try:
+        _actor_loop(spec, channel)
+    except BaseException:
+        try:
+            channel.put({"kind": "error", "actor": spec.index, "error": traceback.format_exc()})
+        finally:
+            raise
+
+
+def _actor_loop(spec: ActorSpec, channel: ActorChannel) -> None:
+    th.set_num_threads(1)
+    envs = spec.make_envs(spec.seed)
+    rng = np.random.default_rng(spec.seed)
+    low, high = spec.action_low.astype(np.float32), spec.action_high.astype(np.float32)
+    n_envs, action_dim = envs.num_envs, int(np.prod(low.shape))
+    writer = ChunkWriter(spec.index, spec.chunk_steps, n_envs, envs.observation_space.shape or (), action_dim)
+    network, version = spec.network, spec.version
+    obs = np.asarray(envs.reset())
+    episode_starts = np.ones(n_envs, dtype=bool)
+    steps = 0
+    try:
+        while not channel.stopped():
+            scaled = network.act(obs, episode_starts)
+            if steps < spec.random_steps:
+                scaled = rng.uniform(-1.0, 1.0, size=(n_envs, action_dim)).astype(np.float32)
+            elif spec.noise_scale > 0:
+                noise = rng.normal(size=(n_envs, action_dim)) * spec.noise_scale
+                scaled = np.clip(scaled + noise, -1.0, 1.0).astype(np.float32)
+            stepped, rewards, dones, infos = envs.step(low + (0.5 * (scaled + 1.0)) * (high - low))
+            new_obs = np.asarray(stepped)
+            next_obs = new_obs.copy()
+            timeouts = np.zeros(n_envs, dtype=bool)
+            for env_index in np.flatnonzero(dones):
+                info = infos[int(env_index)]
+                next_obs[env_index] = info["terminal_observation"]
+                timeouts[env_index] = info.get("TimeLimit.truncated", False)
+                episode = info.get("episode")
+                if episode is not None:
+                    success = info.get("is_success")
+                    writer.episodes.append((episode["r"], episode["l"], np.nan if success is None else float(success)))
+            full = writer.add(obs, next_obs, scaled, rewards, dones, timeouts, version)
+            obs, episode_starts = new_obs, dones
+            steps += 1
+            if full:
+                channel.put(writer.message())
+                update = channel.newer_weights(version)
+                if update is not None:
+                    version, flat = update
+                    network.load_flat(flat)
+                if spec.parent_pid is not None and not _process_exists(spec.parent_pid):
+                    return  # the learner is gone
+    finally:
+        envs.close()
+
+
+def _process_exists(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True

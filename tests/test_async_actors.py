@@ -1,0 +1,277 @@
+"""Asynchronous Ape-X actors (actors="async"): training through SB3's API, the learner's bookkeeping, faults."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback, EvalCallback
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.evaluation import evaluate_policy
+
+from sb3_rd2 import RD2, ApeXDDPG
+from sb3_rd2.common.actors.learner import ActorFailedError, RowAssembler
+from sb3_rd2.common.actors.protocol import ChunkWriter, env_spec_of
+
+SMALL_RD2 = dict(
+    learning_starts=100,
+    batch_size=8,
+    sequence_length=8,
+    n_step=3,
+    buffer_size=4000,
+    actor_update_interval=5,
+    policy_kwargs=dict(net_arch=[16], lstm_hidden_size=16),
+    seed=0,
+)
+
+
+def async_rd2(env="Pendulum-v1", **kwargs):
+    return RD2("LSTMPolicy", env, **{**SMALL_RD2, "actors": "async", **kwargs})
+
+
+def alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    # a zombie (exited, not reaped yet) is not running
+    try:
+        with open(f"/proc/{pid}/stat") as stat:
+            return stat.read().split(")")[-1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False
+
+
+class ActorPids(BaseCallback):
+    """Remembers the actor processes; optionally kills one of them after some steps."""
+
+    def __init__(self, kill_actor: int | None = None, at_call: int = 0) -> None:
+        super().__init__()
+        self.kill_actor, self.at_call, self.pids = kill_actor, at_call, []
+
+    def _on_step(self) -> bool:
+        if not self.pids:
+            self.pids = [process.pid for process in self.model.actor_pool.processes]
+        if self.kill_actor is not None and self.n_calls == self.at_call:
+            os.kill(self.pids[self.kill_actor], signal.SIGKILL)
+        return True
+
+
+@pytest.mark.slow
+def test_rd2_async_trains_through_sb3_tools(tmp_path):
+    env = make_vec_env("Pendulum-v1", n_envs=2, seed=1)  # each actor rebuilds two envs from the spec
+    model = async_rd2(env, n_actors=2)
+    assert model.replay_buffer.n_envs == 4  # one replay column per env of each actor
+    eval_env = gym.make("Pendulum-v1")
+    evaluation = EvalCallback(eval_env, eval_freq=150, n_eval_episodes=1, log_path=str(tmp_path), verbose=0)
+    checkpoints = CheckpointCallback(save_freq=300, save_path=str(tmp_path / "checkpoints"), name_prefix="rd2")
+    pids = ActorPids()
+    model.learn(1600, callback=[evaluation, checkpoints, pids], progress_bar=True)
+
+    assert 1600 <= model.num_timesteps < 1600 + 4  # stops at the first row past total_timesteps
+    assert model._n_updates > 0
+    assert model.replay_buffer.n_windows > 0
+    assert len(evaluation.evaluations_timesteps) >= 2  # EvalCallback ran on the learner
+    assert list((tmp_path / "checkpoints").glob("rd2_*_steps.zip"))
+    assert model.logger.name_to_value.get("async/policy_lag_mean", 0.0) >= 0.0
+    assert len(pids.pids) == 2 and not any(alive(pid) for pid in pids.pids)  # the actors stopped with learn()
+    # every stored episode of Pendulum ends by its time limit, in its own column, after 200 steps
+    buffer = model.replay_buffer
+    ends = np.flatnonzero(buffer.dones[: buffer.pos].any(axis=1))
+    assert len(ends) and np.all(buffer.timeouts[: buffer.pos][buffer.dones[: buffer.pos]])
+    assert 199 in ends
+    mean_return, _ = evaluate_policy(model, eval_env, n_eval_episodes=1)
+    assert np.isfinite(mean_return)
+
+    # save/load: same actions; the replay buffer saved and reloaded holds the same data
+    model.save(tmp_path / "model.zip")
+    model.save_replay_buffer(tmp_path / "replay.pkl")
+    loaded = RD2.load(tmp_path / "model.zip", env=make_vec_env("Pendulum-v1", n_envs=2, seed=1))
+    assert loaded.actors == "async" and loaded.n_actors == 2
+    obs = np.random.default_rng(0).uniform(-1, 1, (3, 3)).astype(np.float32)
+    state = state_loaded = None
+    for step in range(3):
+        start = np.array([step == 0])
+        action, state = model.predict(obs[step : step + 1], state=state, episode_start=start)
+        action_loaded, state_loaded = loaded.predict(obs[step : step + 1], state=state_loaded, episode_start=start)
+        np.testing.assert_array_equal(action, action_loaded)
+    loaded.load_replay_buffer(tmp_path / "replay.pkl")
+    np.testing.assert_array_equal(loaded.replay_buffer.observations, buffer.observations)
+    assert loaded.replay_buffer.n_windows == buffer.n_windows
+    loaded.learn(300, reset_num_timesteps=False)  # training goes on from the reloaded replay
+    assert loaded.num_timesteps >= model.num_timesteps + 300
+
+
+@pytest.mark.slow
+def test_apex_ddpg_async_trains():
+    model = ApeXDDPG(
+        "MlpPolicy", "Pendulum-v1", actors="async", n_actors=2, learning_starts=100, batch_size=16,
+        buffer_size=4000, actor_update_interval=5, policy_kwargs=dict(net_arch=[16]), seed=0,
+    )  # fmt: skip
+    model.learn(1000)
+    assert model.num_timesteps >= 1000 and model._n_updates > 0
+    assert model.replay_buffer.n_envs == 2
+    mean_return, _ = evaluate_policy(model, model.get_env(), n_eval_episodes=1)
+    assert np.isfinite(mean_return)
+
+
+def test_replay_ratio_cap_bounds_the_updates():
+    model = async_rd2(n_actors=1, replay_ratio_cap=0.01, learning_starts=100)
+    model.learn(1200)
+    transitions = model.num_timesteps - 100
+    assert 0 < model._n_updates <= int(0.01 * transitions)
+
+
+def test_rows_interleave_actors_whatever_their_chunks():
+    def chunk(actor, start, steps, n_envs=2):
+        writer = ChunkWriter(actor, steps, n_envs, (1,), 1)
+        for t in range(start, start + steps):
+            value = np.full((n_envs, 1), 100 * actor + t, dtype=np.float32)
+            writer.add(value, value + 0.5, value[:, :1], value[:, 0], np.zeros(n_envs, bool), np.zeros(n_envs, bool), t)
+        return writer.message()
+
+    assembler = RowAssembler(2)
+    assembler.push(chunk(0, 0, 5))
+    assert assembler.pop_rows() is None  # actor 1 has sent nothing yet
+    assembler.push(chunk(1, 0, 3))
+    rows = assembler.pop_rows()
+    assert rows["obs"].shape == (3, 4, 1)  # 3 rows of the 2 envs of each actor
+    np.testing.assert_array_equal(rows["obs"][:, :, 0], [[0, 0, 100, 100], [1, 1, 101, 101], [2, 2, 102, 102]])
+    np.testing.assert_array_equal(rows["versions"], [[0, 0], [1, 1], [2, 2]])
+    assembler.push(chunk(1, 3, 4))
+    rows = assembler.pop_rows()  # actor 0 has two steps left of its first chunk
+    np.testing.assert_array_equal(rows["obs"][:, 0, 0], [3, 4])
+    np.testing.assert_array_equal(rows["obs"][:, 2, 0], [103, 104])
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        (dict(n_actors=0), "n_actors must be an integer >= 1"),
+        (dict(actors="parallel"), "actors must be one of"),
+        (dict(actor_backend="mpi"), "actor_backend must be one of"),
+        (dict(actor_update_interval=0), "actor_update_interval must be an integer >= 1"),
+        (dict(replay_ratio_cap=0.1, replay_ratio_floor=0.2), "replay_ratio_cap must be > 0 and >= replay_ratio_floor"),
+        (dict(replay_ratio_floor=-1.0), "replay_ratio_floor must be a finite number >= 0"),
+        (dict(train_freq=(1, "episode")), "needs an explicit replay_ratio_cap"),
+    ],
+)
+def test_bad_settings_raise_before_anything_starts(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        async_rd2(**kwargs)
+    with pytest.raises(ValueError, match=message):
+        ApeXDDPG("MlpPolicy", "Pendulum-v1", **{"actors": "async", **kwargs})
+
+
+def test_async_needs_a_rebuildable_env():
+    from stable_baselines3.common.noise import NormalActionNoise
+
+    class Unregistered(gym.Env):
+        observation_space = gym.spaces.Box(-1, 1, (2,))
+        action_space = gym.spaces.Box(-1, 1, (1,))
+
+    with pytest.raises(ValueError, match="gymnasium spec"):
+        async_rd2(Unregistered())
+    with pytest.raises(ValueError, match="action_noise is not used"):
+        async_rd2(action_noise=NormalActionNoise(np.zeros(1), np.ones(1)))
+    spec = env_spec_of(make_vec_env("Pendulum-v1", n_envs=1))
+    assert spec.id == "Pendulum-v1" and not spec.additional_wrappers  # SB3's Monitor is left to the actors
+
+
+class FailingPendulum(gym.Wrapper):
+    """Pendulum that raises after a few steps (in the actors' processes)."""
+
+    def __init__(self) -> None:
+        super().__init__(gym.make("Pendulum-v1"))
+        self.steps = 0
+
+    def step(self, action):
+        self.steps += 1
+        if self.steps > 40:
+            raise RuntimeError("the simulator broke")
+        return super().step(action)
+
+
+def test_actor_exception_stops_the_run_naming_the_actor():
+    gym.register("FailingPendulum-v0", entry_point=FailingPendulum, max_episode_steps=200)
+    model = async_rd2("FailingPendulum-v0", n_actors=2)
+    pids = ActorPids()
+    with pytest.raises(ActorFailedError, match=r"actor [01] failed(.|\n)*the simulator broke"):
+        model.learn(5000, callback=pids)
+    assert model.actor_pool is None
+    assert pids.pids == [] or not any(alive(pid) for pid in pids.pids)
+
+
+def test_sigkilled_actor_fails_the_run_with_a_clear_error():
+    model = async_rd2(n_actors=2)
+    pids = ActorPids(kill_actor=1, at_call=200)
+    with pytest.raises(ActorFailedError, match=r"actor 1 \(process \d+\) was killed by SIGKILL; the run is stopped"):
+        model.learn(100_000, callback=pids)
+    assert not any(alive(pid) for pid in pids.pids)
+
+
+SCRIPT = textwrap.dedent(
+    """
+    import sys
+    from stable_baselines3.common.callbacks import BaseCallback
+    from sb3_rd2 import RD2
+
+    class Report(BaseCallback):
+        def _on_step(self):
+            if self.n_calls == 50:
+                print(*[p.pid for p in self.model.actor_pool.processes], flush=True)
+            return True
+
+    if __name__ == "__main__":
+        model = RD2("LSTMPolicy", "Pendulum-v1", actors="async", n_actors=2, learning_starts=100, batch_size=8,
+                    sequence_length=8, n_step=3, policy_kwargs=dict(net_arch=[16], lstm_hidden_size=16))
+        model.learn(10_000_000, callback=Report())
+    """
+)
+
+
+def session_processes(session: int) -> list[int]:
+    """Running processes of a session (the learner, its fork server and its actors)."""
+    pids = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                with open(f"/proc/{entry}/stat") as stat:
+                    fields = stat.read().rsplit(")", 1)[1].split()
+            except (FileNotFoundError, ProcessLookupError):
+                continue
+            if int(fields[3]) == session and fields[0] != "Z":
+                pids.append(int(entry))
+    return pids
+
+
+def test_ctrl_c_leaves_no_process_behind(tmp_path):
+    script = tmp_path / "run.py"
+    script.write_text(SCRIPT)
+    # its own session and process group, so that SIGINT goes to the whole group as Ctrl-C in a terminal does
+    learner = subprocess.Popen(
+        [sys.executable, str(script)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True
+    )
+    try:
+        line = learner.stdout.readline()  # the actors' pids, once they are stepping
+        pids = [int(pid) for pid in line.split()]
+        assert len(pids) == 2 and all(alive(pid) for pid in pids)
+        assert set(pids) < set(session_processes(learner.pid))
+        os.killpg(learner.pid, signal.SIGINT)
+        _, stderr = learner.communicate(timeout=60)
+    finally:
+        if learner.poll() is None:
+            os.killpg(learner.pid, signal.SIGKILL)
+    assert learner.returncode != 0
+    assert "Interrupted: stopping 2 actors" in stderr and "KeyboardInterrupt" in stderr
+    deadline = time.time() + 5
+    while session_processes(learner.pid) and time.time() < deadline:
+        time.sleep(0.1)
+    assert session_processes(learner.pid) == []
