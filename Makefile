@@ -23,7 +23,7 @@ $(VENV)/.stamp-base: $(BIN)/python pyproject.toml
 	touch $@
 
 $(VENV)/.stamp-dev: $(BIN)/python pyproject.toml
-	$(PIP) install -e ".[dev,zoo,plots,video,postgres]"
+	$(PIP) install -e ".[dev,zoo,plots,video,postgres,ray]"
 	touch $@
 
 install: $(VENV)/.stamp-base

@@ -128,7 +128,7 @@ class ActingNetwork:
         self._state: tuple[th.Tensor, th.Tensor] | None = None
 
     def load_flat(self, flat: np.ndarray) -> None:
-        th.nn.utils.vector_to_parameters(th.from_numpy(np.asarray(flat, dtype=np.float32)), self.module.parameters())
+        th.nn.utils.vector_to_parameters(th.from_numpy(np.array(flat, dtype=np.float32)), self.module.parameters())
 
     @th.no_grad()
     def act(self, observations: np.ndarray, episode_starts: np.ndarray) -> np.ndarray:

@@ -1,0 +1,137 @@
+"""Actors as Ray actors, on every machine of a Ray cluster; the learner stays in the driver process.
+
+The actor loop is :func:`~sb3_rd2.common.actors.protocol.run_actor`, as for local processes; only the channel
+differs. Chunks go through a :class:`ray.util.queue.Queue` (bounded: a learner far behind slows the actors
+down instead of filling memory); the weights live in a small Ray actor, :class:`WeightStore`, that each actor
+asks for a newer version once per chunk, which also carries the stop flag. Ray moves the bytes between
+machines, so nothing here opens a socket.
+
+``learn`` connects to the Ray instance the script has started or joined (``ray.init(address="auto")`` on a
+cluster made with ``ray start``), or starts a local one. Each actor asks Ray for one CPU; the package must be
+installed on every machine (the actors import it to rebuild the envs).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import ray
+from ray.util.queue import Empty, Full, Queue
+
+from sb3_rd2.common.actors.protocol import ActorSpec, run_actor
+
+#: chunks each actor may have in the queue before a put blocks
+QUEUE_CHUNKS_PER_ACTOR = 8
+#: seconds an actor waits at a full queue before it asks whether to stop
+_PUT_POLL_S = 0.5
+
+
+@ray.remote(num_cpus=0)
+class WeightStore:
+    """The latest published weights and whether the actors must stop."""
+
+    def __init__(self, version: int) -> None:
+        self.version, self.stop_requested = version, False
+        self.flat: np.ndarray | None = None
+
+    def publish(self, version: int, flat: np.ndarray) -> None:
+        self.version, self.flat = version, flat
+
+    def stop(self) -> None:
+        self.stop_requested = True
+
+    def poll(self, version: int) -> tuple[bool, int, np.ndarray | None]:
+        newer = self.flat if self.version != version else None
+        return self.stop_requested, self.version, newer
+
+
+class RayChannel:
+    """The actor's end: the shared queue and the weight store (the stop flag is refreshed once per chunk)."""
+
+    def __init__(self, data: Queue, store: Any) -> None:
+        self.data, self.store, self._stopped = data, store, False
+
+    def put(self, message: dict[str, Any]) -> None:
+        while not self._stopped:
+            try:
+                self.data.put(message, timeout=_PUT_POLL_S)
+                return
+            except Full:
+                self._stopped = ray.get(self.store.poll.remote(-1))[0]
+
+    def newer_weights(self, version: int) -> tuple[int, np.ndarray] | None:
+        self._stopped, latest, flat = ray.get(self.store.poll.remote(version))
+        return None if flat is None else (latest, flat)
+
+    def stopped(self) -> bool:
+        return self._stopped
+
+
+@ray.remote(num_cpus=1)
+class RayActor:
+    """One actor: runs the actor loop until the learner stops it."""
+
+    def run(self, spec: ActorSpec, channel: RayChannel) -> None:
+        run_actor(spec, channel)
+
+
+class RayActorPool:
+    """Starts one Ray actor per spec and gives the learner their messages (same interface as the local pool).
+
+    :param specs: one spec per actor
+    :param n_parameters: size of the flat weight vector (unused: Ray sizes the objects itself)
+    """
+
+    backend = "ray"
+
+    def __init__(self, specs: list[ActorSpec], n_parameters: int) -> None:
+        if not ray.is_initialized():
+            ray.init()
+        self.specs = specs
+        self._data = Queue(maxsize=QUEUE_CHUNKS_PER_ACTOR * len(specs), actor_options={"num_cpus": 0})
+        self._store = WeightStore.remote(specs[0].version if specs else 0)  # type: ignore[attr-defined]
+        self.actors: list[Any] = []
+        self._runs: list[Any] = []
+
+    def start(self) -> None:
+        channel = RayChannel(self._data, self._store)
+        for spec in self.specs:
+            actor = RayActor.remote()  # type: ignore[attr-defined]
+            self.actors.append(actor)
+            self._runs.append(actor.run.remote(spec, channel))
+
+    def publish(self, version: int, flat: np.ndarray) -> None:
+        self._store.publish.remote(version, flat)
+
+    def receive(self, timeout: float, max_messages: int = 64) -> list[dict[str, Any]]:
+        try:
+            first = self._data.get(block=timeout > 0, timeout=timeout if timeout > 0 else None)
+        except Empty:
+            return []
+        waiting = min(self._data.qsize(), max_messages - 1)
+        return [first, *(self._data.get_nowait_batch(waiting) if waiting > 0 else [])]
+
+    def dead_actor(self) -> str | None:
+        ready, _ = ray.wait(self._runs, num_returns=len(self._runs), timeout=0)
+        for ref in ready:
+            index = self._runs.index(ref)
+            try:
+                ray.get(ref)
+            except ray.exceptions.RayActorError as error:
+                return f"actor {index} (Ray actor) died ({type(error).__name__}: {error})"
+            except ray.exceptions.RayTaskError as error:
+                return f"actor {index} (Ray actor) raised {error}"
+            return f"actor {index} (Ray actor) returned before it was stopped"
+        return None
+
+    def close(self) -> None:
+        """Ask the actors to stop, give them a few seconds, then kill them and the queue."""
+        try:
+            ray.get(self._store.stop.remote(), timeout=5)
+            ray.wait(self._runs, num_returns=len(self._runs), timeout=5.0)
+        finally:
+            for actor in self.actors:
+                ray.kill(actor)
+            ray.kill(self._store)
+            self._data.shutdown()
