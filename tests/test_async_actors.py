@@ -275,3 +275,25 @@ def test_ctrl_c_leaves_no_process_behind(tmp_path):
     while session_processes(learner.pid) and time.time() < deadline:
         time.sleep(0.1)
     assert session_processes(learner.pid) == []
+
+
+@pytest.mark.parametrize("algorithm", ["rd2", "apex"])
+def test_numpy_acting_matches_the_torch_network(algorithm):
+    from sb3_rd2.common.actors.protocol import ActingNetwork, cpu_copy
+
+    if algorithm == "rd2":
+        model = RD2("LSTMPolicy", "Pendulum-v1", policy_kwargs=dict(net_arch=[16], lstm_hidden_size=16, head_net_arch=[8]))
+        module, recurrent = model.actor, True
+    else:
+        model = ApeXDDPG("MlpPolicy", "Pendulum-v1", policy_kwargs=dict(net_arch=[16, 8]))
+        module, recurrent = model.actor, False
+    fast, reference = ActingNetwork(cpu_copy(module), recurrent), ActingNetwork(cpu_copy(module), recurrent, use_numpy=False)
+    assert fast._layers is not None and reference._layers is None
+    rng = np.random.default_rng(0)
+    flat = rng.normal(scale=0.5, size=sum(p.numel() for p in module.parameters())).astype(np.float32)
+    fast.load_flat(flat)  # published weights reach both paths
+    reference.load_flat(flat)
+    for step in range(6):
+        obs = rng.normal(size=(3, 3)).astype(np.float32)
+        starts = np.array([step == 0, step == 3, False])
+        np.testing.assert_allclose(fast.act(obs, starts), reference.act(obs, starts), atol=1e-5)

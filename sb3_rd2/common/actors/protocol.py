@@ -116,23 +116,67 @@ def flat_parameters(module: nn.Module) -> np.ndarray:
 class ActingNetwork:
     """The actor's copy of the policy network; recurrent networks keep one LSTM state per env.
 
+    Acting runs one observation per env per step, where torch's per-call overhead costs more than the arithmetic:
+    networks made of Linear, ReLU, Tanh (and a one-layer LSTM) step in numpy, with the same float32 weights
+    (equal to torch's outputs to rounding); any other layer makes the copy act through torch.
+
     :param module: a network mapping observations to normalised actions in [-1, 1]: RD2's
-        :class:`~sb3_rd2.rd2.policies.RecurrentActor` (``recurrent=True``, sequences in, ``(actions, state)`` out)
-        or SB3's TD3 actor (``recurrent=False``)
+        :class:`~sb3_rd2.rd2.policies.RecurrentActor` (``recurrent=True``: ``encoder``, ``lstm``, ``head``) or
+        SB3's TD3 actor (``recurrent=False``: ``features_extractor``, ``mu``)
     :param recurrent: whether ``module`` is recurrent
+    :param use_numpy: step in numpy where the layers allow it
     """
 
-    def __init__(self, module: nn.Module, recurrent: bool) -> None:
+    def __init__(self, module: nn.Module, recurrent: bool, use_numpy: bool = True) -> None:
         self.module = module
         self.recurrent = recurrent
+        self.use_numpy = use_numpy
         self._state: tuple[th.Tensor, th.Tensor] | None = None
+        self._numpy_state: tuple[np.ndarray, np.ndarray] | None = None
+        self._compile()
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {key: value for key, value in self.__dict__.items() if key != "_layers"}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._compile()
+
+    def _compile(self) -> None:
+        """numpy copies of the weights: ``_layers`` is ``(encoder, lstm, head)``, or ``None`` (act through torch)."""
+        self._layers: tuple[list[Any], tuple[np.ndarray, ...] | None, list[Any]] | None = None
+        if not self.use_numpy:
+            return
+        module = self.module
+        if self.recurrent:
+            lstm = getattr(module, "lstm", None)
+            encoder, head = _numpy_layers(getattr(module, "encoder", None)), _numpy_layers(getattr(module, "head", None))
+            if not isinstance(lstm, nn.LSTM) or lstm.num_layers != 1 or lstm.bidirectional or lstm.proj_size:
+                return
+            if encoder is None or head is None:
+                return
+            weights = (
+                lstm.weight_ih_l0.detach().numpy().T.copy(),
+                lstm.weight_hh_l0.detach().numpy().T.copy(),
+                (lstm.bias_ih_l0 + lstm.bias_hh_l0).detach().numpy() if lstm.bias else None,
+            )
+            self._layers = (encoder, weights, head)  # type: ignore[assignment]
+        else:
+            extractor = getattr(module, "features_extractor", None)
+            mu = _numpy_layers(getattr(module, "mu", None))
+            if type(extractor).__name__ != "FlattenExtractor" or mu is None:
+                return
+            self._layers = ([], None, mu)
 
     def load_flat(self, flat: np.ndarray) -> None:
         th.nn.utils.vector_to_parameters(th.from_numpy(np.array(flat, dtype=np.float32)), self.module.parameters())
+        self._compile()
 
     @th.no_grad()
     def act(self, observations: np.ndarray, episode_starts: np.ndarray) -> np.ndarray:
         """Normalised actions for one observation per env; a recurrent state restarts where an episode starts."""
+        if self._layers is not None:
+            return self._act_numpy(np.asarray(observations, dtype=np.float32), episode_starts)
         obs = th.as_tensor(observations, dtype=th.float32)
         if not self.recurrent:
             return self.module(obs).numpy()
@@ -144,6 +188,64 @@ class ActingNetwork:
         state = (self._state[0] * keep, self._state[1] * keep)
         actions, self._state = self.module(obs.reshape(n_envs, 1, -1), state)
         return actions[:, 0].numpy()
+
+    def _act_numpy(self, obs: np.ndarray, episode_starts: np.ndarray) -> np.ndarray:
+        assert self._layers is not None
+        encoder, lstm, head = self._layers
+        x = _run_layers(encoder, obs.reshape(obs.shape[0], -1))
+        if lstm is not None:
+            w_ih, w_hh, bias = lstm
+            hidden = w_hh.shape[0]
+            if self._numpy_state is None:
+                zeros = np.zeros((x.shape[0], hidden), dtype=np.float32)
+                self._numpy_state = (zeros, zeros.copy())
+            keep = (1.0 - np.asarray(episode_starts, dtype=np.float32))[:, None]
+            h, c = self._numpy_state[0] * keep, self._numpy_state[1] * keep
+            gates = x @ w_ih + h @ w_hh
+            if bias is not None:
+                gates += bias
+            i, f, g, o = (gates[:, k * hidden : (k + 1) * hidden] for k in range(4))  # torch's gate order
+            c = _sigmoid(f) * c + _sigmoid(i) * np.tanh(g)
+            h = _sigmoid(o) * np.tanh(c)
+            self._numpy_state = (h, c)
+            x = h
+        return _run_layers(head, x).astype(np.float32, copy=False)
+
+
+def _sigmoid(x: np.ndarray) -> np.ndarray:
+    return 1.0 / (1.0 + np.exp(-x))
+
+
+def _numpy_layers(sequential: Any) -> list[Any] | None:
+    """``("linear", W^T, b)``, ``("relu",)``, ``("tanh",)`` per layer of an ``nn.Sequential``; None if another
+    kind of layer is in it."""
+    if not isinstance(sequential, nn.Sequential):
+        return None
+    layers: list[Any] = []
+    for layer in sequential:
+        if isinstance(layer, nn.Linear):
+            bias = None if layer.bias is None else layer.bias.detach().numpy().copy()
+            layers.append(("linear", layer.weight.detach().numpy().T.copy(), bias))
+        elif isinstance(layer, nn.ReLU):
+            layers.append(("relu",))
+        elif isinstance(layer, nn.Tanh):
+            layers.append(("tanh",))
+        elif not isinstance(layer, (nn.Identity, nn.Flatten)):
+            return None
+    return layers
+
+
+def _run_layers(layers: list[Any], x: np.ndarray) -> np.ndarray:
+    for layer in layers:
+        if layer[0] == "linear":
+            x = x @ layer[1]
+            if layer[2] is not None:
+                x = x + layer[2]
+        elif layer[0] == "relu":
+            x = np.maximum(x, 0.0)
+        else:
+            x = np.tanh(x)
+    return x
 
 
 @dataclass
