@@ -104,7 +104,9 @@ def main() -> None:
     args = parser.parse_args()
     args.csv_dir.mkdir(parents=True, exist_ok=True)
     configs = ["sync", *(f"async-{n}" for n in args.actors.split(","))]
-    results = {config: run(config, args.env, args.seconds, args.seed, args.learning_starts, args.csv_dir) for config in configs}
+    results = {
+        config: run(config, args.env, args.seconds, args.seed, args.learning_starts, args.csv_dir) for config in configs
+    }
     sync = results["sync"]["env_steps_per_s"]
     print(f"{args.env}, {args.seconds:.0f} s per configuration, rates after learning_starts={args.learning_starts}")
     print(f"{'config':>10} {'env steps/s':>12} {'updates/s':>10} {'steps/s vs sync':>16}")

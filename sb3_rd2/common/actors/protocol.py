@@ -155,10 +155,11 @@ class ActingNetwork:
                 return
             if encoder is None or head is None:
                 return
+            parameters = dict(lstm.named_parameters())
             weights = (
-                lstm.weight_ih_l0.detach().numpy().T.copy(),
-                lstm.weight_hh_l0.detach().numpy().T.copy(),
-                (lstm.bias_ih_l0 + lstm.bias_hh_l0).detach().numpy() if lstm.bias else None,
+                parameters["weight_ih_l0"].detach().numpy().T.copy(),
+                parameters["weight_hh_l0"].detach().numpy().T.copy(),
+                (parameters["bias_ih_l0"] + parameters["bias_hh_l0"]).detach().numpy() if lstm.bias else None,
             )
             self._layers = (encoder, weights, head)  # type: ignore[assignment]
         else:
