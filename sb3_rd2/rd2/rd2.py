@@ -20,6 +20,8 @@ from __future__ import annotations
 import os
 import pickle
 import zipfile
+from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
@@ -31,7 +33,7 @@ from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
-from stable_baselines3.common.utils import FloatSchedule, polyak_update, update_learning_rate
+from stable_baselines3.common.utils import FloatSchedule, update_learning_rate
 
 from sb3_rd2.common.actors.learner import AsyncActorsMixin, check_actor_settings
 from sb3_rd2.common.exploration import PerActorGaussianNoise, actor_noise_scales, add_exploration_noise
@@ -220,7 +222,7 @@ class RD2(AsyncActorsMixin, OffPolicyAlgorithm):
         #: demonstrated episodes only (small; saved with the model), see ``add_demonstrations``
         self.demonstration_buffer: RecurrentPrioritizedReplayBuffer | None = None
         self.demonstration_steps: list[tuple[Any, ...]] = []
-        self._bc_stats: list[tuple[float, float]] = []
+        self._bc_stats: list[tuple[th.Tensor, th.Tensor]] = []
         # exploration comes from exploration_sigma / exploration_alpha unless an action noise was given
         self._noise_from_settings = action_noise is None
         self._last_lstm_states: tuple[np.ndarray, ...] | None = None
@@ -320,6 +322,7 @@ class RD2(AsyncActorsMixin, OffPolicyAlgorithm):
     def train(self, gradient_steps: int, batch_size: int) -> None:
         self.policy.set_training_mode(True)
         self._update_learning_rates()
+        _multi_tensor_steps([self.actor.optimizer, self.critic.optimizer])
         beta = self._current_is_beta()
         critic_losses, actor_losses, priorities, min_weights = [], [], [], []
         self._bc_stats = []
@@ -332,24 +335,25 @@ class RD2(AsyncActorsMixin, OffPolicyAlgorithm):
             critic_losses.append(critic_loss)
             if actor_loss is not None:
                 actor_losses.append(actor_loss)
-            min_weights.append(batch.weights[batch.mask > 0].min().item())
+            min_weights.append(batch.weights[batch.mask > 0].min())
 
         if not critic_losses:
             return
+        # the losses stay tensors until here: one conversion per train() call, not one per update
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
-        self.logger.record("train/critic_loss", np.mean(critic_losses))
+        self.logger.record("train/critic_loss", th.stack(critic_losses).mean().item())
         if actor_losses:
-            self.logger.record("train/actor_loss", np.mean(actor_losses))
+            self.logger.record("train/actor_loss", th.stack(actor_losses).mean().item())
         self.logger.record("train/priority_mean", np.mean(priorities))
-        self.logger.record("train/is_weight_min", np.min(min_weights))
+        self.logger.record("train/is_weight_min", th.stack(min_weights).min().item())
         self.logger.record("train/is_beta", beta)
         if self._bc_stats:
-            bc_losses, cloned = np.array(self._bc_stats).T
-            self.logger.record("train/bc_loss", np.mean(bc_losses))
-            self.logger.record("train/bc_cloned_fraction", np.mean(cloned))
+            bc_losses, cloned = th.stack([th.stack(stats) for stats in self._bc_stats]).T
+            self.logger.record("train/bc_loss", bc_losses.mean().item())
+            self.logger.record("train/bc_cloned_fraction", cloned.mean().item())
 
-    def _update(self, batch: RecurrentReplaySamples) -> tuple[float, float | None, np.ndarray]:
-        """One gradient step on a batch of windows; returns the losses and the TD errors (B, m).
+    def _update(self, batch: RecurrentReplaySamples) -> tuple[th.Tensor, th.Tensor | None, np.ndarray]:
+        """One gradient step on a batch of windows; returns the losses (detached tensors) and the TD errors (B, m).
 
         The critic is fitted on the actions taken; the targets and the actor loss query it with the (target)
         policy's action at every step of the window, one unroll of the LSTM per query. Where the critic reads
@@ -382,30 +386,45 @@ class RD2(AsyncActorsMixin, OffPolicyAlgorithm):
         self.critic.optimizer.step()
         td_errors = td_all[..., 0]  # the first critic's errors set the priorities
 
-        # actor: deterministic policy gradient through the (first) critic, every policy_delay updates
+        # actor: deterministic policy gradient through the first critic, every policy_delay updates. Only that
+        # critic is unrolled, and its weights are frozen meanwhile: their gradients would be discarded (the
+        # critic's optimiser zeroes them before its next step), so autograd skips them.
         actor_loss = None
         if (self._n_updates + 1) % self.policy_delay == 0:
             actions_pi, _ = self.actor(observations)
-            q_pi, _ = self.critic(observations, actions_pi, previous_actions=previous_actions)
-            actor_loss = -(q_pi[..., 0] * batch.mask).sum() / n_valid
-            if self.demonstration_bc_weight > 0 and self.demonstration_buffer is not None:
-                # TD3+BC's balance (Fujimoto & Gu, 2021): the Q term divided by its mean magnitude, so that the
-                # weight means the same whatever the scale of the returns
-                q_scale = ((q_pi[..., 0].abs() * batch.mask).sum() / n_valid).detach().clamp_min(1e-6)
-                actor_loss = actor_loss / q_scale + self.demonstration_bc_weight * self._behaviour_cloning_loss()
-            self.actor.optimizer.zero_grad()
-            actor_loss.backward()
+            first_critic = self.critic.critics[0] if isinstance(self.critic, RecurrentCritics) else self.critic
+            with _frozen(self.critic):
+                q_pi, _ = first_critic(observations, actions_pi, previous_actions=previous_actions)
+                actor_loss = -(q_pi[..., 0] * batch.mask).sum() / n_valid
+                if self.demonstration_bc_weight > 0 and self.demonstration_buffer is not None:
+                    # TD3+BC's balance (Fujimoto & Gu, 2021): the Q term divided by its mean magnitude, so that the
+                    # weight means the same whatever the scale of the returns
+                    q_scale = ((q_pi[..., 0].abs() * batch.mask).sum() / n_valid).detach().clamp_min(1e-6)
+                    actor_loss = actor_loss / q_scale + self.demonstration_bc_weight * self._behaviour_cloning_loss()
+                self.actor.optimizer.zero_grad()
+                actor_loss.backward()
             self.actor.optimizer.step()
 
         self._n_updates += 1
         if self._n_updates % self.target_update_interval == 0:
-            polyak_update(self.critic.parameters(), self.critic_target.parameters(), self.tau)
-            polyak_update(self.actor.parameters(), self.actor_target.parameters(), self.tau)
+            soft_update(self._parameter_pairs(), self.tau)
         return (
-            critic_loss.item(),
-            None if actor_loss is None else actor_loss.item(),
+            critic_loss.detach(),
+            None if actor_loss is None else actor_loss.detach(),
             td_errors.detach().cpu().numpy(),
         )
+
+    def _parameter_pairs(self) -> tuple[list[th.Tensor], list[th.Tensor]]:
+        """The trained networks' parameters and their targets', in matching order."""
+        pairs = self.__dict__.get("_cached_parameter_pairs")
+        if pairs is None or pairs[2] is not self.policy:
+            online = [*self.critic.parameters(), *self.actor.parameters()]
+            targets = [*self.critic_target.parameters(), *self.actor_target.parameters()]
+            if len(online) != len(targets):
+                raise ValueError("the target networks do not match the trained ones")
+            pairs = (online, targets, self.policy)
+            self.__dict__["_cached_parameter_pairs"] = pairs
+        return pairs[0], pairs[1]
 
     def _behaviour_cloning_loss(self) -> th.Tensor:
         """Mean squared distance of the actor's actions to the demonstrated ones over demonstrated windows,
@@ -423,7 +442,7 @@ class RD2(AsyncActorsMixin, OffPolicyAlgorithm):
                 keep = keep * (q_demo[..., 0] > q_pi[..., 0]).float()
         squared = (actions_pi - demo.actions).pow(2).sum(dim=-1)
         loss = (squared * keep).sum() / demo.mask.sum()
-        self._bc_stats.append((loss.item(), (keep.sum() / demo.mask.sum()).item()))
+        self._bc_stats.append((loss.detach(), keep.sum() / demo.mask.sum()))
         return loss
 
     def _update_learning_rates(self) -> None:
@@ -466,7 +485,7 @@ class RD2(AsyncActorsMixin, OffPolicyAlgorithm):
     def _excluded_save_params(self) -> list[str]:
         return [
             *super()._excluded_save_params(),
-            *("actor", "critic", "actor_target", "critic_target", "_bc_stats"),
+            *("actor", "critic", "actor_target", "critic_target", "_bc_stats", "_cached_parameter_pairs"),
             "demonstration_buffer",  # rebuilt from demonstration_steps at set-up
         ]
 
@@ -493,6 +512,38 @@ class RD2(AsyncActorsMixin, OffPolicyAlgorithm):
             return super().load(path, env, device, custom_objects, print_system_info, force_reset, **kwargs)
         except (zipfile.BadZipFile, EOFError, pickle.UnpicklingError, RuntimeError, KeyError) as error:
             raise ValueError(f"{str(path)!r} is not a loadable RD2 model ({type(error).__name__}: {error})") from error
+
+
+def soft_update(pairs: tuple[list[th.Tensor], list[th.Tensor]], tau: float) -> None:
+    """``target = (1 - tau) * target + tau * online`` for every pair, as SB3's ``polyak_update`` computes it (the
+    same two operations per tensor), in two multi-tensor calls instead of two calls per tensor."""
+    online, targets = pairs
+    with th.no_grad():
+        th._foreach_mul_(targets, 1.0 - tau)
+        th._foreach_add_(targets, online, alpha=tau)
+
+
+def _multi_tensor_steps(optimizers: list[th.optim.Optimizer]) -> None:
+    """Adam's multi-tensor step (a handful of calls for all parameters, not a handful per parameter) where the
+    choice is left to torch, which takes it on GPUs only; the arithmetic is the same, element by element."""
+    for optimizer in optimizers:
+        if isinstance(optimizer, th.optim.Adam):
+            for group in optimizer.param_groups:
+                if group.get("foreach") is None and not group.get("fused"):
+                    group["foreach"] = True
+
+
+@contextmanager
+def _frozen(module: th.nn.Module) -> Iterator[None]:
+    """Within: no gradient for ``module``'s parameters (those that had one get it back after)."""
+    trained = [parameter for parameter in module.parameters() if parameter.requires_grad]
+    for parameter in trained:
+        parameter.requires_grad_(False)
+    try:
+        yield
+    finally:
+        for parameter in trained:
+            parameter.requires_grad_(True)
 
 
 def _check_parameters(

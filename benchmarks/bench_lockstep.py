@@ -1,0 +1,56 @@
+"""RD2's synchronous (lock-step) loop against SB3's TD3 at the same transitions per update, in one run.
+
+Both train on the same env with 2 envs in a DummyVecEnv, ``train_freq=2`` and one gradient step (one update per 4
+transitions) for the same wall-clock budget; RD2 with zoo_configs/rd2.yml's settings (64-unit LSTM networks, two
+critics, 32 windows of 16 steps), TD3 with an MLP of 64-64 and batches of 512 transitions (32 x 16). Rates are
+measured after ``learning_starts``. Goal: RD2 at >= 0.6x TD3's env steps/s.
+
+    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/bench_lockstep.py --env rd2_envs/PegInHole-L1-v0 --seconds 60
+"""
+
+from __future__ import annotations
+
+import argparse
+import pathlib
+
+from bench_async import ZOO_SETTINGS, Curve
+from stable_baselines3 import TD3
+from stable_baselines3.common.env_util import make_vec_env
+
+import rd2_envs  # noqa: F401  (registers the ids)
+from sb3_rd2 import RD2
+
+
+def measure(name: str, model, seconds: float, csv_dir: pathlib.Path) -> dict[str, float]:
+    curve = Curve(csv_dir / f"lockstep-{name}.csv", seconds)
+    model.learn(10**9, callback=curve)
+    assert curve.warm is not None, f"{name}: learning_starts not reached"
+    (t0, steps0, updates0), (t1, steps1, updates1) = curve.warm, curve.end
+    return {"env_steps_per_s": (steps1 - steps0) / (t1 - t0), "updates_per_s": (updates1 - updates0) / (t1 - t0)}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--env", default="rd2_envs/PegInHole-L1-v0", help="gymnasium id")
+    parser.add_argument("--seconds", type=float, default=60.0, help="wall-clock budget of each learner")
+    parser.add_argument("--learning-starts", type=int, default=1000)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--csv-dir", type=pathlib.Path, default=pathlib.Path("benchmarks/results/async"))
+    args = parser.parse_args()
+    args.csv_dir.mkdir(parents=True, exist_ok=True)
+    common = dict(learning_starts=args.learning_starts, seed=args.seed, train_freq=2, gradient_steps=1)
+
+    def envs():
+        return make_vec_env(args.env, n_envs=2, seed=args.seed)
+
+    rd2 = RD2("LSTMPolicy", envs(), **{**ZOO_SETTINGS, **common})
+    td3 = TD3("MlpPolicy", envs(), batch_size=512, policy_kwargs=dict(net_arch=[64, 64]), buffer_size=200_000, **common)
+    results = {name: measure(name, model, args.seconds, args.csv_dir) for name, model in (("td3", td3), ("rd2", rd2))}
+    print(f"{args.env}, {args.seconds:.0f} s each, rates after learning_starts={args.learning_starts}")
+    for name, result in results.items():
+        ratio = result["env_steps_per_s"] / results["td3"]["env_steps_per_s"]
+        print(f"{name:>4}: {result['env_steps_per_s']:7.1f} env steps/s {result['updates_per_s']:6.1f} updates/s  {ratio:.2f}x TD3")
+
+
+if __name__ == "__main__":
+    main()
