@@ -47,9 +47,10 @@ def main() -> None:
     td3 = TD3("MlpPolicy", envs(), batch_size=512, policy_kwargs=dict(net_arch=[64, 64]), buffer_size=200_000, **common)
     results = {name: measure(name, model, args.seconds, args.csv_dir) for name, model in (("td3", td3), ("rd2", rd2))}
     print(f"{args.env}, {args.seconds:.0f} s each, rates after learning_starts={args.learning_starts}")
+    td3_steps = results["td3"]["env_steps_per_s"]
     for name, result in results.items():
-        ratio = result["env_steps_per_s"] / results["td3"]["env_steps_per_s"]
-        print(f"{name:>4}: {result['env_steps_per_s']:7.1f} env steps/s {result['updates_per_s']:6.1f} updates/s  {ratio:.2f}x TD3")
+        steps, updates = result["env_steps_per_s"], result["updates_per_s"]
+        print(f"{name:>4}: {steps:7.1f} env steps/s {updates:6.1f} updates/s  {steps / td3_steps:.2f}x TD3")
 
 
 if __name__ == "__main__":

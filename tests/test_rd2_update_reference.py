@@ -73,7 +73,8 @@ def state(model: RD2) -> dict[str, th.Tensor]:
     [
         dict(policy_kwargs=dict(net_arch=[16], lstm_hidden_size=16)),  # the paper's DDPG learner
         dict(  # TD3's, as the zoo configs
-            policy_delay=2, target_policy_noise=0.2,
+            policy_delay=2,
+            target_policy_noise=0.2,
             policy_kwargs=dict(net_arch=[16], lstm_hidden_size=16, head_net_arch=[16], n_critics=2),
         ),
         dict(policy_kwargs=dict(net_arch=[16], lstm_hidden_size=16, n_critics=2, critic_action_input="history")),

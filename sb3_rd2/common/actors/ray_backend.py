@@ -41,6 +41,9 @@ class WeightStore:
     def stop(self) -> None:
         self.stop_requested = True
 
+    def stopped(self) -> bool:
+        return self.stop_requested
+
     def poll(self, version: int) -> tuple[bool, int, np.ndarray | None]:
         newer = self.flat if self.version != version else None
         return self.stop_requested, self.version, newer
@@ -58,7 +61,7 @@ class RayChannel:
                 self.data.put(message, timeout=_PUT_POLL_S)
                 return
             except Full:
-                self._stopped = ray.get(self.store.poll.remote(-1))[0]
+                self._stopped = ray.get(self.store.stopped.remote())
 
     def newer_weights(self, version: int) -> tuple[int, np.ndarray] | None:
         self._stopped, latest, flat = ray.get(self.store.poll.remote(version))
