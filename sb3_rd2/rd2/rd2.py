@@ -418,8 +418,8 @@ class RD2(AsyncActorsMixin, OffPolicyAlgorithm):
         """The trained networks' parameters and their targets', in matching order."""
         pairs = self.__dict__.get("_cached_parameter_pairs")
         if pairs is None or pairs[2] is not self.policy:
-            online = [*self.critic.parameters(), *self.actor.parameters()]
-            targets = [*self.critic_target.parameters(), *self.actor_target.parameters()]
+            online: list[th.Tensor] = [*self.critic.parameters(), *self.actor.parameters()]
+            targets: list[th.Tensor] = [*self.critic_target.parameters(), *self.actor_target.parameters()]
             if len(online) != len(targets):
                 raise ValueError("the target networks do not match the trained ones")
             pairs = (online, targets, self.policy)
