@@ -181,6 +181,17 @@ def test_async_needs_a_rebuildable_env():
         async_rd2(Unregistered())
     with pytest.raises(ValueError, match="action_noise is not used"):
         async_rd2(action_noise=NormalActionNoise(np.zeros(1), np.ones(1)))
+    from sb3_rd2.demonstrations import add_demonstrations
+
+    class StandStill:
+        def reset(self) -> None:
+            pass
+
+        def __call__(self, obs: np.ndarray) -> np.ndarray:
+            return np.zeros(1, dtype=np.float32)
+
+    with pytest.raises(ValueError, match='needs actors="sync"'):
+        add_demonstrations(async_rd2(), [StandStill()], episodes=1)
     spec = env_spec_of(make_vec_env("Pendulum-v1", n_envs=1))
     assert spec.id == "Pendulum-v1" and not spec.additional_wrappers  # SB3's Monitor is left to the actors
 

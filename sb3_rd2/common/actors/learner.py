@@ -23,6 +23,7 @@ open episodes cannot be completed and a replacement's steps would have to be spl
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 from collections import deque
@@ -200,6 +201,16 @@ class AsyncActorsMixin(_Algorithm):
     def _excluded_save_params(self) -> list[str]:
         return [*super()._excluded_save_params(), "actor_pool"]
 
+    def _store_transition(self, replay_buffer: Any, *args: Any, **kwargs: Any) -> None:
+        # SB3's storing path writes one step of the learner's own VecEnv; the asynchronous replay has a column
+        # per env of every actor (demonstrations recorded this way would land in the wrong columns)
+        if self.actors == "async":
+            raise ValueError(
+                'actors="async" stores the actors\' steps itself; storing steps through the algorithm '
+                '(add_demonstrations, SB3\'s collect_rollouts) needs actors="sync"'
+            )
+        super()._store_transition(replay_buffer, *args, **kwargs)
+
     # ----------------------------------------------------------- the algorithm's part
     def _acting_module(self) -> tuple[nn.Module, bool]:
         """The network the actors act with, and whether it is recurrent."""
@@ -257,8 +268,6 @@ class AsyncActorsMixin(_Algorithm):
             from sb3_rd2.common.actors.ray_backend import RayActorPool
 
             return RayActorPool(specs, n_parameters)
-        import os
-
         from sb3_rd2.common.actors.local import ProcessActorPool
 
         for spec in specs:
@@ -306,8 +315,7 @@ class AsyncActorsMixin(_Algorithm):
             below_floor = self.replay_ratio_floor > 0 and allowed > 0 and state.ratio() < self.replay_ratio_floor
             if not below_floor:
                 state.ingest(pool.receive(timeout=0.0 if allowed > 0 else _WAIT_S))
-            if not check_actors_alive(pool, state):
-                continue
+            raise_if_an_actor_is_gone(pool, state)
             if allowed > 0 and state.running:
                 before = self._n_updates
                 self.train(gradient_steps=min(allowed, _TRAIN_BLOCK), batch_size=self.batch_size)
@@ -319,11 +327,11 @@ class AsyncActorsMixin(_Algorithm):
         state.record()
 
 
-def check_actors_alive(pool: Any, state: _LoopState) -> bool:
-    """Raise ``ActorFailedError`` for an actor that is gone, else return True."""
+def raise_if_an_actor_is_gone(pool: Any, state: _LoopState) -> None:
+    """Raise ``ActorFailedError`` for an actor that has exited or died."""
     dead = pool.dead_actor()
     if dead is None:
-        return True
+        return
     # an actor that raised sent its traceback just before it exited: read what is left first
     state.ingest(pool.receive(timeout=0.5))
     raise ActorFailedError(f"{dead}; the run is stopped (actors are not restarted)")
