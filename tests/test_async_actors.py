@@ -236,7 +236,7 @@ SCRIPT = textwrap.dedent(
 
     class Report(BaseCallback):
         def _on_step(self):
-            if self.n_calls == 50:
+            if self.n_calls == 5:
                 print(*[p.pid for p in self.model.actor_pool.processes], flush=True)
             return True
 

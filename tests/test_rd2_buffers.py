@@ -326,3 +326,37 @@ def test_bad_parameters(kwargs, match):
 def test_sampling_an_empty_buffer_is_a_clear_error():
     with pytest.raises(ValueError, match="no complete window"):
         make_buffer().sample(4)
+
+
+@pytest.mark.parametrize("rows_per_call", [1, 7, 50])
+def test_add_rows_leaves_the_buffer_as_add_does(rows_per_call):
+    # episodes of random lengths in 3 columns, across two wraps of the ring
+    rng = np.random.default_rng(0)
+    obs_space = spaces.Box(-1, 1, (2,), np.float32)
+    act_space = spaces.Box(-1, 1, (1,), np.float32)
+    one, many = (
+        RecurrentPrioritizedReplayBuffer(240, obs_space, act_space, n_envs=3, sequence_length=8, n_step=3) for _ in range(2)
+    )
+    steps = 200
+    obs = rng.normal(size=(steps, 3, 2)).astype(np.float32)
+    next_obs = rng.normal(size=(steps, 3, 2)).astype(np.float32)
+    actions = rng.uniform(-1, 1, (steps, 3, 1)).astype(np.float32)
+    rewards = rng.normal(size=(steps, 3)).astype(np.float32)
+    dones = rng.random((steps, 3)) < 0.06
+    timeouts = dones & (rng.random((steps, 3)) < 0.5)
+    for t in range(steps):
+        infos = [{"TimeLimit.truncated": bool(flag)} for flag in timeouts[t]]
+        one.add(obs[t], next_obs[t], actions[t], rewards[t], dones[t], infos)
+    for start in range(0, steps, rows_per_call):
+        block = slice(start, start + rows_per_call)
+        many.add_rows(obs[block], next_obs[block], actions[block], rewards[block], dones[block], timeouts[block])
+    assert one.pos == many.pos and one.full == many.full and one.full
+    for name in ("observations", "actions", "rewards", "dones", "timeouts", "window_first", "episode_start_rows"):
+        np.testing.assert_array_equal(getattr(one, name), getattr(many, name), err_msg=name)
+    np.testing.assert_array_equal(one.window_tree.leaves(), many.window_tree.leaves())
+    np.testing.assert_array_equal(one.transition_priorities.values, many.transition_priorities.values)
+    assert one.transition_priorities.total == pytest.approx(many.transition_priorities.total, rel=1e-12)
+    assert one.n_windows == many.n_windows and one.terminal_observations.keys() == many.terminal_observations.keys()
+    for key, value in one.terminal_observations.items():
+        np.testing.assert_array_equal(value, many.terminal_observations[key])
+    assert [(s.length, s.next_start) for s in one.segmenters] == [(s.length, s.next_start) for s in many.segmenters]

@@ -191,6 +191,62 @@ class RecurrentPrioritizedReplayBuffer(ReplayBuffer):
                 released += self._end_episode(env)
         self._add_windows(released)
 
+    def add_rows(
+        self,
+        obs: np.ndarray,
+        next_obs: np.ndarray,
+        actions: np.ndarray,
+        rewards: np.ndarray,
+        dones: np.ndarray,
+        timeouts: np.ndarray,
+    ) -> None:
+        """Store ``k`` steps of every actor at once, each array with a leading axis of ``k`` rows.
+
+        The buffer ends as after ``k`` calls of :meth:`add` (the same rows, windows, slots and priorities; the
+        float64 running total of the priorities may differ in its last bits), at a fraction of the cost: the
+        asynchronous learner stores the actors' steps this way.
+
+        :param timeouts: (k, n_envs) time-limit truncations (what ``add`` reads from the infos)
+        """
+        k = len(dones)
+        start = 0
+        while start < k:  # in blocks that end at the end of the ring, where rows wrap to 0
+            count = min(k - start, self.buffer_size - self.pos)
+            block = slice(start, start + count)
+            self._add_block(obs[block], next_obs[block], actions[block], rewards[block], dones[block], timeouts[block])
+            start += count
+
+    def _add_block(self, obs, next_obs, actions, rewards, dones, timeouts) -> None:
+        count, first_row = len(dones), self.pos
+        if count > self.buffer_size - 2 * (self.sequence_length + self.n_step):
+            raise ValueError(f"add_rows takes at most buffer_size - 2 (m + n) rows at once, got {count}")
+        rows = slice(first_row, first_row + count)
+        for row in range(first_row, first_row + count):
+            self._forget_row(row)  # the windows released below start in newer rows than these
+        self.observations[rows] = np.asarray(obs).reshape((count, self.n_envs, *self.obs_shape))
+        self.actions[rows] = np.asarray(actions).reshape((count, self.n_envs, self.action_dim))
+        self.rewards[rows] = rewards
+        self.dones[rows] = dones
+        self.timeouts[rows] = timeouts if self.handle_timeout_termination else False
+        flat = np.arange(first_row * self.n_envs, (first_row + count) * self.n_envs).reshape(count, self.n_envs)
+        self.transition_priorities.update(flat.reshape(-1), self.max_priority**self.priority_alpha)
+        next_obs = np.asarray(next_obs).reshape((count, self.n_envs, *self.obs_shape))
+        self.last_next_observations[:] = next_obs[-1]
+
+        released: list[int] = []
+        ended = np.asarray(dones, dtype=bool)
+        for t in range(count):
+            self.pos += 1
+            if self.pos == self.buffer_size:
+                self.full = True
+                self.pos = 0
+            for env in range(self.n_envs):
+                released += [self._window_start(env, start) for start in self.segmenters[env].step()]
+                if ended[t, env]:
+                    self.terminal_observations[int(flat[t, env])] = next_obs[t, env].copy()
+                    released += self._end_episode(env)
+        self._add_windows(released)
+
     def truncate_open_episodes(self) -> None:
         """End every running episode here as a time-limit truncation (the env is about to be reset).
 

@@ -45,6 +45,8 @@ ACTOR_MODES = ("sync", "async")
 ACTOR_BACKENDS = ("process", "ray")
 #: gradient steps between two looks at the actors' queue
 _TRAIN_BLOCK = 4
+#: rows stored into the replay per call (then the callbacks run once per row)
+_STORE_BLOCK = 32
 #: seconds the learner waits for data when it may not train
 _WAIT_S = 0.05
 
@@ -152,6 +154,11 @@ class AsyncActorsMixin(_Algorithm):
     actor_update_interval: int = 100
     replay_ratio_cap: float | None = None
     replay_ratio_floor: float = 0.0
+    #: the running actors during an asynchronous learn() (their processes or Ray handles); not saved
+    actor_pool: Any = None
+    # the algorithm's Ape-X exploration settings
+    exploration_sigma: float
+    exploration_alpha: float
 
     def _init_actors(
         self,
@@ -193,10 +200,6 @@ class AsyncActorsMixin(_Algorithm):
             yield
         finally:
             self.n_envs = n_envs
-
-    actor_pool: Any = None
-    exploration_sigma: float
-    exploration_alpha: float
 
     def _excluded_save_params(self) -> list[str]:
         return [*super()._excluded_save_params(), "actor_pool"]
@@ -292,7 +295,6 @@ class AsyncActorsMixin(_Algorithm):
         module, _ = self._acting_module()
         pool = self._make_actor_pool(specs, flat_parameters(module).size)
         state = _LoopState(self, callback, log_interval, total_timesteps)
-        #: the running actors (their processes or Ray handles), for callbacks and tests; not saved
         self.actor_pool = pool
         try:
             pool.start()
@@ -379,27 +381,42 @@ class _LoopState:
         rows = self.assembler.pop_rows() if self.running else None
         if rows is None:
             return
-        buffer = model.replay_buffer
-        infos_by_row = [[_TIMEOUT_INFO[int(flag)] for flag in row] for row in rows["timeouts"]]
         lags = model._n_updates - rows["versions"]
         self.lag_sum += float(lags.sum())
         self.lag_count += lags.size
         self.lag_max = max(self.lag_max, int(lags.max()))
-        for t in range(len(rows["versions"])):
-            buffer.add(
-                rows["obs"][t], rows["next_obs"][t], rows["actions"][t], rows["rewards"][t], rows["dones"][t], infos_by_row[t]
-            )
-            model.num_timesteps += self.columns
-            self.call_remainder += self.columns
-            self.callback.update_locals({"dones": rows["dones"][t], "infos": infos_by_row[t]})
-            while self.call_remainder >= self.steps_per_call:
-                self.call_remainder -= self.steps_per_call
-                if not self.callback.on_step():
-                    self.running = False
-            if not self.running or model.num_timesteps >= self.total_timesteps:
-                self.running = False
+        # no row past total_timesteps
+        count = min(len(lags), -(-(self.total_timesteps - model.num_timesteps) // self.columns))
+        for start in range(0, count, _STORE_BLOCK):
+            block = {key: value[start : min(start + _STORE_BLOCK, count)] for key, value in rows.items()}
+            infos_by_row = self._store(block)
+            for t, infos in enumerate(infos_by_row):
+                model.num_timesteps += self.columns
+                self.call_remainder += self.columns
+                self.callback.update_locals({"dones": block["dones"][t], "infos": infos})
+                while self.call_remainder >= self.steps_per_call:
+                    self.call_remainder -= self.steps_per_call
+                    if not self.callback.on_step():
+                        self.running = False
+                if not self.running:
+                    break
+            if not self.running:
                 break
+        if model.num_timesteps >= self.total_timesteps:
+            self.running = False
         model._update_current_progress_remaining(model.num_timesteps, model._total_timesteps)
+
+    def _store(self, block: dict[str, np.ndarray]) -> list[list[dict[str, bool]]]:
+        """Put rows into the replay (RD2's in one call); return each row's infos (the time-outs) for the callbacks."""
+        buffer = self.model.replay_buffer
+        infos_by_row = [[_TIMEOUT_INFO[int(flag)] for flag in row] for row in block["timeouts"]]
+        keys = _ROW_KEYS[:5]
+        if hasattr(buffer, "add_rows"):
+            buffer.add_rows(*(block[key] for key in keys), block["timeouts"])
+        else:
+            for t, infos in enumerate(infos_by_row):
+                buffer.add(*(block[key][t] for key in keys), infos)
+        return infos_by_row
 
     def _episodes(self, message: dict[str, Any]) -> None:
         model = self.model
