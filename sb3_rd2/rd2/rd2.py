@@ -20,6 +20,8 @@ from __future__ import annotations
 import os
 import pickle
 import zipfile
+from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
@@ -31,8 +33,9 @@ from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
-from stable_baselines3.common.utils import FloatSchedule, polyak_update, update_learning_rate
+from stable_baselines3.common.utils import FloatSchedule, update_learning_rate
 
+from sb3_rd2.common.actors.learner import AsyncActorsMixin, check_actor_settings
 from sb3_rd2.common.exploration import PerActorGaussianNoise, actor_noise_scales, add_exploration_noise
 from sb3_rd2.common.validation import check_fraction, check_int, check_non_negative
 from sb3_rd2.demonstrations import demonstration_buffer
@@ -42,7 +45,7 @@ from sb3_rd2.rd2.policies import LSTMPolicy, RecurrentActor, RecurrentCritic, Re
 SelfRD2 = TypeVar("SelfRD2", bound="RD2")
 
 
-class RD2(OffPolicyAlgorithm):
+class RD2(AsyncActorsMixin, OffPolicyAlgorithm):
     """Recurrent Distributed DDPG.
 
     Paper: "A Learning Approach to Robot-Agnostic Force-Guided High Precision Assembly" (Luo and Li, IROS 2021),
@@ -90,6 +93,19 @@ class RD2(OffPolicyAlgorithm):
         own action (Nair et al.'s Q-filter, which lets the actor outgrow an imperfect demonstrator). Off by
         default: on LapJoint-L1 the critic, early on, rates the drifting actor above the demonstrations, the filter
         then switches the cloning off and the actor drifts away (benchmarks/RESULTS.md, "Learnability")
+    :param actors: ``"sync"``: SB3's loop, the envs of ``env`` step in lock-step with the learner; ``"async"``:
+        ``n_actors`` Ape-X actors, each with its own copies of ``env`` (rebuilt from its gymnasium spec, as many
+        as ``env`` has envs, with their own seeds), a CPU copy of the actor and its own exploration scale, step
+        without waiting for the learner (:mod:`sb3_rd2.common.actors`)
+    :param n_actors: actors in the asynchronous mode (actor i explores with ``exploration_sigma ** (1 + alpha i /
+        (N - 1))``)
+    :param actor_backend: how asynchronous actors are started: ``"process"`` (local processes) or ``"ray"`` (Ray
+        actors on the running Ray cluster, or a local one; the ``ray`` extra)
+    :param actor_update_interval: learner updates between two publications of the actor's weights
+    :param replay_ratio_cap: asynchronous mode: learner updates per env transition at most; ``None``: the ratio of
+        the synchronous loop, ``gradient_steps / (train_freq * n_envs)``
+    :param replay_ratio_floor: asynchronous mode: when the learner falls below this many updates per transition
+        it stops reading the actors' steps until it has caught up (0: the actors never wait)
     :param policy_kwargs: ``net_arch`` (FC sizes before the LSTM, default ``[256]``), ``lstm_hidden_size`` (256),
         ``head_net_arch``, ``critic_action_input``, ``n_critics`` (2 with the two settings above: TD3's learner),
         ``activation_fn``, ``optimizer_class``, ``optimizer_kwargs``
@@ -140,6 +156,12 @@ class RD2(OffPolicyAlgorithm):
         demonstration_bc_weight: float = 0.0,
         demonstration_batch_size: int = 16,
         demonstration_q_filter: bool = False,
+        actors: str = "sync",
+        n_actors: int = 2,
+        actor_backend: str = "process",
+        actor_update_interval: int = 100,
+        replay_ratio_cap: float | None = None,
+        replay_ratio_floor: float = 0.0,
         policy_kwargs: dict[str, Any] | None = None,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
@@ -149,6 +171,7 @@ class RD2(OffPolicyAlgorithm):
         _init_setup_model: bool = True,
     ) -> None:
         check_replay_parameters(sequence_length, n_step, priority_alpha, priority_eta)
+        check_actor_settings(actors, n_actors, actor_backend, actor_update_interval, replay_ratio_cap, replay_ratio_floor)
         _check_parameters(batch_size, is_beta, is_beta_final, exploration_sigma, exploration_alpha, target_update_interval)
         check_int("policy_delay", policy_delay, meaning="critic updates per actor update")
         check_non_negative("target_policy_noise", target_policy_noise)
@@ -199,12 +222,13 @@ class RD2(OffPolicyAlgorithm):
         #: demonstrated episodes only (small; saved with the model), see ``add_demonstrations``
         self.demonstration_buffer: RecurrentPrioritizedReplayBuffer | None = None
         self.demonstration_steps: list[tuple[Any, ...]] = []
-        self._bc_stats: list[tuple[float, float]] = []
+        self._bc_stats: list[tuple[th.Tensor, th.Tensor]] = []
         # exploration comes from exploration_sigma / exploration_alpha unless an action noise was given
         self._noise_from_settings = action_noise is None
         self._last_lstm_states: tuple[np.ndarray, ...] | None = None
         if self.env is not None:
             _check_spaces(self.observation_space, self.action_space)
+        self._init_actors(actors, n_actors, actor_backend, actor_update_interval, replay_ratio_cap, replay_ratio_floor)
         if _init_setup_model:
             self._setup_model()
 
@@ -216,7 +240,8 @@ class RD2(OffPolicyAlgorithm):
             # RD2's own parameters win, also over kwargs saved with a model: RD2.load(path, sequence_length=32)
             # (as PBT does after a mutation) must build the buffer for the new value.
             self.replay_buffer_kwargs.update(self._replay_settings())
-        super()._setup_model()
+        with self._n_envs_as_replay_columns():
+            super()._setup_model()
         if self.demonstration_steps:  # a loaded model: rebuilt for the current replay settings (not saved)
             self.demonstration_buffer = demonstration_buffer(self, self.demonstration_steps)
         self.actor, self.actor_target = self.policy.actor, self.policy.actor_target
@@ -297,6 +322,7 @@ class RD2(OffPolicyAlgorithm):
     def train(self, gradient_steps: int, batch_size: int) -> None:
         self.policy.set_training_mode(True)
         self._update_learning_rates()
+        _multi_tensor_steps([self.actor.optimizer, self.critic.optimizer])
         beta = self._current_is_beta()
         critic_losses, actor_losses, priorities, min_weights = [], [], [], []
         self._bc_stats = []
@@ -309,24 +335,25 @@ class RD2(OffPolicyAlgorithm):
             critic_losses.append(critic_loss)
             if actor_loss is not None:
                 actor_losses.append(actor_loss)
-            min_weights.append(batch.weights[batch.mask > 0].min().item())
+            min_weights.append(batch.weights[batch.mask > 0].min())
 
         if not critic_losses:
             return
+        # the losses stay tensors until here: one conversion per train() call, not one per update
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
-        self.logger.record("train/critic_loss", np.mean(critic_losses))
+        self.logger.record("train/critic_loss", th.stack(critic_losses).mean().item())
         if actor_losses:
-            self.logger.record("train/actor_loss", np.mean(actor_losses))
+            self.logger.record("train/actor_loss", th.stack(actor_losses).mean().item())
         self.logger.record("train/priority_mean", np.mean(priorities))
-        self.logger.record("train/is_weight_min", np.min(min_weights))
+        self.logger.record("train/is_weight_min", th.stack(min_weights).min().item())
         self.logger.record("train/is_beta", beta)
         if self._bc_stats:
-            bc_losses, cloned = np.array(self._bc_stats).T
-            self.logger.record("train/bc_loss", np.mean(bc_losses))
-            self.logger.record("train/bc_cloned_fraction", np.mean(cloned))
+            bc_losses, cloned = th.stack([th.stack(stats) for stats in self._bc_stats]).T
+            self.logger.record("train/bc_loss", bc_losses.mean().item())
+            self.logger.record("train/bc_cloned_fraction", cloned.mean().item())
 
-    def _update(self, batch: RecurrentReplaySamples) -> tuple[float, float | None, np.ndarray]:
-        """One gradient step on a batch of windows; returns the losses and the TD errors (B, m).
+    def _update(self, batch: RecurrentReplaySamples) -> tuple[th.Tensor, th.Tensor | None, np.ndarray]:
+        """One gradient step on a batch of windows; returns the losses (detached tensors) and the TD errors (B, m).
 
         The critic is fitted on the actions taken; the targets and the actor loss query it with the (target)
         policy's action at every step of the window, one unroll of the LSTM per query. Where the critic reads
@@ -359,30 +386,45 @@ class RD2(OffPolicyAlgorithm):
         self.critic.optimizer.step()
         td_errors = td_all[..., 0]  # the first critic's errors set the priorities
 
-        # actor: deterministic policy gradient through the (first) critic, every policy_delay updates
+        # actor: deterministic policy gradient through the first critic, every policy_delay updates. Only that
+        # critic is unrolled, and its weights are frozen meanwhile: their gradients would be discarded (the
+        # critic's optimiser zeroes them before its next step), so autograd skips them.
         actor_loss = None
         if (self._n_updates + 1) % self.policy_delay == 0:
             actions_pi, _ = self.actor(observations)
-            q_pi, _ = self.critic(observations, actions_pi, previous_actions=previous_actions)
-            actor_loss = -(q_pi[..., 0] * batch.mask).sum() / n_valid
-            if self.demonstration_bc_weight > 0 and self.demonstration_buffer is not None:
-                # TD3+BC's balance (Fujimoto & Gu, 2021): the Q term divided by its mean magnitude, so that the
-                # weight means the same whatever the scale of the returns
-                q_scale = ((q_pi[..., 0].abs() * batch.mask).sum() / n_valid).detach().clamp_min(1e-6)
-                actor_loss = actor_loss / q_scale + self.demonstration_bc_weight * self._behaviour_cloning_loss()
-            self.actor.optimizer.zero_grad()
-            actor_loss.backward()
+            first_critic = self.critic.critics[0] if isinstance(self.critic, RecurrentCritics) else self.critic
+            with _frozen(self.critic):
+                q_pi, _ = first_critic(observations, actions_pi, previous_actions=previous_actions)
+                actor_loss = -(q_pi[..., 0] * batch.mask).sum() / n_valid
+                if self.demonstration_bc_weight > 0 and self.demonstration_buffer is not None:
+                    # TD3+BC's balance (Fujimoto & Gu, 2021): the Q term divided by its mean magnitude, so that the
+                    # weight means the same whatever the scale of the returns
+                    q_scale = ((q_pi[..., 0].abs() * batch.mask).sum() / n_valid).detach().clamp_min(1e-6)
+                    actor_loss = actor_loss / q_scale + self.demonstration_bc_weight * self._behaviour_cloning_loss()
+                self.actor.optimizer.zero_grad()
+                actor_loss.backward()
             self.actor.optimizer.step()
 
         self._n_updates += 1
         if self._n_updates % self.target_update_interval == 0:
-            polyak_update(self.critic.parameters(), self.critic_target.parameters(), self.tau)
-            polyak_update(self.actor.parameters(), self.actor_target.parameters(), self.tau)
+            soft_update(self._parameter_pairs(), self.tau)
         return (
-            critic_loss.item(),
-            None if actor_loss is None else actor_loss.item(),
+            critic_loss.detach(),
+            None if actor_loss is None else actor_loss.detach(),
             td_errors.detach().cpu().numpy(),
         )
+
+    def _parameter_pairs(self) -> tuple[list[th.Tensor], list[th.Tensor]]:
+        """The trained networks' parameters and their targets', in matching order."""
+        pairs = self.__dict__.get("_cached_parameter_pairs")
+        if pairs is None or pairs[2] is not self.policy:
+            online: list[th.Tensor] = [*self.critic.parameters(), *self.actor.parameters()]
+            targets: list[th.Tensor] = [*self.critic_target.parameters(), *self.actor_target.parameters()]
+            if len(online) != len(targets):
+                raise ValueError("the target networks do not match the trained ones")
+            pairs = (online, targets, self.policy)
+            self.__dict__["_cached_parameter_pairs"] = pairs
+        return pairs[0], pairs[1]
 
     def _behaviour_cloning_loss(self) -> th.Tensor:
         """Mean squared distance of the actor's actions to the demonstrated ones over demonstrated windows,
@@ -400,7 +442,7 @@ class RD2(OffPolicyAlgorithm):
                 keep = keep * (q_demo[..., 0] > q_pi[..., 0]).float()
         squared = (actions_pi - demo.actions).pow(2).sum(dim=-1)
         loss = (squared * keep).sum() / demo.mask.sum()
-        self._bc_stats.append((loss.item(), (keep.sum() / demo.mask.sum()).item()))
+        self._bc_stats.append((loss.detach(), keep.sum() / demo.mask.sum()))
         return loss
 
     def _update_learning_rates(self) -> None:
@@ -430,12 +472,20 @@ class RD2(OffPolicyAlgorithm):
         reset_num_timesteps: bool = True,
         progress_bar: bool = False,
     ) -> SelfRD2:
+        if self.actors == "async":
+            return self._learn_async(total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps, progress_bar)
         return super().learn(total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps, progress_bar)
+
+    def _acting_module(self) -> tuple[th.nn.Module, bool]:
+        return self.actor, True
+
+    def _end_open_episodes(self) -> None:
+        self.replay_buffer.truncate_open_episodes()
 
     def _excluded_save_params(self) -> list[str]:
         return [
             *super()._excluded_save_params(),
-            *("actor", "critic", "actor_target", "critic_target", "_bc_stats"),
+            *("actor", "critic", "actor_target", "critic_target", "_bc_stats", "_cached_parameter_pairs"),
             "demonstration_buffer",  # rebuilt from demonstration_steps at set-up
         ]
 
@@ -462,6 +512,38 @@ class RD2(OffPolicyAlgorithm):
             return super().load(path, env, device, custom_objects, print_system_info, force_reset, **kwargs)
         except (zipfile.BadZipFile, EOFError, pickle.UnpicklingError, RuntimeError, KeyError) as error:
             raise ValueError(f"{str(path)!r} is not a loadable RD2 model ({type(error).__name__}: {error})") from error
+
+
+def soft_update(pairs: tuple[list[th.Tensor], list[th.Tensor]], tau: float) -> None:
+    """``target = (1 - tau) * target + tau * online`` for every pair, as SB3's ``polyak_update`` computes it (the
+    same two operations per tensor), in two multi-tensor calls instead of two calls per tensor."""
+    online, targets = pairs
+    with th.no_grad():
+        th._foreach_mul_(targets, 1.0 - tau)
+        th._foreach_add_(targets, online, alpha=tau)
+
+
+def _multi_tensor_steps(optimizers: list[th.optim.Optimizer]) -> None:
+    """Adam's multi-tensor step (a handful of calls for all parameters, not a handful per parameter) where the
+    choice is left to torch, which takes it on GPUs only; the arithmetic is the same, element by element."""
+    for optimizer in optimizers:
+        if isinstance(optimizer, th.optim.Adam):
+            for group in optimizer.param_groups:
+                if group.get("foreach") is None and not group.get("fused"):
+                    group["foreach"] = True
+
+
+@contextmanager
+def _frozen(module: th.nn.Module) -> Iterator[None]:
+    """Within: no gradient for ``module``'s parameters (those that had one get it back after)."""
+    trained = [parameter for parameter in module.parameters() if parameter.requires_grad]
+    for parameter in trained:
+        parameter.requires_grad_(False)
+    try:
+        yield
+    finally:
+        for parameter in trained:
+            parameter.requires_grad_(True)
 
 
 def _check_parameters(
