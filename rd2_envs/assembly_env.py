@@ -109,6 +109,11 @@ class AssemblyEnv(gym.Env):
         vector component (rad).
     :param mount_kwargs: keyword arguments for the mount's constructor.
     :param image_size: ``(width, height)`` of rendered frames.
+    :param arm_torque_scale: arm mounts: factor on every joint torque limit (``0.0``: a limp arm).
+    :param arm_gain_scale: arm mounts: factor on the joint servo gains.
+    :param arm_extra_latency: arm mounts: interface cycles of latency added to the robot's own.
+    :param payload_mass_error: arm mounts: relative error of the tool mass the arm's controller and F/T gravity
+        compensation use (see :class:`rd2_envs.mounts.arm.ArmMount`).
     """
 
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": CONTROL_HZ}
@@ -129,6 +134,10 @@ class AssemblyEnv(gym.Env):
         target_rotation_range: float = 0.0,
         mount_kwargs: dict[str, Any] | None = None,
         image_size: tuple[int, int] = (320, 240),
+        arm_torque_scale: float = 1.0,
+        arm_gain_scale: float = 1.0,
+        arm_extra_latency: int = 0,
+        payload_mass_error: float = 0.0,
     ) -> None:
         super().__init__()
         self.task: Task = make_task(task)
@@ -157,7 +166,19 @@ class AssemblyEnv(gym.Env):
         self.target_position_range = _non_negative(target_position_range, "target_position_range")
         self.target_rotation_range = _non_negative(target_rotation_range, "target_rotation_range")
         self.image_size = (int(image_size[0]), int(image_size[1]))
-        self.mount: Mount = make_mount(robot, **(mount_kwargs or {}))
+        arm_options = {
+            name: value
+            for name, value, default in (
+                ("arm_torque_scale", arm_torque_scale, 1.0),
+                ("arm_gain_scale", arm_gain_scale, 1.0),
+                ("arm_extra_latency", arm_extra_latency, 0),
+                ("payload_mass_error", payload_mass_error, 0.0),
+            )
+            if value != default
+        }
+        if arm_options and robot in (None, "robotless"):
+            raise ValueError(f"{sorted(arm_options)} apply to arm mounts only; robot is {robot!r}")
+        self.mount: Mount = make_mount(robot, **arm_options, **(mount_kwargs or {}))
 
         self.observation_space = spaces.Box(-OBS_LIMIT, OBS_LIMIT, (6,), np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, (6,), np.float32)

@@ -1,47 +1,58 @@
-"""Arm mounts: the task's tool on the flange of a Franka Panda, a UR10 or a KUKA KR60.
+"""Arm mounts: the task's tool on the flange of a Franka Panda, a UR10 or a KUKA KR60; the arm moves the piece.
 
-An arm mount is the robotless mount (:class:`~rd2_envs.mounts.robotless.RobotlessMount`) with a robot in the loop:
-
-- **Motion.** Each control step the twist commanded at the piece centre is carried to the flange
-  (``w_f = w``, ``v_f = v + w x (p_f - p_piece)``) and resolved into joint rates by damped least squares on the
-  flange Jacobian, within joint limits and joint speeds (the Panda's redundancy pulls toward its rest
-  configuration). The twist the arm can actually deliver (``J qdot``, carried back to the piece) is what the
-  compliant drive of the robotless mount then executes at the piece: the same spring-damper, lead bounds and weight
-  support, the same contact law, unchanged code. Near a singularity, a joint limit or a speed limit the piece
-  therefore moves less, or otherwise, than commanded, as on the real arm.
-- **Arm.** Joint velocity motors at the URDF's torque limits follow those rates, with feedback on the flange's
-  pose error to the tool it carries (so the flange never drifts from the tool); the measured load of the tool is
-  applied to the flange, so the motors carry the tool and the contact forces. Quasi-static: at a few mm/s the
-  arm's own dynamics are handled by its motors.
-- **Sensing (the paper's Eq. 2).** The tool's F/T sensor reports, through the robot's driver, in the arm sensor
-  frame *a*: the flange frame (origin on the flange face, z out of the flange), gravity compensated with the flange
-  orientation from the arm's joint angles (forward kinematics), as a robot controller does. The mount expresses it
-  in the robotless sensor frame *b* with ``h_b = X(R_ba, t_ba) h_a`` (:func:`rd2_envs.spatial.wrench_transform`),
-  the nominal mounting transform, so the observation has the same meaning on every mount.
+- **The tool is part of the arm.** The tool multibody (sensor plate + gripper + piece, :mod:`rd2_envs.tool`) is
+  fixed to the flange by a fixed constraint solved with the contacts (no force limit that a load could reach), so
+  the piece goes where the arm's joints put it, and its weight, inertia and contact forces load the arm's joints.
+  The arm's links collide with the fixture; arm and tool do not collide with each other (they are bolted together).
+- **The arm is driven as its real controller drives it** (:mod:`rd2_envs.robots.controllers` documents the rates,
+  latencies, gains and limits and their sources): at the robot interface's rate the cell adds its admittance loop
+  (:class:`Admittance`) to the policy's twist at the piece, carries the twist to the flange
+  (``w_f = w``, ``v_f = v + w x (p_f - p_piece)``), resolves it into joint rates by damped least squares within the
+  joint limits and speeds, and sends them through the interface (latency, acceleration limit); at every physics step
+  the joint servo turns the setpoints into joint torques within the torque limits. PyBullet's joint motors are off.
+  With ``arm_torque_scale=0`` the arm is limp: it cannot hold the tool up, let alone drive it.
+- **F/T measured where the real sensor is.** The reading is the reaction of the joint between flange and tool: the
+  load the tool puts on the flange (``getConstraintState`` of the mounting constraint: world axes, torque about
+  the flange origin), averaged over the control step. It is gravity compensated as a robot controller does, with
+  the tool's known mass and centre of mass (times ``1 + payload_mass_error``) and the flange orientation from
+  forward kinematics of the measured joint angles, expressed in the arm sensor frame *a* (the flange frame: origin
+  on the flange face, z out of the flange), then carried once into the robotless sensor frame *b* with the paper's
+  Eq. 2, ``h_b = X(R_ba, t_ba) h_a`` (:func:`rd2_envs.spatial.wrench_transform`), the nominal mounting transform.
 
 **Placement.** The tool is mounted coaxially (the robotless sensor's z axis is the flange's -z, the sensor plate on
 the flange face), clocked so its axes are parallel to the world (nominal task) axes at the rest configuration.
 The base stands upright where the rest configuration holds the piece at the pose given to :meth:`ArmMount.build`
 (the env passes the nominal start); each episode's start pose is reached by IK from the rest configuration.
+
+**Physics rate.** Each arm steps the physics at its controller's ``physics_hz`` (:data:`CONTROLLERS`): 500 Hz
+(the robotless env's rate) for UR10 and KR60, 2 kHz for the Panda, whose joint impedance on its light last joints
+needs it (``tests/test_arm_mount.py`` checks the servo holds still and tracks). A control step lasts as long as
+in the robotless env.
 """
 
 from __future__ import annotations
 
+import math
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
 from rd2_envs.mounts.base import Mount, Pose
-from rd2_envs.mounts.robotless import RobotlessMount
+from rd2_envs.mounts.robotless import RobotlessMount, spatial_inertia
+from rd2_envs.robots.controllers import CONTROLLERS, ControllerSpec, JointServo, JointSetpoints, servo_gains
 from rd2_envs.robots.kinematics import ArmKinematics, RateSolver, pose_error
 from rd2_envs.robots.specs import ROBOTS, RobotSpec, get_robot, rest_array
 from rd2_envs.spatial import (
     FloatArray,
     cross3,
+    integrate_pose,
     invert,
     matrix_to_quat,
+    matrix_to_rotvec,
     quat_to_matrix,
     rotvec_to_matrix,
+    skew,
     transport_twist,
     wrench_transform,
 )
@@ -49,23 +60,103 @@ from rd2_envs.tool import GRAVITY, SENSOR_PLATE, Tool
 
 Transform = tuple[FloatArray, FloatArray]
 
+#: the training drive, whose compliance the cells' admittance loops reproduce
+_TRAINING_DRIVE = RobotlessMount()
+
 
 def _compose(a: Transform, b: Transform) -> Transform:
     """``T_a T_b`` for ``(R, t)`` pairs."""
     return a[0] @ b[0], a[0] @ b[1] + a[1]
 
 
+class Admittance:
+    """The cell's admittance loop on the F/T reading, run at the robot interface's rate.
+
+    A target pose of the piece moves with the policy's twist; the cell commands ``V = V_policy + u`` with the
+    admittance velocity ``u`` (per axis of the tool frame) following ``M du/dt + D u = K e + h``, ``e`` the pose
+    error from the piece (by forward kinematics) to the target and ``h`` the measured external wrench at the piece
+    centre. In free space the piece follows the target; blocked, it presses with ``h = -K e`` (plus ``D`` times the
+    commanded speed), at most ``K`` times the lead bound, because the target never runs further than ``max_lead`` /
+    ``max_lead_angle`` ahead; pushed harder sideways it yields. ``K`` and the lead bounds are the training drive's
+    (:class:`~rd2_envs.mounts.robotless.RobotlessMount` defaults).
+
+    The damping and the virtual mass are the least that keep the loop from ringing at the interface's delay
+    (each at least ``margin`` times its stability bound):
+
+    - ``D >= K tau`` and ``D >= margin * k_arm * delay``: pressed against a stiff arm (``k_arm`` from the joint
+      servo), the force moves by at most ``1 / margin`` of its error per delay;
+    - ``M >= margin * m_tool`` and ``M >= D * period``: the tool's own inertia, which the sensor reads while the arm
+      accelerates it, cannot drive the loop, and the explicit update does not overshoot.
+
+    :param time_constant: ``tau`` (s): how fast the loop yields to a wrench and pulls the error in.
+    :param arm_stiffness: the arm's stiffness at the piece per tool axis (N/m, Nm/rad), from its joint servo.
+    :param tool_inertia: the tool's mass and moments of inertia at the piece per tool axis (kg, kg m^2).
+    :param period: interface period (s).
+    :param delay: the loop's delay (s): interface period times (1 + latency cycles).
+    :param margin: the safety factor on both bounds.
+    """
+
+    def __init__(
+        self,
+        time_constant: float,
+        arm_stiffness: FloatArray,
+        tool_inertia: FloatArray,
+        period: float,
+        delay: float,
+        margin: float = 2.0,
+    ) -> None:
+        if min(time_constant, period, delay, margin) <= 0:
+            raise ValueError(f"admittance time_constant, period, delay and margin must be > 0, got {(time_constant, period, delay, margin)}")
+        drive = _TRAINING_DRIVE
+        self.stiffness = np.concatenate([drive.stiffness, drive.angular_stiffness])
+        self.damping = np.maximum(self.stiffness * float(time_constant), margin * np.asarray(arm_stiffness) * delay)
+        self.mass = np.maximum(margin * np.asarray(tool_inertia), self.damping * period)
+        self.period = float(period)
+        self.max_lead = drive.max_lead.copy()
+        self.max_lead_angle = drive.max_lead_angle
+        self.target: Transform = (np.eye(3), np.zeros(3))
+        self.velocity = np.zeros(6)  # u, tool axes
+
+    def reset(self, R: FloatArray, p: FloatArray) -> None:
+        """Target on the piece at ``(R, p)``, at rest."""
+        self.target = (R.copy(), p.copy())
+        self.velocity = np.zeros(6)
+
+    def twist(self, V_policy: FloatArray, R: FloatArray, p: FloatArray, h_tool: FloatArray) -> FloatArray:
+        """World twist ``(v, w)`` of the piece centre to command for one interface period.
+
+        :param V_policy: the policy's twist (world, piece centre).
+        :param R: rotation, :param p: position of the piece by forward kinematics.
+        :param h_tool: measured external wrench on the tool, tool axes, torque about the piece centre.
+        """
+        R_t, p_t = integrate_pose(self.target[0], self.target[1], V_policy[:3], V_policy[3:], self.period)
+        e = R.T @ (p_t - p)
+        clipped = np.clip(e, -self.max_lead, self.max_lead)
+        p_t = p_t + R @ (clipped - e)
+        rotvec = matrix_to_rotvec(R_t @ R.T)
+        angle = float(np.linalg.norm(rotvec))
+        if angle > self.max_lead_angle:
+            rotvec = rotvec * (self.max_lead_angle / angle)
+            R_t = rotvec_to_matrix(rotvec) @ R
+        self.target = (R_t, p_t)
+        force = self.stiffness * np.concatenate([clipped, R.T @ rotvec]) + h_tool - self.damping * self.velocity
+        self.velocity = self.velocity + force * (self.period / self.mass)
+        u = self.velocity
+        return V_policy + np.concatenate([R @ u[:3], R @ u[3:]])
+
+
 class ArmMount(Mount):
-    """The task's tool on a robot arm's flange (see the module docstring).
+    """The task's tool on a robot arm's flange, driven by the arm's controller (see the module docstring).
 
     :param robot: robot name, a key of :data:`rd2_envs.robots.ROBOTS` (the subclasses fix it).
-    :param tracking_gain: feedback gain (1/s) on the flange's pose error to the tool it carries; with the
-        feedforward rates it keeps the flange on the tool. 50/s corrects an error within a few substeps at 500 Hz.
+    :param arm_torque_scale: factor on every joint torque limit (``0``: a limp arm).
+    :param arm_gain_scale: factor on the joint servo's stiffness and damping (the controller-gains conditions).
+    :param arm_extra_latency: interface cycles of latency added to the robot's own (the latency condition).
+    :param payload_mass_error: relative error of the tool mass the controller and the F/T compensation are told
+        (``0.2``: the tool is believed 20 % heavier than it is).
     :param damping: damping of the least-squares rate solution (m, rad), see
         :class:`~rd2_envs.robots.kinematics.ArmKinematics`.
     :param ik_tolerance: largest accepted IK residual (m + rad) at an episode's start pose.
-    :param drive_kwargs: keyword arguments of the :class:`~rd2_envs.mounts.robotless.RobotlessMount` that moves the
-        piece (its compliance); the defaults are the robotless ones, so the contact law is the same.
     """
 
     name = "arm"
@@ -74,60 +165,106 @@ class ArmMount(Mount):
     def __init__(
         self,
         robot: str | None = None,
-        tracking_gain: float = 50.0,
+        arm_torque_scale: float = 1.0,
+        arm_gain_scale: float = 1.0,
+        arm_extra_latency: int = 0,
+        payload_mass_error: float = 0.0,
         damping: float = 0.02,
         ik_tolerance: float = 1e-4,
-        **drive_kwargs: Any,
     ) -> None:
         super().__init__()
         self.spec: RobotSpec = get_robot(robot if robot is not None else self.robot)
-        if tracking_gain <= 0 or damping <= 0 or ik_tolerance <= 0:
-            raise ValueError(
-                f"tracking_gain, damping and ik_tolerance must be > 0, got {tracking_gain}, {damping}, {ik_tolerance}"
-            )
-        #: the compliant drive of the piece, exactly the robotless one
-        self.drive = RobotlessMount(**drive_kwargs)
-        self.tracking_gain = float(tracking_gain)
+        self.controller: ControllerSpec = CONTROLLERS[self.spec.name]
+        _check(arm_torque_scale >= 0, "arm_torque_scale", arm_torque_scale, ">= 0")
+        _check(arm_gain_scale > 0, "arm_gain_scale", arm_gain_scale, "> 0")
+        _check(
+            isinstance(arm_extra_latency, (int, np.integer)) and arm_extra_latency >= 0,
+            "arm_extra_latency",
+            arm_extra_latency,
+            "an int >= 0",
+        )
+        _check(payload_mass_error > -1, "payload_mass_error", payload_mass_error, "> -1")
+        _check(damping > 0 and ik_tolerance > 0, "damping and ik_tolerance", (damping, ik_tolerance), "> 0")
+        self.arm_torque_scale = float(arm_torque_scale)
+        self.gain_scale = float(arm_gain_scale)
+        self.latency_cycles = self.controller.latency_cycles + int(arm_extra_latency)
+        self.payload_mass_error = float(payload_mass_error)
         self.damping = float(damping)
         self.ik_tolerance = float(ik_tolerance)
         self.arm: ArmKinematics | None = None
         self.arm_body = -1
+        self.mounting = -1  # the fixed constraint between flange and tool: the F/T sensor's joint
         #: pose of the robotless sensor frame b in the arm sensor (flange) frame a: the nominal mounting
         self.flange_T_sensor: Transform = (np.eye(3), np.zeros(3))
         #: pose of the piece centre frame in the flange frame
         self.flange_T_piece: Transform = (np.eye(3), np.zeros(3))
         self._piece_T_flange: Transform = (np.eye(3), np.zeros(3))
         self._sensor_T_flange: Transform = (np.eye(3), np.zeros(3))
-        self._payload_com_a = np.zeros(3)
-        self._X_ab = np.eye(6)
+        self._base_T_flange: Transform = (np.eye(3), np.zeros(3))
+        self._base_p_piece = np.zeros(3)
         self._X_ba = np.eye(6)
-        self._X_a_reading = np.eye(6)
+        self._X_piece_b = np.eye(6)
+        self._tool_com_a = np.zeros(3)
+        self._model_mass = 0.0
         self._rest = rest_array(self.spec)
+        self._q_start = self._rest.copy()  # the episode's start configuration: the Panda's elbow is held there
         self._solver: RateSolver | None = None
-        self._rates = np.zeros(self.spec.dof)
-        self._load_w = np.zeros(6)  # last raw load of the tool on the flange (world force, torque about the flange)
-        self._plate_weight = np.zeros(3)
+        self.setpoints = JointSetpoints(self.spec.dof, self.latency_cycles, 1.0 / self.controller.rate_hz)
+        self.servo: JointServo | None = None
+        self.admittance: Admittance | None = None
+        self.physics_dt = 1.0 / self.controller.physics_hz
+        self._steps_per_tick = 1
+        self._phase = 0
+        self._V_policy = np.zeros(6)
+        self._load_sum = np.zeros(6)  # raw mounting load summed over this control step (see _compensate)
+        self._tick_sum = np.zeros(6)  # the same over this interface cycle, for the admittance loop
+        self._tick_samples = 0
         self.last_ik_residual = 0.0
-        #: the twist (piece centre, world) the arm delivered at the last command, for diagnostics
-        self.delivered_twist = np.zeros(6)
+        #: the last twist (piece centre, world) the cell commanded, for diagnostics
+        self.commanded_twist = np.zeros(6)
 
     # --- construction -----------------------------------------------------------------------------------
     def build(self, client: Any, tool: Tool, piece_pose: Pose) -> None:
-        """Load the arm, mount the tool, place the base from the rest configuration, then reset."""
+        """Load the arm, bolt the tool to the flange, place the base from the rest configuration, then reset."""
         self.client, self.tool = client, tool
-        # no URDF_USE_INERTIA_FROM_FILE: PyBullet estimates inertias from the collision shapes, which replaces the
-        # Panda's placeholder inertias (0.1 kg m^2 on every link) by plausible ones
-        self.arm_body = client.loadURDF(self.spec.urdf(), useFixedBase=True)
+        flags = client.URDF_USE_INERTIA_FROM_FILE if self.spec.inertia_from_file else 0
+        self.arm_body = client.loadURDF(self.spec.urdf(), useFixedBase=True, flags=flags)
         self.arm = ArmKinematics(client, self.arm_body, self.spec, damping=self.damping)
         self.arm.set_q(self._rest)
+        # torque control: PyBullet's default velocity motors would otherwise hold every joint
+        client.setJointMotorControlArray(
+            self.arm_body, self.arm.joints, client.VELOCITY_CONTROL, forces=[0.0] * self.spec.dof
+        )
         self._mount_tool(tool)
         self._place_base(np.asarray(piece_pose[0], dtype=np.float64))
         for arm_link in range(-1, client.getNumJoints(self.arm_body)):
             for tool_link in range(-1, client.getNumJoints(tool.body)):
                 client.setCollisionFilterPair(self.arm_body, tool.body, arm_link, tool_link, 0)
-        self._plate_weight = (tool.total_mass - tool.payload_mass) * GRAVITY
-        self.drive.build(client, tool, piece_pose)
+        self._set_physics_rate(client)
+        self._place_tool()
+        self.mounting = self._attach(client, tool)
+        inertia, J_piece, tool_inertia = self._inertia_at_rest()
+        stiffness, damping = servo_gains(self.controller, inertia, self.gain_scale)
+        self.servo = JointServo(stiffness, damping, self.arm.max_torque * self.arm_torque_scale)
+        # the admittance is tuned to the arm with its nominal gains: the gains conditions change the arm, not the cell
+        nominal = servo_gains(self.controller, inertia)[0]
+        compliance = J_piece @ np.diag(1.0 / nominal) @ J_piece.T
+        period = 1.0 / self.controller.rate_hz
+        delay = (1 + self.controller.latency_cycles) * period
+        self.admittance = Admittance(
+            self.controller.admittance_time_constant, 1.0 / np.diag(compliance), tool_inertia, period, delay
+        )
         self.reset(piece_pose)
+
+    def _set_physics_rate(self, client: Any) -> None:
+        from rd2_envs.assembly_env import PHYSICS_DT  # the env's rate: every interface period is whole steps of it
+
+        steps = self.controller.physics_hz / self.controller.rate_hz
+        ratio = PHYSICS_DT * self.controller.physics_hz
+        if abs(steps - round(steps)) > 1e-9 or abs(ratio - round(ratio)) > 1e-9:
+            raise ValueError(f"{self.spec.name}: physics rate must be a multiple of the interface and env rates")
+        self._steps_per_tick = round(steps)
+        client.setPhysicsEngineParameter(fixedTimeStep=self.physics_dt)
 
     def _mount_tool(self, tool: Tool) -> None:
         """Fix the mounting: coaxial, sensor plate on the flange face, tool axes = world axes at rest."""
@@ -144,14 +281,18 @@ class ArmMount(Mount):
         sensor_T_piece = (quat_to_matrix(tool.sensor_T_piece[1]), np.asarray(tool.sensor_T_piece[0], dtype=np.float64))
         self.flange_T_piece = _compose(self.flange_T_sensor, sensor_T_piece)
         self._piece_T_flange = invert(*self.flange_T_piece)
+        base_T_sensor = (quat_to_matrix(tool.base_T_sensor[1]), np.asarray(tool.base_T_sensor[0], dtype=np.float64))
+        self._base_T_flange = _compose(base_T_sensor, self._sensor_T_flange)
+        self._base_p_piece = base_T_sensor[1] + base_T_sensor[0] @ sensor_T_piece[1]
         R_ab, t_ab = self.flange_T_sensor
-        self._payload_com_a = R_ab @ tool.payload_com + t_ab
-        # the paper's Eq. 2 both ways, constant for the mounting: b -> a (the sensor driver), a -> b (the transfer)
-        self._X_ab = wrench_transform(R_ab, t_ab)
+        # centre of mass of the whole tool (plate at the base origin) in the flange frame
+        sensor_p_com = (tool.payload_mass * tool.payload_com - SENSOR_PLATE.mass * base_T_sensor[1]) / tool.total_mass
+        self._tool_com_a = R_ab @ sensor_p_com + t_ab
+        self._model_mass = tool.total_mass * (1.0 + self.payload_mass_error)
+        # the paper's Eq. 2, constant for the mounting: flange frame a -> robotless sensor frame b
         self._X_ba = wrench_transform(*self._sensor_T_flange)
-        # PyBullet's joint reading (the load on the gripper at its centre of mass, see rd2_envs.tool) -> raw load in a
-        p_gc, q_gc = tool.sensor_T_gripper_com
-        self._X_a_reading = self._X_ab @ -wrench_transform(quat_to_matrix(q_gc), np.asarray(p_gc, dtype=np.float64))
+        # sensor frame b -> piece centre frame (tool axes, torque about the piece centre), for the admittance loop
+        self._X_piece_b = wrench_transform(*invert(*sensor_T_piece))
 
     def _place_base(self, piece_position: FloatArray) -> None:
         """Put the base upright so that the rest configuration holds the piece centre at ``piece_position``."""
@@ -162,9 +303,60 @@ class ArmMount(Mount):
         p_base = piece_position - R_base @ p_piece
         self.client.resetBasePositionAndOrientation(self.arm_body, list(p_base), list(matrix_to_quat(R_base)))
 
+    def _place_tool(self) -> None:
+        """Teleport the tool onto the flange (where the mounting holds it), at rest."""
+        assert self.arm is not None and self.tool is not None
+        p_f, R_f = self.arm.flange_pose()
+        R_base, p_base = _compose((R_f, p_f), invert(*self._base_T_flange))
+        self.client.resetBasePositionAndOrientation(self.tool.body, list(p_base), list(matrix_to_quat(R_base)))
+        self.client.resetBaseVelocity(self.tool.body, [0, 0, 0], [0, 0, 0])
+
+    def _attach(self, client: Any, tool: Tool) -> int:
+        """The fixed constraint flange -> tool, frames at the flange origin (PyBullet wants them in the COM frames)."""
+        assert self.arm is not None
+        state = client.getLinkState(self.arm_body, self.arm.flange, computeForwardKinematics=True)
+        R_com, p_com = quat_to_matrix(state[1]), np.asarray(state[0])
+        R_f, p_f = quat_to_matrix(state[5]), np.asarray(state[4])
+        parent_pos, parent_R = R_com.T @ (p_f - p_com), R_com.T @ R_f
+        R_bf, p_bf = self._base_T_flange
+        constraint = client.createConstraint(
+            self.arm_body,
+            self.arm.flange,
+            tool.body,
+            -1,
+            client.JOINT_FIXED,
+            [0.0, 0.0, 0.0],
+            list(parent_pos),
+            list(p_bf),
+            parentFrameOrientation=list(matrix_to_quat(parent_R)),
+            childFrameOrientation=list(matrix_to_quat(R_bf)),
+        )
+        # a bolted mounting: no force a contact or a torque limit can produce makes it give
+        client.changeConstraint(constraint, maxForce=1e7)
+        return int(constraint)
+
+    def _inertia_at_rest(self) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """At rest: each joint's inertia with the tool (URDF masses), the Jacobian of the piece centre's twist in
+        tool axes (for the arm's stiffness at the piece) and the tool's inertia at the piece per tool axis."""
+        assert self.arm is not None and self.tool is not None
+        q = [float(x) for x in self._rest]
+        M = np.asarray(self.client.calculateMassMatrix(self.arm_body, q))
+        p_f, R_f = self.arm.flange_pose()
+        pos, quat = self.client.getBasePositionAndOrientation(self.tool.body)
+        R_wt = quat_to_matrix(quat)
+        M_tool = spatial_inertia(self.client, self.tool.body, R_wt.T @ (p_f - np.asarray(pos)))
+        B = np.kron(np.eye(2), R_wt)
+        J = self.arm.jacobian()
+        # each joint's inertia with the other joints free, 1 / (M^-1)_ii: the mode the servo's damping acts on
+        inertia = 1.0 / np.diag(np.linalg.inv(M + J.T @ (B @ M_tool @ B.T) @ J))
+        R_piece, p_piece = _compose((R_f, p_f), self.flange_T_piece)
+        J_piece = np.vstack([J[:3] - skew(p_piece - p_f) @ J[3:], J[3:]])
+        tool_inertia = np.diag(spatial_inertia(self.client, self.tool.body, self._base_p_piece))
+        return inertia, np.kron(np.eye(2), R_piece.T) @ J_piece, tool_inertia
+
     # --- episode ----------------------------------------------------------------------------------------
     def reset(self, piece_pose: Pose) -> None:
-        """IK from the rest configuration to the flange pose holding the piece at ``piece_pose``; reset the drive.
+        """IK from the rest configuration to the flange pose holding the piece at ``piece_pose``; the arm at rest.
 
         :raises RuntimeError: when the start pose is out of reach (IK residual above ``ik_tolerance``).
         """
@@ -177,97 +369,157 @@ class ArmMount(Mount):
         if residual > self.ik_tolerance:
             raise RuntimeError(f"{self.spec.name}: start pose out of reach (IK residual {residual:.2e} m + rad)")
         self.arm.set_q(q_arm)
-        self._rates = np.zeros(len(q_arm))
-        self._set_rates(self._rates)
-        self._load_w = np.zeros(6)
-        self.delivered_twist = np.zeros(6)
-        self.drive.reset(piece_pose)
-        self._solver = self.arm.rate_solver(self._rest)
+        self._q_start = q_arm.copy()
+        self._place_tool()
+        self.setpoints.reset(q_arm)
+        R_piece, p_piece = _compose(self.arm.flange_pose()[::-1], self.flange_T_piece)
+        assert self.admittance is not None
+        self.admittance.reset(R_piece, p_piece)
+        self._V_policy = np.zeros(6)
+        self.commanded_twist = np.zeros(6)
+        self._phase = 0
+        self._refresh_model()
         self.clear_samples()
 
+    def _refresh_model(self) -> None:
+        """Once per control step: the Jacobian for the rate solution, the servo's gravity feedforward."""
+        assert self.arm is not None and self.servo is not None
+        self._solver = self.arm.rate_solver(self._q_start)
+        q = [float(x) for x in self.arm.q()]
+        zeros = [0.0] * len(q)
+        gravity = np.asarray(self.client.calculateInverseDynamics(self.arm_body, q, zeros, zeros))
+        _, R_f = self.arm.flange_pose()
+        weight = self._model_mass * GRAVITY
+        payload = -self._solver.J.T @ np.concatenate([weight, cross3(R_f @ self._tool_com_a, weight)])
+        self.servo.bias = gravity + payload
+
     def command(self, v: FloatArray, w: FloatArray) -> None:
-        """Resolve the piece twist into joint rates; hand the twist the arm delivers to the compliant drive."""
-        assert self.arm is not None
-        p_piece, _ = self.drive.piece_pose()
-        p_f, _ = self.arm.flange_pose()
-        v, w = np.asarray(v, dtype=np.float64), np.asarray(w, dtype=np.float64)
-        self._solver = self.arm.rate_solver(self._rest)
-        self._rates = self._solver.rates(np.concatenate([transport_twist(v, w, p_piece, p_f), w]), self.arm.q())
-        delivered = self._solver.J @ self._rates
-        w_d = delivered[3:]
-        v_d = transport_twist(delivered[:3], w_d, p_f, p_piece)
-        self.delivered_twist = np.concatenate([v_d, w_d])
-        self.drive.command(v_d, w_d)
+        """Hold the policy's twist of the piece centre (world) for the next control step."""
+        self._V_policy = np.concatenate([np.asarray(v, dtype=np.float64), np.asarray(w, dtype=np.float64)])
+        self._refresh_model()
+
+    def advance(self, substeps: int, dt: float, step: Callable[[], Any]) -> None:
+        """One control step (``substeps * dt`` seconds) at the arm's physics rate: interface ticks, servo, sensor."""
+        for _ in range(round(substeps * dt / self.physics_dt)):
+            self.substep(self.physics_dt)
+            step()
+            self.sense()
 
     def substep(self, dt: float) -> None:
-        """The drive moves the piece; the arm follows the tool and carries its load."""
-        assert self.arm is not None and self.tool is not None
-        self.drive.substep(dt)
+        """An interface tick when one is due, then the servo's joint torques for this physics step."""
+        assert self.arm is not None and self.servo is not None
+        if self._phase == 0:
+            self._tick()
+        self._phase = (self._phase + 1) % self._steps_per_tick
+        states = self.client.getJointStates(self.arm_body, self.arm.joints)
+        q = np.array([s[0] for s in states])
+        qdot = np.array([s[1] for s in states])
+        tau = self.servo.torques(self.setpoints, q, qdot)
+        self.client.setJointMotorControlArray(
+            self.arm_body, self.arm.joints, self.client.TORQUE_CONTROL, forces=tau.tolist()
+        )
+        self.setpoints.advance(dt)
+
+    def _tick(self) -> None:
+        """The cell's cycle: admittance on the latest reading, twist to joint rates, rates to the robot."""
+        assert self.arm is not None and self._solver is not None
         p_f, R_f = self.arm.flange_pose()
-        R_t, p_t = self._tool_flange_pose()
-        correction = self._solver.map @ (self.tracking_gain * pose_error(p_f, R_f, p_t, R_t))  # type: ignore[union-attr]
-        self._set_rates(self._rates + correction)
-        frame = self.client.WORLD_FRAME
-        self.client.applyExternalForce(self.arm_body, self.arm.flange, list(self._load_w[:3]), list(p_f), frame)
-        self.client.applyExternalTorque(self.arm_body, self.arm.flange, list(self._load_w[3:]), frame)
+        R_piece, p_piece = _compose((R_f, p_f), self.flange_T_piece)
+        if self._tick_samples:
+            h_b = self._compensate(self._tick_sum / self._tick_samples, R_f)
+            h_tool = self._X_piece_b @ h_b
+        else:
+            h_tool = np.zeros(6)
+        self._tick_sum = np.zeros(6)
+        self._tick_samples = 0
+        assert self.admittance is not None
+        V = self.admittance.twist(self._V_policy, R_piece, p_piece, h_tool)
+        self.commanded_twist = V
+        V_flange = np.concatenate([transport_twist(V[:3], V[3:], p_piece, p_f), V[3:]])
+        self.setpoints.tick(self._solver.rates(V_flange, self.arm.q()))
 
-    def _tool_flange_pose(self) -> Transform:
-        """Where the flange belongs on the tool as simulated: ``(R, p)`` of the tool's sensor pose times ``b -> a``."""
-        assert self.tool is not None
-        p_s, R_s = self.tool.sensor_pose()
-        return _compose((R_s, p_s), self._sensor_T_flange)
+    # --- sensing ----------------------------------------------------------------------------------------
+    def sense(self) -> None:
+        """One sample of the mounting joint's reaction (the load of the tool on the flange)."""
+        load = np.asarray(self.client.getConstraintState(self.mounting))
+        self._load_sum += load
+        self._tick_sum += load
+        self._samples += 1
+        self._tick_samples += 1
 
-    def tracking_error(self) -> tuple[float, float]:
-        """Distance (m) and angle (rad) between the flange and where it belongs on the tool."""
+    def _compensate(self, load_w: FloatArray, R_wf: FloatArray) -> FloatArray:
+        """Raw mounting load -> external wrench in the robotless sensor frame *b*.
+
+        ``getConstraintState`` of the fixed constraint gives the load the tool puts on the flange: the force in
+        world axes, the torque about the constraint's pivot (the flange origin) in the constraint's frame (the
+        flange frame). ``tests/test_arm_mount.py`` checks both against a known load.
+
+        Gravity compensation with the modelled tool mass and the flange orientation ``R_wf`` from forward
+        kinematics, in the flange frame *a*; then Eq. 2 into *b*.
+        """
+        weight_a = self._model_mass * (R_wf.T @ GRAVITY)
+        h_a = np.concatenate([R_wf.T @ load_w[:3], load_w[3:]])
+        h_a -= np.concatenate([weight_a, cross3(self._tool_com_a, weight_a)])
+        return self._X_ba @ h_a
+
+    def flange_wrench(self) -> FloatArray:
+        """The gravity-compensated reading of the last physics step in the flange frame *a* (torque about its origin)."""
         assert self.arm is not None
+        _, R_wf = self.arm.flange_pose()
+        load = np.asarray(self.client.getConstraintState(self.mounting))
+        return np.linalg.solve(self._X_ba, self._compensate(load, R_wf))
+
+    def wrench(self) -> FloatArray:
+        """Mean compensated reading over this control step, robotless sensor frame (see :meth:`Mount.wrench`)."""
+        assert self.arm is not None
+        if self._samples == 0:
+            return np.zeros(6)
+        _, R_wf = self.arm.flange_pose()
+        mean = self._compensate(self._load_sum / self._samples, R_wf)
+        self._load_sum = np.zeros(6)
+        self._samples = 0
+        return mean
+
+    def clear_samples(self) -> None:
+        """Drop the accumulated sensor samples (at reset)."""
+        super().clear_samples()
+        self._load_sum = np.zeros(6)
+        self._tick_sum = np.zeros(6)
+        self._tick_samples = 0
+
+    def piece_pose(self) -> Pose:
+        """Pose of the piece centre (world), as simulated (the tool body's pose, not the arm's kinematics)."""
+        assert self.tool is not None
+        pos, quat = self.client.getBasePositionAndOrientation(self.tool.body)
+        R = quat_to_matrix(quat)
+        return np.asarray(pos) + R @ self._base_p_piece, np.asarray(quat, dtype=np.float64)
+
+    # --- diagnostics --------------------------------------------------------------------------------------
+    def mounting_error(self) -> tuple[float, float]:
+        """Distance (m) and angle (rad) between the flange and where it belongs on the tool (the mounting's give)."""
+        assert self.arm is not None and self.tool is not None
         p_f, R_f = self.arm.flange_pose()
-        R_t, p_t = self._tool_flange_pose()
+        pos, quat = self.client.getBasePositionAndOrientation(self.tool.body)
+        R_t, p_t = _compose((quat_to_matrix(quat), np.asarray(pos)), self._base_T_flange)
         error = pose_error(p_f, R_f, p_t, R_t)
         return float(np.linalg.norm(error[:3])), float(np.linalg.norm(error[3:]))
 
-    def _set_rates(self, rates: FloatArray) -> None:
+    def servo_error(self) -> float:
+        """Largest joint error from the setpoint (rad)."""
         assert self.arm is not None
-        self.client.setJointMotorControlArray(
-            self.arm_body,
-            self.arm.joints,
-            self.client.VELOCITY_CONTROL,
-            targetVelocities=[float(r) for r in rates],
-            forces=[float(f) for f in self.arm.max_torque],
-        )
-
-    def piece_pose(self) -> Pose:
-        """Pose of the piece centre (world), as simulated."""
-        return self.drive.piece_pose()
-
-    # --- sensing ----------------------------------------------------------------------------------------
-    def flange_wrench(self) -> FloatArray:
-        """The sensor's gravity-compensated reading in the arm sensor frame *a* (flange), torque about its origin.
-
-        The raw (uncompensated) load the tool's sensing joint measures (:class:`rd2_envs.tool.Tool` documents
-        PyBullet's reading) is expressed in *a*; the payload weight is removed with the flange orientation from the
-        arm's forward kinematics, as a robot controller does (not with the simulated pose of the tool). Also records
-        the load for :meth:`substep` to apply to the flange.
-        """
-        assert self.arm is not None and self.tool is not None
-        reaction = self.client.getJointState(self.tool.body, self.tool.sensor_joint)[2]
-        raw_a = self._X_a_reading @ np.asarray(reaction)
-        _, R_wf = self.arm.flange_pose()
-        # the load the tool puts on the flange (world axes, about the flange origin): payload load + plate weight
-        self._load_w = np.concatenate([R_wf @ raw_a[:3] + self._plate_weight, R_wf @ raw_a[3:]])
-        weight_a = self.tool.payload_mass * (R_wf.T @ GRAVITY)
-        return raw_a - np.concatenate([weight_a, cross3(self._payload_com_a, weight_a)])
-
-    def sense(self) -> None:
-        """One sample of the flange reading, expressed in the robotless sensor frame (the paper's Eq. 2)."""
-        self._wrench_sum += self._X_ba @ self.flange_wrench()
-        self._samples += 1
+        return float(np.max(np.abs(self.setpoints.q_d - self.arm.q())))
 
     def close(self) -> None:
         """Forget the arm and the client (the env disconnects the client)."""
         self.arm = None
         self.arm_body = -1
-        self.drive.close()
+        self.mounting = -1
         super().close()
+
+
+def _check(ok: bool, name: str, value: Any, allowed: str) -> None:
+    if not ok or (isinstance(value, float) and not math.isfinite(value)):
+        raise ValueError(f"{name} must be {allowed}, got {value!r}")
 
 
 class PandaMount(ArmMount):
@@ -291,6 +543,7 @@ class KR60Mount(ArmMount):
 #: robot name -> arm mount class, registered in :data:`rd2_envs.mounts.MOUNTS` on import
 ARM_MOUNTS: dict[str, type[ArmMount]] = {cls.name: cls for cls in (PandaMount, UR10Mount, KR60Mount)}
 assert set(ARM_MOUNTS) == set(ROBOTS), "every robot spec has its mount"
+assert set(CONTROLLERS) == set(ROBOTS), "every robot has its controller"
 
 
 def _register() -> None:

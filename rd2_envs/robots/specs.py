@@ -50,6 +50,8 @@ class RobotSpec:
     :param base_yaw: yaw (rad) of the robot base about the world z axis relative to the task frame: the robot stands
         on the side of the assembly that keeps its links clear of the fixture.
     :param notes: caveats of the model (e.g. placeholder inertias).
+    :param inertia_from_file: load the URDF's link inertias (``URDF_USE_INERTIA_FROM_FILE``); ``False`` lets PyBullet
+        estimate them from the collision shapes (for the Panda, whose URDF inertias are placeholders).
     """
 
     name: str
@@ -60,6 +62,7 @@ class RobotSpec:
     table: tuple[JointOrigin, ...]
     base_yaw: float = 0.0
     notes: str = ""
+    inertia_from_file: bool = True
 
     @property
     def dof(self) -> int:
@@ -133,7 +136,8 @@ ROBOTS: dict[str, RobotSpec] = {
         rest=(0.0, -0.25 * math.pi, 0.0, -0.75 * math.pi, 0.0, 0.5 * math.pi, 0.25 * math.pi),
         table=PANDA_TABLE,
         notes="pybullet_data's panda.urdf without its hand (the task's tool replaces it); its link inertias are "
-        "placeholders (0.1 kg m^2), acceptable for quasi-static motion.",
+        "placeholders (0.1 kg m^2), so PyBullet estimates them from the collision meshes.",
+        inertia_from_file=False,
     ),
     "ur10": RobotSpec(
         name="ur10",
