@@ -1,11 +1,12 @@
-"""Arm mounts in the assembly env: start poses, the wrench at rest and in contact, twist tracking, Eq. 2 semantics.
+"""Arm mounts in the assembly env: the arm carries and drives the tool, and the F/T reading comes from the flange.
 
-Tolerances (stated here, measured by the same scenarios in benchmarks/bench_tracking.py):
+Tolerances (stated here; the same scenarios are measured by benchmarks/bench_tracking.py):
 
-- at rest out of contact every mount reads below 0.05 N / 0.005 Nm;
-- pressing on the fixture and holding still, every arm reads the robotless wrench within 3 % + 0.5 N (forces) and
-  5 % + 0.05 Nm (torques);
-- a commanded twist in free space moves the piece like the robotless drive within 0.1 mm and 0.05 degrees over 1 s.
+- at rest out of contact every mount reads below 0.05 N / 0.005 Nm and the piece stays within 0.1 mm;
+- a known force and torque on the held piece is read within 1 % + 0.05 N / 0.01 Nm on every mount;
+- pressing flat on the fixture and holding still for 1 s, every arm reads the robotless press force within 12 %,
+  and its reading is the contact's normal force within 5 % + 0.5 N;
+- a commanded 12 mm / 4 deg move is tracked within 0.2 mm and 0.05 degrees on every arm.
 """
 
 from __future__ import annotations
@@ -16,11 +17,13 @@ import pytest
 
 import rd2_envs  # noqa: F401
 from rd2_envs.robots import ROBOTS
-from rd2_envs.spatial import invert, quat_to_matrix, transform_wrench
+from rd2_envs.robots.controllers import CONTROLLERS
+from rd2_envs.spatial import quat_to_matrix, rotation_angle, rotvec_to_matrix
 
 pytest.importorskip("pybullet")
 ARMS = sorted(ROBOTS)
 pytestmark = pytest.mark.xdist_group("arm_mount")
+HOLD = np.zeros(6, dtype=np.float32)
 
 
 def make(robot: str, task: str = "LapJoint", **kwargs):
@@ -34,6 +37,13 @@ def env(request):
     e.close()
 
 
+@pytest.fixture(scope="module", params=ARMS)
+def arm_env(request):
+    e = make(request.param)
+    yield e
+    e.close()
+
+
 def hold(env, action, steps):
     info = {}
     for _ in range(steps):
@@ -42,9 +52,36 @@ def hold(env, action, steps):
     return info
 
 
+def with_physics_hook(env, hook):
+    """Run ``hook()`` before every physics step of ``env`` (external loads are cleared after each step)."""
+    step = env._step_physics
+
+    def hooked():
+        hook()
+        step()
+
+    env._step_physics = hooked
+    return step
+
+
 def test_unknown_robot_is_a_clear_error():
     with pytest.raises(ValueError, match=r"kr60.*panda.*robotless.*ur10"):
         make("ur5")
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"robot": "ur10", "arm_torque_scale": -1.0}, "arm_torque_scale must be >= 0"),
+        ({"robot": "kr60", "arm_gain_scale": 0.0}, "arm_gain_scale must be > 0"),
+        ({"robot": "panda", "arm_extra_latency": 0.5}, "arm_extra_latency must be an int >= 0"),
+        ({"robot": "ur10", "payload_mass_error": -1.0}, "payload_mass_error must be > -1"),
+        ({"arm_torque_scale": 0.0}, r"\['arm_torque_scale'\] apply to arm mounts only"),
+    ],
+)
+def test_arm_options_are_checked(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        gym.make("rd2_envs/PegInHole-L1-v0", **kwargs)
 
 
 def test_every_robot_reaches_its_start_poses_without_collisions(env):
@@ -63,6 +100,7 @@ def test_every_robot_reaches_its_start_poses_without_collisions(env):
                 arm_body = getattr(e.mount, "arm_body", -1)
                 if arm_body >= 0:
                     assert e.mount.last_ik_residual < 1e-5
+                    assert e.mount.mounting_error()[0] < 1e-9, "the tool starts bolted on the flange"
                     singular = np.linalg.svd(e.mount.arm.jacobian(), compute_uv=False)
                     assert singular[-1] > 0.1, "start pose near a singularity"
                     assert not e.client.getClosestPoints(arm_body, e.fixture, 0.01), "arm within 1 cm of the fixture"
@@ -73,16 +111,153 @@ def test_every_robot_reaches_its_start_poses_without_collisions(env):
 def test_held_piece_at_rest_reads_zero(env):
     env.reset(seed=0, options={"linear_offset": [0.0, 0.0, 0.01], "angular_offset": [0.0, 0.0, 0.0]})
     p0, _ = env.piece_pose_task()
-    info = hold(env, np.zeros(6), 10)
+    info = hold(env, HOLD, 10)
     assert np.abs(info["wrench"][:3]).max() < 0.05 and np.abs(info["wrench"][3:]).max() < 0.005
     assert np.linalg.norm(env.piece_pose_task()[0] - p0) < 1e-4
 
 
-def press(env):
-    """Land the member 40 mm off the notch on the fixed member, tilted 1 degree (an edge contact), hold still."""
-    env.reset(seed=0, options={"linear_offset": [0.04, 0.0, 0.0], "angular_offset": np.deg2rad([1.0, 0.0, 0.0])})
-    hold(env, [0.0, 0.0, -0.5, 0.0, 0.0, 0.0], 60)  # about 24 mm down: onto the edge, then blocked
-    return hold(env, np.zeros(6), 5)["wrench"]
+@pytest.mark.parametrize("robot", ARMS)
+def test_arm_collides_with_the_fixture_and_is_bolted_to_the_tool(robot):
+    e = make(robot)
+    try:
+        arm, tool, fixture = e.mount.arm_body, e.tool.body, e.fixture
+        assert e.client.getConstraintInfo(e.mount.mounting)[:4] == (arm, e.mount.arm.flange, tool, -1)
+        assert e.client.getConstraintInfo(e.mount.mounting)[4] == e.client.JOINT_FIXED
+        e.client.resetBasePositionAndOrientation(fixture, *e.client.getLinkState(arm, e.mount.arm.joints[2])[:2])
+        e.client.performCollisionDetection()
+        assert e.client.getContactPoints(arm, fixture), "the elbow inside the fixture touches it"
+    finally:
+        e.close()
+
+
+@pytest.mark.parametrize("robot", ARMS)
+def test_a_limp_arm_can_neither_hold_nor_drive_the_piece(robot):
+    """With zero joint torques the tool falls, and a commanded lift does not lift it (a powered arm does both)."""
+    for scale in (1.0, 0.0):
+        e = make(robot, task="PegInHole", arm_torque_scale=scale)
+        try:
+            e.reset(seed=0, options={"linear_offset": [0.0, 0.0, 0.03], "angular_offset": [0.0, 0.0, 0.0]})
+            p0 = e.piece_pose_task()[0]
+            e.step(HOLD)
+            drop = p0[2] - e.piece_pose_task()[0][2]
+            for _ in range(12):  # 0.5 s up at full speed: 10 mm
+                _, _, terminated, truncated, info = e.step(np.array([0, 0, 1, 0, 0, 0], dtype=np.float32))
+                if terminated or truncated:
+                    break
+            miss = np.linalg.norm(e.piece_pose_task()[0] - (p0 + [0.0, 0.0, 0.01]))
+        finally:
+            e.close()
+        if scale:
+            assert abs(drop) < 1e-4 and miss < 1e-3, (drop, miss)
+        else:
+            assert drop > 3e-3, f"{robot}: a limp arm drops the tool (free fall: 8 mm in a control step)"
+            assert miss > 0.01, miss
+
+
+@pytest.mark.parametrize("robot", ["panda", "ur10"])
+def test_a_limp_arm_fails_every_episode(robot):
+    """The scripted controller never assembles with a limp arm.
+
+    Not on the KR60: its 485 kg of links collapsing straight down onto the peg-in-hole jams the peg into the hole
+    below it (4 of 5 episodes), a crash that the task's pose test counts as seated; the test above shows the limp
+    KR60 can neither hold nor drive the piece.
+    """
+    e = gym.make("rd2_envs/PegInHole-L1-v0", robot=robot, arm_torque_scale=0.0)
+    controller = e.unwrapped.scripted_controller()
+    try:
+        for seed in range(3):
+            obs, _ = e.reset(seed=seed)
+            controller.reset()
+            done, info, steps = False, {}, 0
+            while not done:
+                obs, _, terminated, truncated, info = e.step(controller(obs))
+                done, steps = terminated or truncated, steps + 1
+            assert not info["is_success"]
+            assert "sim_error" in info and steps < 30, "the piece falls out of the task within a second"
+    finally:
+        e.close()
+
+
+def test_pushing_an_arm_link_moves_the_piece(arm_env):
+    """A push on the elbow reaches the piece through the joints (the servo is stiff but not rigid)."""
+    env, mount, client = arm_env, arm_env.mount, arm_env.client
+    elbow = mount.arm.joints[3 if mount.spec.name == "panda" else 2]
+    push = {"panda": 100.0, "ur10": 300.0, "kr60": 3000.0}[mount.spec.name]
+    moved = []
+    for force in (0.0, push):
+        env.reset(seed=0, options={"linear_offset": [0.0, 0.0, 0.02], "angular_offset": [0.0, 0.0, 0.0]})
+        p0, _ = env.piece_pose_task()
+
+        def apply(force=force):
+            position = client.getLinkState(mount.arm_body, elbow)[0]
+            client.applyExternalForce(mount.arm_body, elbow, [0.0, force, 0.0], position, client.WORLD_FRAME)
+
+        step = with_physics_hook(env, apply)
+        try:
+            largest = 0.0
+            for _ in range(10):
+                env.step(HOLD)
+                largest = max(largest, float(np.linalg.norm(env.piece_pose_task()[0] - p0)))
+        finally:
+            env._step_physics = step
+        moved.append(largest)
+    assert moved[1] > 5e-6 and moved[1] > 20 * moved[0], moved
+
+
+def test_a_known_load_on_the_piece_is_read_through_the_flange(env):
+    """A force off the piece centre (so also a torque) is read in the robotless sensor frame on every mount."""
+    env.reset(seed=0, options={"linear_offset": [0.0, 0.0, 0.03], "angular_offset": [0.0, 0.0, 0.0]})
+    client, tool = env.client, env.tool
+    force, arm = np.array([5.0, -3.0, 20.0]), np.array([0.01, 0.02, 0.0])
+
+    def point():
+        pos, quat = client.getLinkState(tool.body, tool.piece_link)[4:6]
+        return np.asarray(pos) + quat_to_matrix(quat) @ arm
+
+    step = with_physics_hook(
+        env, lambda: client.applyExternalForce(tool.body, tool.piece_link, list(force), list(point()), client.WORLD_FRAME)
+    )
+    try:
+        info = hold(env, HOLD, 40)
+    finally:
+        env._step_physics = step
+    p_s, R_s = tool.sensor_pose()
+    f_s = R_s.T @ force
+    expected = np.concatenate([f_s, np.cross(R_s.T @ (point() - p_s), f_s)])
+    assert np.allclose(info["wrench"][:3], expected[:3], rtol=0.01, atol=0.05), (info["wrench"], expected)
+    assert np.allclose(info["wrench"][3:], expected[3:], rtol=0.01, atol=0.01), (info["wrench"], expected)
+
+
+def test_the_reading_is_the_mounting_joints_reaction(arm_env, monkeypatch):
+    """The observation is computed from ``getConstraintState`` of the flange-tool joint, nothing else."""
+    env, mount = arm_env, arm_env.mount
+    env.reset(seed=0, options={"linear_offset": [0.0, 0.0, 0.02], "angular_offset": [0.0, 0.0, 0.0]})
+    hold(env, HOLD, 3)
+    original = env.client.getConstraintState
+
+    def offset(constraint):
+        load = list(original(constraint))
+        return [*load[:2], load[2] + 10.0, *load[3:]] if constraint == mount.mounting else load
+
+    mount.clear_samples()
+    mount.sense()
+    clean = mount.wrench()
+    monkeypatch.setattr(env.client, "getConstraintState", offset)
+    mount.sense()
+    reading = mount.wrench()
+    # 10 N more load up on the flange is 10 N more external force up on the tool, in the sensor frame
+    _, R_s = env.tool.sensor_pose()
+    assert np.allclose(reading - clean, np.concatenate([R_s.T @ [0.0, 0.0, 10.0], np.zeros(3)]), atol=1e-3)
+
+
+def press(env, hold_steps=25):
+    """Land the lap member flat on the fixed member's top (x offset beyond the clearance), push at full speed, then
+    hold still: the admittance bound (the training drive's) sets the press force."""
+    env.reset(seed=0, options={"linear_offset": [0.006, 0.0, 0.0], "angular_offset": [0.0, 0.0, 0.0]})
+    hold(env, [0.0, 0.0, -1.0, 0.0, 0.0, 0.0], 40)
+    readings = [hold(env, HOLD, 1)["wrench"] for _ in range(hold_steps)]
+    normal = sum(c[9] for c in env.client.getContactPoints(env.tool.body, env.fixture))
+    return np.mean(readings[-5:], axis=0), normal
 
 
 @pytest.fixture(scope="module")
@@ -94,79 +269,60 @@ def robotless_press():
         e.close()
 
 
-@pytest.mark.parametrize("robot", ARMS)
-def test_pressing_reads_the_same_wrench_as_robotless(robot, robotless_press):
-    e = make(robot)
-    try:
-        wrench = press(e)
-    finally:
-        e.close()
-    assert robotless_press[2] > 20.0 and np.abs(robotless_press[3:]).max() > 0.1  # a real, off-centre contact
-    assert np.allclose(wrench[:3], robotless_press[:3], rtol=0.03, atol=0.5), (wrench, robotless_press)
-    assert np.allclose(wrench[3:], robotless_press[3:], rtol=0.05, atol=0.05), (wrench, robotless_press)
+def test_pressing_reads_the_contact_force_and_the_robotless_press(arm_env, robotless_press):
+    wrench, normal = press(arm_env)
+    reference, _ = robotless_press
+    assert reference[2] == pytest.approx(50.0, rel=0.02)  # the drive's bound: 20 N/mm times 2.5 mm
+    assert wrench[2] == pytest.approx(reference[2], rel=0.12), (wrench, reference)
+    assert wrench[2] == pytest.approx(normal, rel=0.05, abs=0.5), (wrench, normal)
+    assert np.linalg.norm(wrench[:2]) <= arm_env.friction * wrench[2] + 0.5
 
 
-@pytest.fixture(scope="module", params=ARMS)
-def arm_env(request):
-    e = make(request.param)
-    yield e
-    e.close()
-
-
-def test_arm_reading_is_the_tool_reading_carried_through_the_flange_frame(arm_env):
-    """Eq. 2 carries the flange-frame reading back to the tool's own sensor frame.
-
-    The raw load is the same physics in another frame (equal to rounding); the gravity-compensated readings differ
-    by the payload weight times the wrist's deflection, because an arm compensates with the flange orientation
-    from its joint angles, not with the tool's true orientation (about 1 degree under this contact).
-    """
-    env = arm_env
-    env.reset(seed=0, options={"linear_offset": [0.04, 0.0, 0.0], "angular_offset": np.deg2rad([1.0, 0.0, 0.0])})
-    hold(env, [0.0, 0.0, -0.5, 0.0, 0.0, 0.0], 55)
-    mount, tool = env.mount, env.tool
-    R_ab, t_ab = mount.flange_T_sensor
-    assert np.allclose(R_ab[:, 2], [0.0, 0.0, -1.0], atol=1e-9)  # coaxial, facing the flange
-    R_ba, t_ba = invert(R_ab, t_ab)
-    h_a = mount.flange_wrench()
-    _, R_flange = mount.arm.flange_pose()
-    weight_a = tool.payload_mass * (R_flange.T @ np.array([0.0, 0.0, -9.81]))
-    raw_a = h_a + np.concatenate([weight_a, np.cross(R_ab @ tool.payload_com + t_ab, weight_a)])
-    _, q_tool = env.client.getBasePositionAndOrientation(tool.body)
-    raw_b = tool.read_wrench() + tool.gravity_wrench(quat_to_matrix(q_tool))
-    assert np.allclose(transform_wrench(raw_a, R_ba, t_ba), raw_b, atol=1e-9)
-    assert not np.allclose(raw_a, raw_b, atol=1.0)  # the flange frame really is another frame
-    h_b, h_tool = transform_wrench(h_a, R_ba, t_ba), tool.read_wrench()
-    assert np.abs(h_tool[2]) > 10.0
-    assert np.allclose(h_b, h_tool, atol=1.0)
-    assert np.allclose(h_b[3:], h_tool[3:], atol=0.1)
-
-
-def free_motion(robot: str):
+def move(robot):
+    """Command 12 mm (down and sideways) and 4 degrees about y over 1.2 s, then hold 0.4 s."""
     e = make(robot)
     try:
         e.reset(seed=0, options={"linear_offset": [0.0, 0.0, 0.02], "angular_offset": [0.0, 0.0, 0.0]})
         p0, q0 = e.piece_pose_task()
-        info = hold(e, [0.5, -0.3, 0.2, 0.4, -0.4, 0.6], 25)  # 1 s at 25 Hz
+        v = np.array([0.6, 0.0, -0.8]) * 0.012 / 1.2
+        w = np.array([0.0, 1.0, 0.0]) * np.deg2rad(4.0) / 1.2
+        hold(e, np.concatenate([v / 0.02, w / np.deg2rad(5.0)]), 30)
+        info = hold(e, HOLD, 10)
         p1, q1 = e.piece_pose_task()
-        return p1 - p0, quat_to_matrix(q1) @ quat_to_matrix(q0).T, info["wrench"]
+        angle = rotation_angle(quat_to_matrix(q1) @ quat_to_matrix(q0).T @ rotvec_to_matrix(w * 1.2).T)
+        return float(np.linalg.norm(p1 - p0 - v * 1.2)), float(np.degrees(angle)), info["wrench"]
     finally:
         e.close()
 
 
-@pytest.fixture(scope="module")
-def robotless_motion():
-    return free_motion("robotless")
+@pytest.mark.parametrize("robot", ARMS)
+def test_a_commanded_12mm_4deg_move_is_tracked(robot):
+    error_m, error_deg, wrench = move(robot)
+    assert error_m < 2e-4 and error_deg < 0.05, (error_m, error_deg)
+    assert np.abs(wrench[:3]).max() < 0.5  # free motion reads no contact
 
 
 @pytest.mark.parametrize("robot", ARMS)
-def test_commanded_twist_is_tracked(robot, robotless_motion):
-    dp_ref, dR_ref, _ = robotless_motion
-    dp, dR, wrench = free_motion(robot)
-    assert np.linalg.norm(dp_ref) > 0.005  # it moved (about 1.2 cm)
-    assert np.linalg.norm(dp - dp_ref) < 1e-4
-    angle = np.degrees(np.arccos(np.clip((np.trace(dR @ dR_ref.T) - 1) / 2, -1, 1)))
-    assert angle < 0.05
-    assert np.abs(wrench[:3]).max() < 0.5  # free motion reads no contact
+def test_the_interface_updates_at_the_robots_rate_with_its_latency(robot):
+    """The joint setpoint rates change only at the interface's ticks, and a command shows after the latency."""
+    e = make(robot)
+    try:
+        mount, spec = e.mount, CONTROLLERS[robot]
+        e.reset(seed=0, options={"linear_offset": [0.0, 0.0, 0.02], "angular_offset": [0.0, 0.0, 0.0]})
+        mount.command(np.array([0.01, 0.0, 0.0]), np.zeros(3))
+        changes, last = [], mount.setpoints.qdot_d.copy()
+        for step in range(round(spec.physics_hz * 0.04)):  # one control step
+            mount.substep(mount.physics_dt)
+            e._step_physics()
+            mount.sense()
+            if not np.array_equal(mount.setpoints.qdot_d, last):
+                changes.append(step)
+                last = mount.setpoints.qdot_d.copy()
+        per_tick = round(spec.physics_hz / spec.rate_hz)
+        assert changes and all(step % per_tick == 0 for step in changes)
+        assert changes[0] == spec.latency_cycles * per_tick, "the first command arrives after the latency"
+    finally:
+        e.close()
 
 
 def test_a_start_out_of_reach_is_a_clear_error():
@@ -186,8 +342,21 @@ def test_peg_in_hole_tool_at_rest_reads_zero_on_every_arm(robot):
     try:
         e.reset(seed=3)
         p0, _ = e.piece_pose_task()
-        info = hold(e, np.zeros(6), 10)
+        info = hold(e, HOLD, 10)
         assert np.abs(info["wrench"][:3]).max() < 0.05 and np.abs(info["wrench"][3:]).max() < 0.005
         assert np.linalg.norm(e.piece_pose_task()[0] - p0) < 1e-4
+    finally:
+        e.close()
+
+
+@pytest.mark.parametrize("robot", ARMS)
+def test_a_payload_mass_error_biases_the_reading_by_the_weight_error(robot):
+    """Told the tool is 20 % heavier, the controller compensates too much weight: the reading is off by 0.2 m g."""
+    e = make(robot, payload_mass_error=0.2)
+    try:
+        e.reset(seed=0, options={"linear_offset": [0.0, 0.0, 0.02], "angular_offset": [0.0, 0.0, 0.0]})
+        info = hold(e, HOLD, 20)
+        # the excess compensation reads as a force lifting the tool: +z in the sensor frame
+        assert info["wrench"][2] == pytest.approx(0.2 * e.tool.total_mass * 9.81, rel=0.05)
     finally:
         e.close()

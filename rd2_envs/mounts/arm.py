@@ -106,7 +106,8 @@ class Admittance:
         margin: float = 2.0,
     ) -> None:
         if min(time_constant, period, delay, margin) <= 0:
-            raise ValueError(f"admittance time_constant, period, delay and margin must be > 0, got {(time_constant, period, delay, margin)}")
+            values = (time_constant, period, delay, margin)
+            raise ValueError(f"admittance time_constant, period, delay and margin must be > 0, got {values}")
         drive = _TRAINING_DRIVE
         self.stiffness = np.concatenate([drive.stiffness, drive.angular_stiffness])
         self.damping = np.maximum(self.stiffness * float(time_constant), margin * np.asarray(arm_stiffness) * delay)
@@ -216,7 +217,7 @@ class ArmMount(Mount):
         self._steps_per_tick = 1
         self._phase = 0
         self._V_policy = np.zeros(6)
-        self._load_sum = np.zeros(6)  # raw mounting load summed over this control step (see _compensate)
+        self._load_sum = np.zeros(6)  # raw mounting load summed over this control step (see _flange_reading)
         self._tick_sum = np.zeros(6)  # the same over this interface cycle, for the admittance loop
         self._tick_samples = 0
         self.last_ik_residual = 0.0
@@ -232,9 +233,7 @@ class ArmMount(Mount):
         self.arm = ArmKinematics(client, self.arm_body, self.spec, damping=self.damping)
         self.arm.set_q(self._rest)
         # torque control: PyBullet's default velocity motors would otherwise hold every joint
-        client.setJointMotorControlArray(
-            self.arm_body, self.arm.joints, client.VELOCITY_CONTROL, forces=[0.0] * self.spec.dof
-        )
+        client.setJointMotorControlArray(self.arm_body, self.arm.joints, client.VELOCITY_CONTROL, forces=[0.0] * self.spec.dof)
         self._mount_tool(tool)
         self._place_base(np.asarray(piece_pose[0], dtype=np.float64))
         for arm_link in range(-1, client.getNumJoints(self.arm_body)):
@@ -415,9 +414,7 @@ class ArmMount(Mount):
         q = np.array([s[0] for s in states])
         qdot = np.array([s[1] for s in states])
         tau = self.servo.torques(self.setpoints, q, qdot)
-        self.client.setJointMotorControlArray(
-            self.arm_body, self.arm.joints, self.client.TORQUE_CONTROL, forces=tau.tolist()
-        )
+        self.client.setJointMotorControlArray(self.arm_body, self.arm.joints, self.client.TORQUE_CONTROL, forces=tau.tolist())
         self.setpoints.advance(dt)
 
     def _tick(self) -> None:
@@ -426,7 +423,7 @@ class ArmMount(Mount):
         p_f, R_f = self.arm.flange_pose()
         R_piece, p_piece = _compose((R_f, p_f), self.flange_T_piece)
         if self._tick_samples:
-            h_b = self._compensate(self._tick_sum / self._tick_samples, R_f)
+            h_b = self._X_ba @ self._flange_reading(self._tick_sum / self._tick_samples, R_f)
             h_tool = self._X_piece_b @ h_b
         else:
             h_tool = np.zeros(6)
@@ -447,27 +444,27 @@ class ArmMount(Mount):
         self._samples += 1
         self._tick_samples += 1
 
-    def _compensate(self, load_w: FloatArray, R_wf: FloatArray) -> FloatArray:
-        """Raw mounting load -> external wrench in the robotless sensor frame *b*.
+    def _flange_reading(self, load_w: FloatArray, R_wf: FloatArray) -> FloatArray:
+        """Raw mounting load -> external wrench on the tool in the flange frame *a*, torque about its origin.
 
         ``getConstraintState`` of the fixed constraint gives the load the tool puts on the flange: the force in
         world axes, the torque about the constraint's pivot (the flange origin) in the constraint's frame (the
         flange frame). ``tests/test_arm_mount.py`` checks both against a known load.
 
         Gravity compensation with the modelled tool mass and the flange orientation ``R_wf`` from forward
-        kinematics, in the flange frame *a*; then Eq. 2 into *b*.
+        kinematics, in the flange frame *a*. The observation carries it into *b* with Eq. 2 (``self._X_ba``).
         """
         weight_a = self._model_mass * (R_wf.T @ GRAVITY)
         h_a = np.concatenate([R_wf.T @ load_w[:3], load_w[3:]])
         h_a -= np.concatenate([weight_a, cross3(self._tool_com_a, weight_a)])
-        return self._X_ba @ h_a
+        return h_a
 
     def flange_wrench(self) -> FloatArray:
         """The gravity-compensated reading of the last physics step in the flange frame *a* (torque about its origin)."""
         assert self.arm is not None
         _, R_wf = self.arm.flange_pose()
         load = np.asarray(self.client.getConstraintState(self.mounting))
-        return np.linalg.solve(self._X_ba, self._compensate(load, R_wf))
+        return self._flange_reading(load, R_wf)
 
     def wrench(self) -> FloatArray:
         """Mean compensated reading over this control step, robotless sensor frame (see :meth:`Mount.wrench`)."""
@@ -475,7 +472,7 @@ class ArmMount(Mount):
         if self._samples == 0:
             return np.zeros(6)
         _, R_wf = self.arm.flange_pose()
-        mean = self._compensate(self._load_sum / self._samples, R_wf)
+        mean = self._X_ba @ self._flange_reading(self._load_sum / self._samples, R_wf)
         self._load_sum = np.zeros(6)
         self._samples = 0
         return mean

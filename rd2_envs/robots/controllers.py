@@ -181,9 +181,7 @@ class JointServo:
         return np.clip(tau, -self.torque_limit, self.torque_limit)
 
 
-def servo_gains(
-    spec: ControllerSpec, inertia: FloatArray, gain_scale: float = 1.0
-) -> tuple[FloatArray, FloatArray]:
+def servo_gains(spec: ControllerSpec, inertia: FloatArray, gain_scale: float = 1.0) -> tuple[FloatArray, FloatArray]:
     """Joint stiffness and damping of ``spec`` for joint inertias ``inertia`` (kg m^2), scaled by ``gain_scale``.
 
     The published stiffness (Panda) or ``I w^2`` (UR, KUKA); critical damping ``2 sqrt(K I)`` on each joint.
