@@ -141,10 +141,10 @@ def test_a_limp_arm_can_neither_hold_nor_drive_the_piece(robot):
             e.step(HOLD)
             drop = p0[2] - e.piece_pose_task()[0][2]
             for _ in range(12):  # 0.5 s up at full speed: 10 mm
-                _, _, terminated, truncated, info = e.step(np.array([0, 0, 1, 0, 0, 0], dtype=np.float32))
+                _, _, terminated, truncated, _ = e.step(np.array([0, 0, 1, 0, 0, 0], dtype=np.float32))
                 if terminated or truncated:
                     break
-            miss = np.linalg.norm(e.piece_pose_task()[0] - (p0 + [0.0, 0.0, 0.01]))
+            miss = np.linalg.norm(e.piece_pose_task()[0] - (p0 + np.array([0.0, 0.0, 0.01])))
         finally:
             e.close()
         if scale:
