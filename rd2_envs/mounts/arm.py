@@ -25,9 +25,10 @@ The base stands upright where the rest configuration holds the piece at the pose
 (the env passes the nominal start); each episode's start pose is reached by IK from the rest configuration.
 
 **Physics rate.** Each arm steps the physics at its controller's ``physics_hz`` (:data:`CONTROLLERS`): 500 Hz
-(the robotless env's rate) for UR10 and KR60, 2 kHz for the Panda, whose joint impedance on its light last joints
-needs it (``tests/test_arm_mount.py`` checks the servo holds still and tracks). A control step lasts as long as
-in the robotless env.
+(the robotless env's rate) for UR10 and KR60, whose servo bandwidth is set for it (``w dt = 0.3``), and 1 kHz for
+the Panda, the rate of its torque loop, where Franka's joint impedance on the light last joint reaches ``w dt = 0.6``
+(stable up to about 0.8). ``tests/test_arm_mount.py`` checks that every arm holds still, tracks and presses
+steadily at these rates. A control step lasts as long as in the robotless env.
 """
 
 from __future__ import annotations
@@ -407,18 +408,19 @@ class ArmMount(Mount):
     def substep(self, dt: float) -> None:
         """An interface tick when one is due, then the servo's joint torques for this physics step."""
         assert self.arm is not None and self.servo is not None
-        if self._phase == 0:
-            self._tick()
-        self._phase = (self._phase + 1) % self._steps_per_tick
         states = self.client.getJointStates(self.arm_body, self.arm.joints)
         q = np.array([s[0] for s in states])
         qdot = np.array([s[1] for s in states])
+        if self._phase == 0:
+            self._tick(q)
+        self._phase = (self._phase + 1) % self._steps_per_tick
         tau = self.servo.torques(self.setpoints, q, qdot)
         self.client.setJointMotorControlArray(self.arm_body, self.arm.joints, self.client.TORQUE_CONTROL, forces=tau.tolist())
         self.setpoints.advance(dt)
 
-    def _tick(self) -> None:
-        """The cell's cycle: admittance on the latest reading, twist to joint rates, rates to the robot."""
+    def _tick(self, q: FloatArray) -> None:
+        """The cell's cycle at joint angles ``q``: admittance on the latest reading, twist to joint rates, rates to
+        the robot."""
         assert self.arm is not None and self._solver is not None
         p_f, R_f = self.arm.flange_pose()
         R_piece, p_piece = _compose((R_f, p_f), self.flange_T_piece)
@@ -433,7 +435,7 @@ class ArmMount(Mount):
         V = self.admittance.twist(self._V_policy, R_piece, p_piece, h_tool)
         self.commanded_twist = V
         V_flange = np.concatenate([transport_twist(V[:3], V[3:], p_piece, p_f), V[3:]])
-        self.setpoints.tick(self._solver.rates(V_flange, self.arm.q()))
+        self.setpoints.tick(self._solver.rates(V_flange, q))
 
     # --- sensing ----------------------------------------------------------------------------------------
     def sense(self) -> None:

@@ -87,9 +87,9 @@ CONTROLLERS: dict[str, ControllerSpec] = {
         rate_hz=1000.0,
         latency_cycles=1,
         acceleration=None,
-        # the joint impedance at 2000 Nm/rad on the light last joint (0.003 kg m^2 with the tool) has w = 800 rad/s:
-        # w dt = 0.4 at 2 kHz; at 1 kHz the explicit servo diverges
-        physics_hz=2000.0,
+        # the torque loop's rate; the joint impedance on the light last joint (0.005 kg m^2 with the peg tool) has
+        # w dt = 0.6 there, inside the explicit servo's stable range (below 0.8 at critical damping)
+        physics_hz=1000.0,
         stiffness=(3000.0, 3000.0, 3000.0, 2500.0, 2500.0, 2000.0, 2000.0),
         admittance_time_constant=0.05,
     ),
