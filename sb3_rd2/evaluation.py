@@ -19,6 +19,10 @@ Conditions (:data:`CONDITIONS`) map onto the environment's randomisation keyword
 - ``moved-assembly``: the whole assembly placed at another pose than in training (the paper's figure 7), up to
   10 cm along each axis and up to 15 degrees about each axis; actions are in the task frame, so a policy should
   not notice, and the arms must reach the moved start by IK.
+- Arm conditions (``arm_only``: they have no robotless cell): ``arm-gains-x0.5`` / ``arm-gains-x2``: the joint
+  servo's gains halved / doubled; ``arm-latency+1``: one interface cycle of latency more than the robot's own;
+  ``payload-error-20``: the controller and the F/T gravity compensation believe the tool 20 % heavier than it is
+  (see :class:`rd2_envs.mounts.arm.ArmMount`).
 
 Episodes are seeded: every cell uses the episode seeds ``seed, seed + 1, ...`` (the same starts on every
 robot), so robots are compared on the same draws.
@@ -76,6 +80,7 @@ class Condition:
         the level's random start.
     :param rotation_deg: fixed rotation about the task z axis (deg, sign drawn per episode); ``None`` keeps the
         level's random start.
+    :param arm_only: the condition changes the arm's controller, so it has no robotless cell.
     """
 
     name: str
@@ -83,6 +88,7 @@ class Condition:
     env_kwargs: dict[str, Any] = dataclasses.field(default_factory=dict)
     offset_mm: float | None = None
     rotation_deg: float | None = None
+    arm_only: bool = False
 
     def reset_options(self, rng: np.random.Generator) -> dict[str, Any] | None:
         """Reset options of one episode (``None``: the level's own random start)."""
@@ -115,6 +121,10 @@ CONDITIONS: dict[str, Condition] = {
             "assembly moved (fig. 7)",
             {"target_position_range": 0.1, "target_rotation_range": math.radians(15.0)},
         ),
+        Condition("arm-gains-x0.5", "arm gains x0.5", {"arm_gain_scale": 0.5}, arm_only=True),
+        Condition("arm-gains-x2", "arm gains x2", {"arm_gain_scale": 2.0}, arm_only=True),
+        Condition("arm-latency+1", "latency +1 cycle", {"arm_extra_latency": 1}, arm_only=True),
+        Condition("payload-error-20", "payload mass +20 %", {"payload_mass_error": 0.2}, arm_only=True),
     )
 }
 #: the paper's Table II (lap joint) and Table III (peg in hole) conditions
@@ -354,7 +364,7 @@ def evaluate_transfer(
     :param algo: the algorithm that saved the zip (``None``: detected).
     :param jobs: worker processes (cells run in parallel; 1 runs them here).
     :param on_cell: called with each finished cell (progress output).
-    :return: the cells, robots-major in the order given.
+    :return: the cells, robots-major in the order given (no robotless cell for an arm-only condition).
     """
     check_names(task, robots, conditions)
     if episodes < 1:
@@ -363,7 +373,12 @@ def evaluate_transfer(
         raise ValueError(f"jobs must be >= 1, got {jobs}")
     if model != SCRIPTED:
         algo = algo or detect_algorithm(model)  # a bad MODEL fails here, before any rollout
-    cell_jobs = [CellJob(model, algo, task, level, r, c, episodes, seed) for r in robots for c in conditions]
+    cell_jobs = [
+        CellJob(model, algo, task, level, r, c, episodes, seed)
+        for r in robots
+        for c in conditions
+        if r != "robotless" or not CONDITIONS[c].arm_only
+    ]
     cells: list[Cell] = []
     if jobs == 1:
         for job in cell_jobs:
@@ -405,7 +420,12 @@ def markdown_table(cells: Iterable[Cell], title: str | None = None) -> str:
     lines.append("| Robots | " + " | ".join(CONDITIONS[c].title for c in conditions) + " |")
     lines.append("|---|" + "---|" * len(conditions))
     for robot in robots:
-        entries = [format_cell(by_key[robot, c]) if (robot, c) in by_key else "" for c in conditions]
+        entries = [
+            format_cell(by_key[robot, c])
+            if (robot, c) in by_key
+            else ("n/a" if robot == "robotless" and CONDITIONS[c].arm_only else "")
+            for c in conditions
+        ]
         lines.append(f"| {ROBOT_TITLES.get(robot, robot)} | " + " | ".join(entries) + " |")
     if cells:
         first = cells[0]
