@@ -19,7 +19,11 @@ same scene, substeps and trajectory, with the turning, sliding and approach a re
 physics' share of ``env.step``; the timing wrapper's two clock reads per substep count against the env. The share
 of control steps that end in contact is printed next to it.
 
-Run: ``python benchmarks/bench_envs.py [--steps 300] [--rounds 5] [--episodes 10]``
+A third table times the arm mounts against the robotless mount on the same scripted episodes (``--mount-episodes``
+per mount and round, the rounds alternating the mounts, medians reported): env steps/s of each mount and its
+ratio to the robotless env's, with each arm's physics rate and the episodes' success.
+
+Run: ``python benchmarks/bench_envs.py [--steps 300] [--rounds 5] [--episodes 10] [--mount-episodes 3]``
 """
 
 from __future__ import annotations
@@ -33,7 +37,7 @@ import numpy as np
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-from rd2_envs.assembly_env import SUBSTEPS, AssemblyEnv
+from rd2_envs.assembly_env import PHYSICS_DT, SUBSTEPS, AssemblyEnv
 
 DOWN = np.array([0.0, 0.0, -1.0, 0.0, 0.0, 0.0], dtype=np.float32)
 HOLD = np.zeros(6, dtype=np.float32)
@@ -167,11 +171,63 @@ def bench_episodes(task: str, level: int, episodes: int) -> dict[str, float]:
     }
 
 
+MOUNTS = ("robotless", "panda", "ur10", "kr60")
+
+
+def _scripted_rate(env: AssemblyEnv, episodes: int, first_seed: int) -> tuple[float, float]:
+    """Env steps/s over ``episodes`` scripted episodes, and their success rate."""
+    controller = env.scripted_controller()
+    total, steps, successes = 0.0, 0, 0
+    for episode in range(episodes):
+        obs, _ = env.reset(seed=first_seed + episode)
+        controller.reset()
+        done, info = False, {}
+        while not done:
+            action = controller(obs)
+            start = time.perf_counter()
+            obs, _, terminated, truncated, info = env.step(action)
+            total += time.perf_counter() - start
+            steps += 1
+            done = terminated or truncated
+        successes += bool(info["is_success"])
+    return steps / total, successes / episodes
+
+
+def bench_mounts(task: str, level: int, episodes: int, rounds: int) -> dict[str, dict[str, float]]:
+    """Per mount: median env steps/s over alternating rounds, the median ratio to robotless, physics rate, success."""
+    envs = {mount: AssemblyEnv(task=task, level=level, robot=mount) for mount in MOUNTS}
+    rates: dict[str, list[float]] = {mount: [] for mount in MOUNTS}
+    ratios: dict[str, list[float]] = {mount: [] for mount in MOUNTS}
+    success: dict[str, list[float]] = {mount: [] for mount in MOUNTS}
+    try:
+        for round_ in range(rounds):
+            measured = {}
+            for mount, env in envs.items():
+                measured[mount], rate = _scripted_rate(env, episodes, round_ * episodes)
+                success[mount].append(rate)
+            for mount in MOUNTS:
+                rates[mount].append(measured[mount])
+                ratios[mount].append(measured[mount] / measured["robotless"])
+        return {
+            mount: {
+                "rate": statistics.median(rates[mount]),
+                "ratio": statistics.median(ratios[mount]),
+                "physics_hz": 1.0 / getattr(envs[mount].mount, "physics_dt", PHYSICS_DT),
+                "success": statistics.mean(success[mount]),
+            }
+            for mount in MOUNTS
+        }
+    finally:
+        for env in envs.values():
+            env.close()
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=300, help="control steps per timing")
     parser.add_argument("--rounds", type=int, default=5, help="alternating env/raw rounds (median reported)")
     parser.add_argument("--episodes", type=int, default=10, help="scripted episodes per level (0: skip that table)")
+    parser.add_argument("--mount-episodes", type=int, default=3, help="scripted episodes per mount and round (0: skip)")
     args = parser.parse_args()
     print(
         f"{'task':<12} {'situation':<11} {'env steps/s':>11} {'raw steps/s':>11} {'ratio':>6}"
@@ -198,6 +254,18 @@ def main() -> None:
                 print(
                     f"{task:<12} {level:>5} {r['env']:>11.0f} {r['raw']:>11.0f} {r['ratio']:>6.2f} {r['contact']:>10.2f}"
                     f" {r['steps']:>6.0f} {r['success']:>7.2f}"
+                )
+
+    if args.mount_episodes > 0:
+        print(
+            f"\n{'task':<12} {'level':>5} {'mount':<10} {'physics Hz':>10} {'env steps/s':>11} {'vs robotless':>12}"
+            f" {'success':>7}  (scripted episodes, {args.rounds} alternating rounds, medians)"
+        )
+        for task, level in (("peg_in_hole", 1), ("lap_joint", 2)):
+            for mount, r in bench_mounts(task, level, args.mount_episodes, args.rounds).items():
+                print(
+                    f"{task:<12} {level:>5} {mount:<10} {r['physics_hz']:>10.0f} {r['rate']:>11.0f} {r['ratio']:>12.3f}"
+                    f" {r['success']:>7.2f}"
                 )
 
 

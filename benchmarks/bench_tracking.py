@@ -1,13 +1,15 @@
-"""Arm mounts against the robotless mount: twist tracking, wrench agreement, start-pose IK, and the cost per step.
+"""Arm mounts against the robotless mount: tracking, latency, the wrench at the flange, start-pose IK, cost per step.
 
-Prints, per mount:
+Prints, per mount (lap-joint tool unless stated):
 
-- free-space tracking of a commanded twist (1 s at 25 Hz, 1 cm/s + 2.9 deg/s, lap-joint start raised by 2 cm):
-  the piece's displacement error against the robotless mount's (mm, deg), the flange's worst distance from where
-  it belongs on the tool (mm), and the delivered twist against the commanded one (relative error);
-- the wrench at rest out of contact (N, Nm, largest component);
-- the wrench after a tilted, off-centre press held still, against robotless (largest force / torque difference);
-- IK at 100 level-5 starts and 30 moved-assembly starts: largest residual and failures;
+- a commanded 12 mm / 4 deg move (1.2 s at 25 Hz, then 0.4 s still, start raised by 2 cm): the piece's position
+  (mm) and angle (deg) error against the commanded displacement, and the largest joint error from the servo's
+  setpoint during the move (mrad);
+- the response delay: the time (ms) from the start of a commanded move until the piece has moved 0.05 mm;
+- a known load (5, -3, 20 N applied 2.2 cm off the piece centre): the largest error of the reading (N / Nm);
+- a flat press held still: the reading's f_z against the robotless mount's and against the contact's normal force,
+  and f_z while pushing at full speed (the admittance's damping times the speed adds to the lead bound);
+- IK at 30 level-5 starts: largest residual and failures;
 - the time per control step as a ratio to the robotless mount's, measured in this run.
 
 Run: ``OMP_NUM_THREADS=1 .venv/bin/python benchmarks/bench_tracking.py``
@@ -21,91 +23,131 @@ import gymnasium as gym
 import numpy as np
 
 import rd2_envs  # noqa: F401
-from rd2_envs.spatial import quat_to_matrix, rotation_angle
+from rd2_envs.spatial import quat_to_matrix, rotation_angle, rotvec_to_matrix
 
 MOUNTS = ("robotless", "panda", "ur10", "kr60")
-TWIST = np.array([0.5, -0.3, 0.2, 0.4, -0.4, 0.6], dtype=np.float32)
+HOLD = np.zeros(6, dtype=np.float32)
 
 
 def make(robot, **kwargs):
     return gym.make("rd2_envs/LapJoint-v0", robot=robot, **kwargs).unwrapped
 
 
-def hold(env, action, steps):
-    info = {}
-    for _ in range(steps):
-        _, _, terminated, truncated, info = env.step(np.asarray(action, dtype=np.float32))
-        assert not (terminated or truncated), info
-    return info
+def servo_error(env):
+    return getattr(env.mount, "servo_error", lambda: 0.0)()
 
 
-def free_motion(robot):
-    env = make(robot)
+def move(env):
     env.reset(seed=0, options={"linear_offset": [0.0, 0.0, 0.02], "angular_offset": [0.0, 0.0, 0.0]})
     p0, q0 = env.piece_pose_task()
-    worst_flange, delivered_error = 0.0, 0.0
-    commanded = np.concatenate([env._task_R @ (TWIST[:3] * 0.02), env._task_R @ (TWIST[3:] * np.deg2rad(5.0))])
-    started = time.perf_counter()
-    for _ in range(25):
-        env.step(TWIST)
-        if robot != "robotless":
-            worst_flange = max(worst_flange, env.mount.tracking_error()[0])
-            delivered_error = max(
-                delivered_error, np.linalg.norm(env.mount.delivered_twist - commanded) / np.linalg.norm(commanded)
-            )
-    seconds = (time.perf_counter() - started) / 25
-    rest = hold(env, np.zeros(6), 10)["wrench"]
+    v = np.array([0.6, 0.0, -0.8]) * 0.012 / 1.2
+    w = np.array([0.0, 1.0, 0.0]) * np.deg2rad(4.0) / 1.2
+    action = np.concatenate([v / 0.02, w / np.deg2rad(5.0)]).astype(np.float32)
+    worst, delay, started = 0.0, None, time.perf_counter()
+    for step in range(30):
+        env.step(action)
+        worst = max(worst, servo_error(env))
+        if delay is None and np.linalg.norm(env.piece_pose_task()[0] - p0) > 5e-5:
+            delay = step
+    seconds = (time.perf_counter() - started) / 30
+    for _ in range(10):
+        env.step(HOLD)
     p1, q1 = env.piece_pose_task()
-    env.close()
-    return p1 - p0, quat_to_matrix(q1) @ quat_to_matrix(q0).T, worst_flange, delivered_error, seconds, rest
+    angle = rotation_angle(quat_to_matrix(q1) @ quat_to_matrix(q0).T @ rotvec_to_matrix(w * 1.2).T)
+    return 1e3 * np.linalg.norm(p1 - p0 - v * 1.2), np.degrees(angle), 1e3 * worst, seconds
 
 
-def press(robot):
-    env = make(robot)
-    env.reset(seed=0, options={"linear_offset": [0.04, 0.0, 0.0], "angular_offset": np.deg2rad([1.0, 0.0, 0.0])})
-    hold(env, [0.0, 0.0, -0.5, 0.0, 0.0, 0.0], 60)  # about 24 mm down: onto the edge, then blocked
-    wrench = hold(env, np.zeros(6), 5)["wrench"]
-    env.close()
-    return wrench
+def response_delay_ms(env):
+    """Physics steps until the piece has moved 0.05 mm after a full-speed command from rest (one control step)."""
+    env.reset(seed=0, options={"linear_offset": [0.0, 0.0, 0.02], "angular_offset": [0.0, 0.0, 0.0]})
+    p0 = env.piece_pose_task()[0]
+    mount = env.mount
+    mount.command(np.array([0.02, 0.0, 0.0]), np.zeros(3))
+    dt = getattr(mount, "physics_dt", 1.0 / 500.0)
+    for step in range(round(0.04 / dt)):
+        mount.substep(dt)
+        env._step_physics()
+        mount.sense()
+        if np.linalg.norm(mount.piece_pose()[0] - p0) > 5e-5:
+            mount.wrench()
+            return 1e3 * (step + 1) * dt
+    mount.wrench()
+    return float("nan")
+
+
+def known_load(env):
+    env.reset(seed=0, options={"linear_offset": [0.0, 0.0, 0.03], "angular_offset": [0.0, 0.0, 0.0]})
+    client, tool = env.client, env.tool
+    force, arm = np.array([5.0, -3.0, 20.0]), np.array([0.01, 0.02, 0.0])
+
+    def point():
+        pos, quat = client.getLinkState(tool.body, tool.piece_link)[4:6]
+        return np.asarray(pos) + quat_to_matrix(quat) @ arm
+
+    step = env._step_physics
+
+    def pushed():
+        client.applyExternalForce(tool.body, tool.piece_link, list(force), list(point()), client.WORLD_FRAME)
+        step()
+
+    env._step_physics = pushed
+    for _ in range(40):
+        _, _, _, _, info = env.step(HOLD)
+    env._step_physics = step
+    p_s, R_s = tool.sensor_pose()
+    f_s = R_s.T @ force
+    error = info["wrench"] - np.concatenate([f_s, np.cross(R_s.T @ (point() - p_s), f_s)])
+    return np.abs(error[:3]).max(), np.abs(error[3:]).max()
+
+
+def press(env):
+    env.reset(seed=0, options={"linear_offset": [0.006, 0.0, 0.0], "angular_offset": [0.0, 0.0, 0.0]})
+    for _ in range(40):
+        _, _, _, _, info = env.step(np.array([0.0, 0.0, -1.0, 0.0, 0.0, 0.0], dtype=np.float32))
+    pushing = info["wrench"][2]
+    readings = []
+    for _ in range(25):
+        _, _, _, _, info = env.step(HOLD)
+        readings.append(info["wrench"][2])
+    normal = sum(c[9] for c in env.client.getContactPoints(env.tool.body, env.fixture))
+    return float(np.mean(readings[-5:])), normal, pushing
 
 
 def ik_starts(robot):
-    residuals, failures = [], 0
-    for env, count in (
-        (make(robot, level=5), 100),
-        (make(robot, target_position_range=0.1, target_rotation_range=np.deg2rad(15.0)), 30),
-    ):
-        for seed in range(count):
-            try:
-                env.reset(seed=seed)
-                residuals.append(getattr(env.mount, "last_ik_residual", 0.0))
-            except RuntimeError:
-                failures += 1
-        env.close()
+    env = make(robot, level=5)
+    residuals, failures = [0.0], 0
+    for seed in range(30):
+        try:
+            env.reset(seed=seed)
+            residuals.append(getattr(env.mount, "last_ik_residual", 0.0))
+        except RuntimeError:
+            failures += 1
+    env.close()
     return max(residuals), failures
 
 
 def main():
-    reference = free_motion("robotless")
-    reference_press = press("robotless")
-    moved = f"{1e3 * np.linalg.norm(reference[0]):.2f} mm, {np.degrees(rotation_angle(reference[1])):.2f} deg"
-    print(f"robotless: free motion {moved} in 1 s; press reads {np.round(reference_press, 2)}")
     print(
-        "| mount | piece error vs robotless (mm / deg) | flange off the tool (mm) | delivered twist error | "
-        "rest reading (N / Nm) | press difference (N / Nm) | IK residual, failures | time per step vs robotless |"
+        "| mount | 12 mm / 4 deg move error (mm / deg) | servo error (mrad) | response delay (ms) | known load error "
+        "(N / Nm) | press held f_z (N) vs robotless, vs contact | f_z pushing at 2 cm/s (N) | IK residual, failures | "
+        "time per step vs robotless |"
     )
-    print("|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|")
+    reference_seconds, reference_press = None, None
     for robot in MOUNTS:
-        dp, dR, flange, delivered, seconds, rest = free_motion(robot)
-        wrench = press(robot)
+        env = make(robot)
+        dp, angle, servo, seconds = move(env)
+        delay = response_delay_ms(env)
+        load_f, load_t = known_load(env)
+        held, normal, pushing = press(env)
+        env.close()
         residual, failures = ik_starts(robot)
-        dp_err = 1e3 * np.linalg.norm(dp - reference[0])
-        angle = np.degrees(rotation_angle(dR @ reference[1].T))
+        reference_seconds = reference_seconds or seconds
+        reference_press = reference_press or held
         print(
-            f"| {robot} | {dp_err:.4f} / {angle:.4f} | {1e3 * flange:.4f} | {delivered:.2%} | "
-            f"{np.abs(rest[:3]).max():.3f} / {np.abs(rest[3:]).max():.4f} | "
-            f"{np.abs(wrench[:3] - reference_press[:3]).max():.3f} / {np.abs(wrench[3:] - reference_press[3:]).max():.4f} | "
-            f"{residual:.1e}, {failures} | {seconds / reference[4]:.1f}x |"
+            f"| {robot} | {dp:.3f} / {angle:.3f} | {servo:.2f} | {delay:.0f} | {load_f:.3f} / {load_t:.4f} | "
+            f"{held:.1f}: {held / reference_press - 1:+.1%}, {held / normal - 1:+.1%} | {pushing:.0f} | "
+            f"{residual:.1e}, {failures} | {seconds / reference_seconds:.1f}x |"
         )
 
 

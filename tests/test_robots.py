@@ -183,3 +183,41 @@ def test_damped_least_squares_is_bounded_at_a_singularity():
     assert np.all(np.isfinite(rates)) and np.linalg.norm(rates) < 1e-9
     rates = damped_least_squares(np.eye(2), np.array([1.0, 0.0]), damping=1e-3)
     assert np.allclose(rates, [1.0, 0.0], atol=1e-5)
+
+
+def test_ur10_and_kr60_urdf_masses_are_the_published_ones():
+    """UR10 link masses (shoulder .. wrist 3) as in UR's dynamics table; the KR 60-3 weighs about 665 kg."""
+    from pybullet_utils.bullet_client import BulletClient
+
+    client = BulletClient(pybullet.DIRECT)
+    try:
+        masses = {}
+        for name in ("ur10", "kr60"):
+            body = client.loadURDF(ROBOTS[name].urdf(), useFixedBase=False, flags=client.URDF_USE_INERTIA_FROM_FILE)
+            masses[name] = [client.getDynamicsInfo(body, link)[0] for link in range(-1, client.getNumJoints(body))]
+        assert np.allclose(masses["ur10"][1:7], [7.8, 12.9, 3.9, 2.0, 2.0, 0.2], rtol=0.05)
+        assert sum(masses["kr60"]) == pytest.approx(665.0, rel=0.05)
+    finally:
+        client.disconnect()
+
+
+@pytest.mark.parametrize("name", ["ur10", "kr60"])
+def test_arm_mounts_use_the_urdf_inertias(name):
+    """The arm env loads the authored inertias (PyBullet would otherwise estimate them from the collision shapes)."""
+    import xml.etree.ElementTree as ET
+
+    import gymnasium as gym
+
+    import rd2_envs  # noqa: F401
+
+    env = gym.make("rd2_envs/PegInHole-v0", robot=name).unwrapped
+    try:
+        links = {link.get("name"): link for link in ET.parse(ROBOTS[name].urdf()).getroot().iter("link")}
+        for j in range(env.client.getNumJoints(env.mount.arm_body)):
+            link = links[env.client.getJointInfo(env.mount.arm_body, j)[12].decode()]
+            inertia = link.find("inertial/inertia")
+            diagonal = [float(inertia.get(k)) for k in ("ixx", "iyy", "izz")]
+            loaded = env.client.getDynamicsInfo(env.mount.arm_body, j)[2]
+            assert np.allclose(sorted(loaded), sorted(diagonal), rtol=1e-4), link.get("name")
+    finally:
+        env.close()
