@@ -85,16 +85,22 @@ class Admittance:
     (each at least ``margin`` times its stability bound):
 
     - ``D >= K tau`` and ``D >= margin * k_arm * delay``: pressed against a stiff arm (``k_arm`` from the joint
-      servo), the force moves by at most ``1 / margin`` of its error per delay;
-    - ``M >= margin * m_tool`` and ``M >= D * period``: the tool's own inertia, which the sensor reads while the arm
+      servo), the force moves by at most ``1 / margin`` of its error per delay. A delayed first-order loop of gain
+      ``1 / (margin (1 + L))`` for ``L`` cycles of latency is stable below about ``2 sin(pi / (4 L + 2))``;
+      ``margin = 2`` keeps the nominal arms well inside that and leaves room for the gains x2 and latency +1
+      conditions (at ``margin = 1`` the KR60 rang in a held press and the doubled gains rang on UR10 and KR60);
+    - ``M >= 2 m_tool`` and ``M >= D * period``: the tool's own inertia, which the sensor reads while the arm
       accelerates it, cannot drive the loop, and the explicit update does not overshoot.
+
+    The price of a stiff arm behind a slow interface is damping: the piece lands on a surface with about ``D`` times
+    its speed more force than on the training drive (``benchmarks/bench_tracking.py`` measures it).
 
     :param time_constant: ``tau`` (s): how fast the loop yields to a wrench and pulls the error in.
     :param arm_stiffness: the arm's stiffness at the piece per tool axis (N/m, Nm/rad), from its joint servo.
     :param tool_inertia: the tool's mass and moments of inertia at the piece per tool axis (kg, kg m^2).
     :param period: interface period (s).
     :param delay: the loop's delay (s): interface period times (1 + latency cycles).
-    :param margin: the safety factor on both bounds.
+    :param margin: the safety factor on the stiffness bound.
     """
 
     def __init__(
@@ -112,7 +118,7 @@ class Admittance:
         drive = _TRAINING_DRIVE
         self.stiffness = np.concatenate([drive.stiffness, drive.angular_stiffness])
         self.damping = np.maximum(self.stiffness * float(time_constant), margin * np.asarray(arm_stiffness) * delay)
-        self.mass = np.maximum(margin * np.asarray(tool_inertia), self.damping * period)
+        self.mass = np.maximum(2.0 * np.asarray(tool_inertia), self.damping * period)
         self.period = float(period)
         self.max_lead = drive.max_lead.copy()
         self.max_lead_angle = drive.max_lead_angle
