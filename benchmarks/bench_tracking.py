@@ -10,7 +10,9 @@ Prints, per mount (lap-joint tool unless stated):
 - a flat press held still: the reading's f_z against the robotless mount's and against the contact's normal force,
   and f_z while pushing at full speed (the admittance's damping times the speed adds to the lead bound);
 - IK at 30 level-5 starts: largest residual and failures;
-- the time per control step as a ratio to the robotless mount's, measured in this run.
+- the time per control step as a ratio to the robotless mount's, measured in this run;
+- then, on PegInHole-L1 under the scripted controller (seeds 0-5): the first contact's peak f_z (N) in the first
+  15 steps and how far (mm) the peg rises after that peak (off the chamfer).
 
 Run: ``OMP_NUM_THREADS=1 .venv/bin/python benchmarks/bench_tracking.py``
 """
@@ -126,6 +128,28 @@ def ik_starts(robot):
     return max(residuals), failures
 
 
+def first_contact(robot, seeds=range(6)):
+    """Scripted PegInHole-L1: mean and largest first-contact peak f_z, and the mean rise after the peak."""
+    env = gym.make("rd2_envs/PegInHole-L1-v0", robot=robot)
+    controller = env.unwrapped.scripted_controller()
+    peaks, rises = [], []
+    for seed in seeds:
+        obs, _ = env.reset(seed=seed)
+        controller.reset()
+        forces, heights = [], []
+        for _ in range(15):
+            obs, _, terminated, truncated, info = env.step(controller(obs))
+            forces.append(info["wrench"][2])
+            heights.append(env.unwrapped.piece_pose_task()[0][2])
+            if terminated or truncated:
+                break
+        peak = int(np.argmax(forces))
+        peaks.append(forces[peak])
+        rises.append(1e3 * (max(heights[peak:]) - heights[peak]))
+    env.close()
+    return float(np.mean(peaks)), float(np.max(peaks)), float(np.mean(rises))
+
+
 def main():
     print(
         "| mount | 12 mm / 4 deg move error (mm / deg) | servo error (mrad) | response delay (ms) | known load error "
@@ -149,6 +173,11 @@ def main():
             f"{held:.1f}: {held / reference_press - 1:+.1%}, {held / normal - 1:+.1%} | {pushing:.0f} | "
             f"{residual:.1e}, {failures} | {seconds / reference_seconds:.1f}x |"
         )
+    print("\n| mount | first-contact peak f_z, mean / max (N) | rise after the peak (mm) |")
+    print("|---|---|---|")
+    for robot in MOUNTS:
+        mean, largest, rise = first_contact(robot)
+        print(f"| {robot} | {mean:.1f} / {largest:.1f} | {rise:.2f} |")
 
 
 if __name__ == "__main__":
