@@ -2,7 +2,9 @@
 
 Runs :func:`sb3_rd2.evaluation.evaluate_transfer` with ``MODEL = scripted`` on both tasks, under the paper's
 conditions (Table II for the lap joint, Table III for the peg in hole) plus the extra ones (larger offsets, 40 %
-noise, F/T bias, a moved assembly), and prints the tables (success % with Wilson 95 % intervals).
+noise, F/T bias, a moved assembly) and the conditions that probe the arm (servo gains x0.5 and x2, one more cycle
+of latency, a 20 % payload mass error; no robotless cell), and prints the tables (success % with Wilson 95 %
+intervals).
 
 Run: ``OMP_NUM_THREADS=1 .venv/bin/python benchmarks/transfer_table.py --episodes 50 --jobs 2``
 """
@@ -18,6 +20,7 @@ CONDITIONS = {
     "lap-joint": ("nominal", "offset-3mm", "rot-5deg", "offset-5mm", "rot-10deg", "moved-assembly"),
     "peg-in-hole": ("nominal", "ft-noise-20", "friction-noise-20", "ft-noise-40", "ft-bias", "moved-assembly"),
 }
+ARM_CONDITIONS = ("arm-gains-x0.5", "arm-gains-x2", "arm-latency+1", "payload-error-20")
 
 
 def main() -> None:
@@ -33,8 +36,9 @@ def main() -> None:
 
     for task in args.tasks:
         started = time.perf_counter()
+        conditions = CONDITIONS[task] + ARM_CONDITIONS
         cells = evaluate_transfer(
-            "scripted", task=task, robots=ROBOTS, conditions=CONDITIONS[task], episodes=args.episodes, level=args.level,
+            "scripted", task=task, robots=ROBOTS, conditions=conditions, episodes=args.episodes, level=args.level,
             jobs=args.jobs, on_cell=progress,
         )  # fmt: skip
         print(markdown_table(cells, title=f"scripted controller, {task}"))
