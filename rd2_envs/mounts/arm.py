@@ -47,10 +47,8 @@ from rd2_envs.robots.specs import ROBOTS, RobotSpec, get_robot, rest_array
 from rd2_envs.spatial import (
     FloatArray,
     cross3,
-    integrate_pose,
     invert,
     matrix_to_quat,
-    matrix_to_rotvec,
     quat_to_matrix,
     rotvec_to_matrix,
     skew,
@@ -63,6 +61,13 @@ Transform = tuple[FloatArray, FloatArray]
 
 #: the training drive, whose compliance the cells' admittance loops reproduce
 _TRAINING_DRIVE = RobotlessMount()
+
+
+def _small_rotvec(R: FloatArray) -> FloatArray:
+    """Rotation vector of ``R`` for angles below 90 degrees, from its skew part (cheaper than the general case)."""
+    s = 0.5 * np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])  # sin(angle) * axis
+    sin = math.sqrt(s.dot(s))
+    return s if sin < 1e-12 else s * (math.asin(min(sin, 1.0)) / sin)
 
 
 def _compose(a: Transform, b: Transform) -> Transform:
@@ -120,6 +125,9 @@ class Admittance:
         self.damping = np.maximum(self.stiffness * float(time_constant), margin * np.asarray(arm_stiffness) * delay)
         self.mass = np.maximum(2.0 * np.asarray(tool_inertia), self.damping * period)
         self.period = float(period)
+        self._gain = self.period / self.mass
+        self._turn: FloatArray | None = None  # rotation of the target per tick under the current command
+        self._turn_w = np.zeros(3)
         self.max_lead = drive.max_lead.copy()
         self.max_lead_angle = drive.max_lead_angle
         self.target: Transform = (np.eye(3), np.zeros(3))
@@ -137,18 +145,22 @@ class Admittance:
         :param R: rotation, :param p: position of the piece by forward kinematics.
         :param h_tool: measured external wrench on the tool, tool axes, torque about the piece centre.
         """
-        R_t, p_t = integrate_pose(self.target[0], self.target[1], V_policy[:3], V_policy[3:], self.period)
+        w = V_policy[3:]
+        if self._turn is None or not np.array_equal(w, self._turn_w):  # the same for every tick of a command
+            self._turn, self._turn_w = rotvec_to_matrix(w * self.period), w.copy()
+        R_t = self._turn @ self.target[0]
+        p_t = self.target[1] + V_policy[:3] * self.period
         e = R.T @ (p_t - p)
         clipped = np.clip(e, -self.max_lead, self.max_lead)
         p_t = p_t + R @ (clipped - e)
-        rotvec = matrix_to_rotvec(R_t @ R.T)
-        angle = float(np.linalg.norm(rotvec))
+        rotvec = _small_rotvec(R_t @ R.T)
+        angle = math.sqrt(rotvec.dot(rotvec))
         if angle > self.max_lead_angle:
             rotvec = rotvec * (self.max_lead_angle / angle)
             R_t = rotvec_to_matrix(rotvec) @ R
         self.target = (R_t, p_t)
-        force = self.stiffness * np.concatenate([clipped, R.T @ rotvec]) + h_tool - self.damping * self.velocity
-        self.velocity = self.velocity + force * (self.period / self.mass)
+        error = np.concatenate([clipped, R.T @ rotvec])
+        self.velocity = self.velocity + (self.stiffness * error + h_tool - self.damping * self.velocity) * self._gain
         u = self.velocity
         return V_policy + np.concatenate([R @ u[:3], R @ u[3:]])
 
@@ -211,7 +223,7 @@ class ArmMount(Mount):
         self._base_T_flange: Transform = (np.eye(3), np.zeros(3))
         self._base_p_piece = np.zeros(3)
         self._X_ba = np.eye(6)
-        self._X_piece_b = np.eye(6)
+        self._X_piece_a = np.eye(6)
         self._tool_com_a = np.zeros(3)
         self._model_mass = 0.0
         self._rest = rest_array(self.spec)
@@ -297,8 +309,8 @@ class ArmMount(Mount):
         self._model_mass = tool.total_mass * (1.0 + self.payload_mass_error)
         # the paper's Eq. 2, constant for the mounting: flange frame a -> robotless sensor frame b
         self._X_ba = wrench_transform(*self._sensor_T_flange)
-        # sensor frame b -> piece centre frame (tool axes, torque about the piece centre), for the admittance loop
-        self._X_piece_b = wrench_transform(*invert(*sensor_T_piece))
+        # flange frame a -> piece centre frame (tool axes, torque about the piece centre), for the admittance loop
+        self._X_piece_a = wrench_transform(*invert(*sensor_T_piece)) @ self._X_ba
 
     def _place_base(self, piece_position: FloatArray) -> None:
         """Put the base upright so that the rest configuration holds the piece centre at ``piece_position``."""
@@ -431,8 +443,7 @@ class ArmMount(Mount):
         p_f, R_f = self.arm.flange_pose()
         R_piece, p_piece = _compose((R_f, p_f), self.flange_T_piece)
         if self._tick_samples:
-            h_b = self._X_ba @ self._flange_reading(self._tick_sum / self._tick_samples, R_f)
-            h_tool = self._X_piece_b @ h_b
+            h_tool = self._X_piece_a @ self._flange_reading(self._tick_sum / self._tick_samples, R_f)
         else:
             h_tool = np.zeros(6)
         self._tick_sum = np.zeros(6)
