@@ -35,14 +35,15 @@ The numbers and their sources (:data:`CONTROLLERS` holds them):
 
 Servo gains of UR and KUKA are not published. Both are stiff position-controlled robots; their joint servos are
 modelled as critically damped position loops with a closed-loop bandwidth of ``bandwidth`` rad/s on each joint's
-inertia at rest, tool included (URDF masses and inertias): ``K = I w^2``, ``D = 2 I w``. The bandwidth is the
-highest that the explicit servo stays stable with at the physics rate (``w dt = 0.3`` at 500 Hz, twice that
-with the x2 gains condition), so the model errs on the stiff side, as the real arms do.
+inertia at rest, tool included (URDF masses and inertias): ``K = I w^2``, ``D = 2 I w``. ``w = 150 rad/s`` is
+stiff (the arm deflects by micrometres under the press forces) and inside the explicit servo's stable range at the
+physics rate: ``w dt = 0.3`` at 500 Hz, 0.42 with the x2 gains condition, against a limit near 0.8.
 
 Where the cell adds compliance: the cell's admittance loop on the F/T reading
 (:class:`rd2_envs.mounts.arm.Admittance`), the way force-guided cells run stiff industrial arms (an RSI or RTDE
 admittance loop on a wrist sensor). It is set to the training drive's compliance (the robotless mount's stiffness
-and lead bound), so a policy meets the same contact law; its damping is the per-arm ``admittance_time_constant``.
+and lead bound), so a policy meets the same contact law; its damping is at least ``K`` times the per-arm
+``admittance_time_constant`` and as much more as the arm's stiffness and the interface's delay need.
 """
 
 from __future__ import annotations
