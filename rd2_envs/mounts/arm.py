@@ -232,6 +232,7 @@ class ArmMount(Mount):
         self.setpoints = JointSetpoints(self.spec.dof, self.latency_cycles, 1.0 / self.controller.rate_hz)
         self.servo: JointServo | None = None
         self.admittance: Admittance | None = None
+        self.piece_stiffness = np.zeros(6)
         self.physics_dt = 1.0 / self.controller.physics_hz
         self._steps_per_tick = 1
         self._phase = 0
@@ -269,8 +270,10 @@ class ArmMount(Mount):
         compliance = J_piece @ np.diag(1.0 / nominal) @ J_piece.T
         period = 1.0 / self.controller.rate_hz
         delay = (1 + self.controller.latency_cycles) * period
+        #: the arm's stiffness at the piece per tool axis (N/m, Nm/rad) from its servo's nominal gains
+        self.piece_stiffness = 1.0 / np.diag(compliance)
         self.admittance = Admittance(
-            self.controller.admittance_time_constant, 1.0 / np.diag(compliance), tool_inertia, period, delay
+            self.controller.admittance_time_constant, self.piece_stiffness, tool_inertia, period, delay
         )
         self.reset(piece_pose)
 

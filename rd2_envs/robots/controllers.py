@@ -35,8 +35,9 @@ The numbers and their sources (:data:`CONTROLLERS` holds them):
 
 Servo gains of UR and KUKA are not published. Both are stiff position-controlled robots; their joint servos are
 modelled as critically damped position loops with a closed-loop bandwidth of ``bandwidth`` rad/s on each joint's
-inertia at rest, tool included (URDF masses and inertias): ``K = I w^2``, ``D = 2 I w``. ``w = 150 rad/s`` is
-stiff (the arm deflects by micrometres under the press forces) and inside the explicit servo's stable range at the
+inertia at rest, tool included (URDF masses and inertias): ``K = I w^2``, ``D = 2 I w``. ``w = 150 rad/s`` gives
+stiffnesses at the piece (``ArmMount.piece_stiffness``) of 16-54 N/mm on the UR10 and 110-1080 N/mm on the KR60
+(8-23 N/mm on the Panda from its joint impedance), and stays inside the explicit servo's stable range at the
 physics rate: ``w dt = 0.3`` at 500 Hz, 0.42 with the x2 gains condition, against a limit near 0.8.
 
 Where the cell adds compliance: the cell's admittance loop on the F/T reading
