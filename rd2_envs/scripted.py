@@ -40,7 +40,7 @@ from typing import Any
 
 import numpy as np
 
-from rd2_envs.assembly_env import CONTROL_HZ, FORCE_SCALE, MAX_ANGULAR_SPEED, MAX_LINEAR_SPEED, TORQUE_SCALE
+from rd2_envs.units import CONTROL_HZ, FORCE_SCALE, MAX_ANGULAR_SPEED, MAX_LINEAR_SPEED, TORQUE_SCALE
 from rd2_envs.spatial import FloatArray
 
 TARE, APPROACH, SEARCH, INSERT = "tare", "approach", "search", "insert"

@@ -28,14 +28,7 @@ MOUNT_SIDE = ("rd2_envs.mounts", "rd2_envs.tool")
 # Whoever removes one deletes its entry: the tests fail while an entry names something that is gone.
 
 #: Import cycles, as the sets of modules that import each other.
-KNOWN_CYCLES = {
-    # scripted.py takes four constants from assembly_env.py, which imports ScriptedController back in a function;
-    # ends when the shared units and scales move to a module of their own
-    frozenset({"rd2_envs.assembly_env", "rd2_envs.scripted"}),
-    # mounts/__init__.py loads arm.py through importlib (PLUGIN_MODULES), and arm.py imports the package back to
-    # register; ends when arm mounts are built directly
-    frozenset({"rd2_envs.mounts", "rd2_envs.mounts.arm"}),
-}
+KNOWN_CYCLES: set[frozenset[str]] = set()
 #: Task modules that import the mount side; end when rd2_envs/tool.py is split into the parts that tasks use and
 #: the tool and sensor that mounts use.
 KNOWN_TASK_IMPORTS = {

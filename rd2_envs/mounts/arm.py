@@ -56,6 +56,7 @@ from rd2_envs.spatial import (
     wrench_transform,
 )
 from rd2_envs.tool import GRAVITY, SENSOR_PLATE, Tool
+from rd2_envs.units import PHYSICS_DT
 
 Transform = tuple[FloatArray, FloatArray]
 
@@ -278,8 +279,7 @@ class ArmMount(Mount):
         self.reset(piece_pose)
 
     def _set_physics_rate(self, client: Any) -> None:
-        from rd2_envs.assembly_env import PHYSICS_DT  # the env's rate: every interface period is whole steps of it
-
+        # the env's rate (PHYSICS_DT): every interface period is whole steps of it
         steps = self.controller.physics_hz / self.controller.rate_hz
         ratio = PHYSICS_DT * self.controller.physics_hz
         if abs(steps - round(steps)) > 1e-9 or abs(ratio - round(ratio)) > 1e-9:
@@ -559,17 +559,7 @@ class KR60Mount(ArmMount):
     name = robot = "kr60"
 
 
-#: robot name -> arm mount class, registered in :data:`rd2_envs.mounts.MOUNTS` on import
+#: robot name -> arm mount class (:data:`rd2_envs.mounts.MOUNTS` has them all)
 ARM_MOUNTS: dict[str, type[ArmMount]] = {cls.name: cls for cls in (PandaMount, UR10Mount, KR60Mount)}
 assert set(ARM_MOUNTS) == set(ROBOTS), "every robot spec has its mount"
 assert set(CONTROLLERS) == set(ROBOTS), "every robot has its controller"
-
-
-def _register() -> None:
-    from rd2_envs.mounts import register_mount
-
-    for name, cls in ARM_MOUNTS.items():
-        register_mount(name, cls)
-
-
-_register()
