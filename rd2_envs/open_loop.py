@@ -10,7 +10,7 @@ seeds (every candidate sees the same starts, so candidates are compared on equal
 
 :class:`OpenLoopPolicy` plays either behind SB3's ``predict`` interface, indexed by the step in the episode.
 ``rd2_envs/open_loop_baselines.json`` holds the best found per environment id (written by
-``benchmarks/open_loop_search.py``); :func:`best_open_loop` reads it.
+``benchmarks/studies/open_loop_search.py``); :func:`best_open_loop` reads it.
 """
 
 from __future__ import annotations
@@ -79,7 +79,7 @@ class OpenLoopPolicy:
 
 
 def best_open_loop(env_id: str, path: str | Path = BASELINES_PATH) -> OpenLoopPlan:
-    """The best open-loop plan found for ``env_id`` by ``benchmarks/open_loop_search.py``.
+    """The best open-loop plan found for ``env_id`` by ``benchmarks/studies/open_loop_search.py``.
 
     :raises ValueError: when the file has no entry for ``env_id`` (the message lists those it has).
     """

@@ -4,8 +4,8 @@ A level counts as force-guided when the best open-loop policy found succeeds in 
 episodes. Writes ``rd2_envs/open_loop_baselines.json`` (the plans ``rd2 evaluate open-loop`` plays) entry by
 entry as each env finishes, and prints the table (also written to ``benchmarks/results/open_loop/table.md``).
 
-    python benchmarks/open_loop_search.py --jobs 2                       # levels 2-5, then level 1, of both tasks
-    python benchmarks/open_loop_search.py --envs rd2_envs/PegInHole-L2-v0 --jobs 2
+    python benchmarks/studies/open_loop_search.py --jobs 2                       # levels 2-5, then level 1, of both tasks
+    python benchmarks/studies/open_loop_search.py --envs rd2_envs/PegInHole-L2-v0 --jobs 2
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ from rd2_envs.open_loop import (
     structured_constants,
 )
 
-TABLE = Path(__file__).resolve().parent / "results" / "open_loop" / "table.md"
+TABLE = Path(__file__).resolve().parents[1] / "results" / "open_loop" / "table.md"
 
 
 def main() -> None:
