@@ -53,8 +53,8 @@ from rd2_envs.units import (
 
 #: the paper's bonus R for reaching the goal
 SUCCESS_REWARD = 100.0
-#: episode length in control steps (16 s at 25 Hz, as in the authors' earlier code): the scripted force-guided search finishes within it at
-#: every level (benchmarks/RESULTS.md, "Horizon")
+#: episode length in control steps: 16 s at 25 Hz, the authors' episode length, long enough for the scripted
+#: force-guided search (benchmarks/RESULTS.md, "The benchmark can fail")
 DEFAULT_MAX_EPISODE_STEPS = 400
 #: guarded approach at reset: descend at this speed (m/s) ...
 APPROACH_SPEED = 0.01
@@ -309,7 +309,7 @@ class AssemblyEnv(gym.Env):
         down = self._task_R @ np.array([0.0, 0.0, -APPROACH_SPEED])
         zero = np.zeros(3)
         step = APPROACH_SPEED / CONTROL_HZ
-        limit = int(math.ceil((self.task.approach_height - self.task.entry_height) / step)) + 10
+        limit = math.ceil((self.task.approach_height - self.task.entry_height) / step) + 10
         wrench = np.zeros(6)
         for steps in range(limit + 1):
             p, _ = self.piece_pose_task()

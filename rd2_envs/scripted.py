@@ -40,8 +40,8 @@ from typing import Any
 
 import numpy as np
 
-from rd2_envs.units import CONTROL_HZ, FORCE_SCALE, MAX_ANGULAR_SPEED, MAX_LINEAR_SPEED, TORQUE_SCALE
 from rd2_envs.spatial import FloatArray
+from rd2_envs.units import CONTROL_HZ, FORCE_SCALE, MAX_ANGULAR_SPEED, MAX_LINEAR_SPEED, TORQUE_SCALE
 
 TARE, APPROACH, SEARCH, INSERT = "tare", "approach", "search", "insert"
 #: which way the entry lies from the centre of pressure, per task (see ``ScriptedController.cop_sign``)

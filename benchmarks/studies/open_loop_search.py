@@ -17,7 +17,6 @@ from pathlib import Path
 
 import numpy as np
 
-
 from rd2_envs import LEVELS, TASKS
 from rd2_envs.assembly_env import DEFAULT_MAX_EPISODE_STEPS
 from rd2_envs.open_loop import (
@@ -35,7 +34,9 @@ TABLE = Path(__file__).resolve().parents[1] / "results" / "open_loop" / "table.m
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     default_ids = [f"rd2_envs/{name}-L{level}-v0" for level in (*LEVELS[1:], LEVELS[0]) for name in TASKS]
-    parser.add_argument("--envs", nargs="+", default=default_ids, help="environment ids (default: levels 2-5, then 1, of both tasks)")
+    parser.add_argument(
+        "--envs", nargs="+", default=default_ids, help="environment ids (default: levels 2-5, then 1, of both tasks)"
+    )
     parser.add_argument("--jobs", type=int, default=2, help="worker processes")
     parser.add_argument("--episodes", type=int, default=100, help="fresh episodes that score the winner")
     parser.add_argument("--skip-done", action="store_true", help="skip the ids the JSON file already has")

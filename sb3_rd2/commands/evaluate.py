@@ -22,8 +22,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--conditions", nargs="+", choices=list(CONDITIONS), default=["nominal"], metavar="CONDITION",
                         help=f"from {' '.join(CONDITIONS)} (default: nominal)")  # fmt: skip
     parser.add_argument("--episodes", type=int, default=100, help="episodes per robot and condition (default 100)")
-    parser.add_argument("--level", type=int, default=2,
-                        help="task level of the start distribution (default 2, the first the open-loop baseline fails)")
+    parser.add_argument(
+        "--level",
+        type=int,
+        default=2,
+        help="task level of the start distribution (default 2, the first the open-loop baseline fails)",
+    )
     parser.add_argument("--seed", type=int, default=0, help="first episode seed (the same seeds on every robot)")
     parser.add_argument("--algo", choices=sorted(ALGORITHMS), default=None,
                         help="algorithm that saved MODEL (default: read from the zip)")  # fmt: skip
