@@ -1,8 +1,10 @@
 """Learning-curve comparisons of several algorithms over several seeds on one environment (``rd2 compare``).
 
 Every (algorithm, seed) is one run of :func:`sb3_rd2.training.train` in ``out_dir/<algo>/seed_<k>/``; runs are
-independent processes when ``jobs > 1``. ``scripted`` is the env's scripted force-guided controller, evaluated
-(not trained) once per seed and drawn as a flat line. After the runs the comparison writes, into ``out_dir``:
+independent processes when ``jobs > 1``. On an assembly env the baselines run beside the learners
+(:data:`sb3_rd2.evaluation.BASELINES`): ``open-loop``, the level's best open-loop policy, and ``scripted``, the
+env's scripted force-guided controller, each evaluated (not trained) once per seed and drawn as a flat dashed
+line. After the runs the comparison writes, into ``out_dir``:
 
 - ``curves.csv``: algo, seed, timesteps, mean_return, success_rate, n_episodes (one row per evaluation),
 - ``curves.png``: mean return and success rate against timesteps, mean over seeds with a 95 % confidence band
@@ -25,6 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from sb3_rd2.common.stats import t_interval, wilson_interval
+from sb3_rd2.evaluation import BASELINES
 from sb3_rd2.training import (
     RunDir,
     RunSpec,
@@ -37,16 +40,16 @@ from sb3_rd2.training import (
     train,
 )
 
-SCRIPTED = "scripted"
 CURVE_COLUMNS = ("algo", "seed", "timesteps", "mean_return", "success_rate", "n_episodes")
 
 # --- planning and running ---------------------------------------------------------------------------------------
 
 
 @dataclasses.dataclass
-class ScriptedSpec:
-    """One seed of the scripted controller's evaluation."""
+class BaselineSpec:
+    """One seed of a baseline's evaluation (:data:`BASELINES`)."""
 
+    policy: str
     env_id: str
     run_dir: Path
     seed: int
@@ -65,11 +68,12 @@ def plan(
     n_eval_episodes: int = 10,
     n_envs: int | None = None,
     vec_env: str = "dummy",
-) -> list[RunSpec | ScriptedSpec]:
+    baselines: bool = True,
+) -> list[RunSpec | BaselineSpec]:
     """Check every run of the comparison and return them; raises before any training on bad input.
 
     :param env_id: the environment id
-    :param algos: registered algorithm names, and/or ``"scripted"``
+    :param algos: registered algorithm names, and/or the baselines ``"scripted"`` and ``"open-loop"``
     :param seeds: number of seeds (0 .. seeds-1)
     :param timesteps: training budget of every learner
     :param out_dir: the comparison's directory
@@ -78,6 +82,7 @@ def plan(
     :param n_eval_episodes: episodes per evaluation (the scripted controller gets ``max(n_eval_episodes, 20)``)
     :param n_envs: override of the configs' number of actors
     :param vec_env: ``"dummy"`` or ``"subproc"``
+    :param baselines: on an assembly env (``rd2_envs/...``), add the :data:`BASELINES` that ``algos`` lacks
     :raises ValueError: for an unknown algorithm or env id, an unreadable config, unknown config keys, bad counts
     """
     if not algos:
@@ -90,13 +95,15 @@ def plan(
         raise ValueError(f"timesteps must be a positive int, got {timesteps!r}")
     out_dir = Path(out_dir)
     eval_freq = eval_freq or max(1, timesteps // 10)
-    runs: list[RunSpec | ScriptedSpec] = []
+    if baselines and env_id.startswith("rd2_envs/"):
+        algos = [*algos, *(b for b in BASELINES if b not in algos)]
+    runs: list[RunSpec | BaselineSpec] = []
     for algo in algos:
         for seed in range(seeds):
             run_dir = out_dir / algo / f"seed_{seed}"
-            if algo == SCRIPTED:
-                check_scripted(env_id)
-                runs.append(ScriptedSpec(env_id, run_dir, seed, max(n_eval_episodes, 20), timesteps))
+            if algo in BASELINES:
+                check_baseline(algo, env_id)
+                runs.append(BaselineSpec(algo, env_id, run_dir, seed, max(n_eval_episodes, 20), timesteps))
                 continue
             config = Path(config_dir) / f"{algo}.yml" if config_dir is not None else None
             runs.append(
@@ -108,15 +115,15 @@ def plan(
     return runs
 
 
-def check_scripted(env_id: str) -> None:
-    """The scripted controller drives only the assembly environments."""
+def check_baseline(policy: str, env_id: str) -> None:
+    """The baselines drive only the assembly environments."""
     check_env_id(env_id)
     if not env_id.startswith("rd2_envs/"):
-        raise ValueError(f"'scripted' needs an assembly env (an rd2_envs/... id), got {env_id!r}")
+        raise ValueError(f"{policy!r} needs an assembly env (an rd2_envs/... id), got {env_id!r}")
 
 
-def run_scripted(spec: ScriptedSpec) -> None:
-    """Evaluate the scripted controller for one seed; two rows (start and end of the budget) draw a flat line."""
+def run_baseline(spec: BaselineSpec) -> None:
+    """Evaluate a baseline for one seed; two rows (start and end of the budget) draw a flat line."""
     from stable_baselines3.common.env_util import make_vec_env
 
     from sb3_rd2.evaluation import load_policy
@@ -125,14 +132,14 @@ def run_scripted(spec: ScriptedSpec) -> None:
     run.path.mkdir(parents=True, exist_ok=True)
     env = make_vec_env(make_env_factory(spec.env_id, {}, None), n_envs=1, seed=spec.seed + 10_000)
     try:
-        row = evaluate(load_policy(SCRIPTED, env), env, spec.n_episodes, timesteps=0)
+        row = evaluate(load_policy(spec.policy, env), env, spec.n_episodes, timesteps=0)
     finally:
         env.close()
     run.write_evaluations([row, {**row, "timesteps": spec.timesteps}])
-    run.mark_done(algo=SCRIPTED, env_id=spec.env_id, seed=spec.seed, timesteps=spec.timesteps)
+    run.mark_done(algo=spec.policy, env_id=spec.env_id, seed=spec.seed, timesteps=spec.timesteps)
 
 
-def run_one(spec: RunSpec | ScriptedSpec) -> str:
+def run_one(spec: RunSpec | BaselineSpec) -> str:
     """Run one (algorithm, seed); the entry point of each worker process.
 
     :return: the run directory
@@ -144,15 +151,15 @@ def run_one(spec: RunSpec | ScriptedSpec) -> str:
     torch.set_num_threads(1)  # one core per run: runs, not threads, are the parallel unit
     start = time.perf_counter()
     print(f"rd2 compare: {spec.run_dir} started", flush=True)
-    if isinstance(spec, ScriptedSpec):
-        run_scripted(spec)
+    if isinstance(spec, BaselineSpec):
+        run_baseline(spec)
     else:
         train(spec)
     print(f"rd2 compare: {spec.run_dir} finished in {time.perf_counter() - start:.0f} s", flush=True)
     return str(spec.run_dir)
 
 
-def run_all(runs: Sequence[RunSpec | ScriptedSpec], jobs: int = 1) -> list[tuple[Path, str]]:
+def run_all(runs: Sequence[RunSpec | BaselineSpec], jobs: int = 1) -> list[tuple[Path, str]]:
     """Run the unfinished runs, ``jobs`` at a time (separate processes when ``jobs > 1``).
 
     :return: ``(run_dir, error message)`` for each run that failed (the others go on)
@@ -183,11 +190,11 @@ def run_all(runs: Sequence[RunSpec | ScriptedSpec], jobs: int = 1) -> list[tuple
 # --- outputs ----------------------------------------------------------------------------------------------------
 
 
-def collect(runs: Sequence[RunSpec | ScriptedSpec]) -> list[dict[str, Any]]:
+def collect(runs: Sequence[RunSpec | BaselineSpec]) -> list[dict[str, Any]]:
     """All evaluation rows of the runs, labelled with algorithm and seed."""
     rows = []
     for spec in runs:
-        algo = SCRIPTED if isinstance(spec, ScriptedSpec) else spec.algo
+        algo = spec.policy if isinstance(spec, BaselineSpec) else spec.algo
         for row in RunDir(spec.run_dir).read_evaluations():
             rows.append({"algo": algo, "seed": spec.seed, **{key: row[key] for key in CURVE_COLUMNS[2:]}})
     return rows
@@ -224,7 +231,7 @@ def plot_curves(rows: Sequence[dict[str, Any]], path: Path, title: str) -> None:
     for axis, (metric, label) in zip(axes, metrics, strict=True):
         for algo, points in band(rows, metric).items():
             steps, mean, low, high = (list(column) for column in zip(*points, strict=True))
-            (line,) = axis.plot(steps, mean, label=algo, linestyle="--" if algo == SCRIPTED else "-")
+            (line,) = axis.plot(steps, mean, label=algo, linestyle="--" if algo in BASELINES else "-")
             axis.fill_between(steps, low, high, color=line.get_color(), alpha=0.2)
         if all(math.isnan(row[metric]) for row in rows):
             axis.text(0.5, 0.5, f"the env reports no {metric.split('_')[0]}", ha="center", transform=axis.transAxes)
@@ -287,12 +294,12 @@ def compare(
     """Check, run (resuming), and summarise a comparison; see the module docstring for the outputs.
 
     :param env_id: the environment id
-    :param algos: algorithm names and/or ``"scripted"``
+    :param algos: algorithm names and/or the baselines ``"scripted"``, ``"open-loop"``
     :param seeds: seeds per algorithm
     :param timesteps: training budget per run
     :param out_dir: default ``runs/compare/<env id with / replaced>``
     :param jobs: parallel runs; default the number of CPU cores, at most the number of runs
-    :param plan_kwargs: passed to :func:`plan` (config_dir, eval_freq, n_eval_episodes, n_envs, vec_env)
+    :param plan_kwargs: passed to :func:`plan` (config_dir, eval_freq, n_eval_episodes, n_envs, vec_env, baselines)
     :return: paths of the outputs, the markdown table and the failed runs
     """
     out_dir = Path(out_dir) if out_dir is not None else Path("runs") / "compare" / env_folder_name(env_id)

@@ -99,14 +99,19 @@ def test_two_seed_comparison_end_to_end_and_resume(tmp_path, config_dir, capsys)
 
 
 @pytest.mark.slow
-def test_scripted_controller_is_evaluated_not_trained(tmp_path):
+def test_baselines_are_evaluated_not_trained_and_added_on_assembly_envs(tmp_path):
     from sb3_rd2.compare import compare
 
-    result = compare("rd2_envs/LapJoint-L1-v0", ["scripted"], seeds=1, timesteps=1000, out_dir=tmp_path, jobs=1)
+    result = compare("rd2_envs/PegInHole-L2-v0", ["scripted"], seeds=1, timesteps=1000, out_dir=tmp_path, jobs=1)
     with result["csv"].open() as file:
         rows = list(csv.DictReader(file))
-    assert [int(float(row["timesteps"])) for row in rows] == [0, 1000]  # a flat line over the budget
-    assert rows[0]["success_rate"] == rows[1]["success_rate"] and int(float(rows[0]["n_episodes"])) == 20
-    assert 0.0 <= float(rows[0]["success_rate"]) <= 1.0
-    assert "| scripted | 1 | 1000 |" in result["markdown"] and "n/a" not in result["markdown"]
-    assert not list(tmp_path.glob("scripted/seed_0/*.zip"))
+    for policy in ("scripted", "open-loop"):  # open-loop is added: every comparison shows both baselines
+        mine = [row for row in rows if row["algo"] == policy]
+        assert [int(float(row["timesteps"])) for row in mine] == [0, 1000]  # a flat line over the budget
+        assert mine[0]["success_rate"] == mine[1]["success_rate"] and int(float(mine[0]["n_episodes"])) == 20
+        assert f"| {policy} | 1 | 1000 |" in result["markdown"]
+        assert not list(tmp_path.glob(f"{policy}/seed_0/*.zip"))
+    # level 2 discriminates: the scripted controller assembles, the best open-loop policy does not
+    rate = {row["algo"]: float(row["success_rate"]) for row in rows}
+    assert rate["scripted"] >= 0.5 and rate["open-loop"] <= 0.2, rate
+    assert "n/a" not in result["markdown"]

@@ -13,7 +13,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--env", required=True, help="environment id")
     parser.add_argument(
         "--algos", nargs="+", default=["rd2", "apex_ddpg", "ppo_lstm"],
-        help="algorithms (rd2 apex_ddpg ppo_lstm ddpg) and/or scripted (the env's scripted controller)",
+        help="algorithms (rd2 apex_ddpg ppo_lstm ddpg); on an assembly env the baselines open-loop and scripted "
+             "are added",
     )  # fmt: skip
     parser.add_argument("--seeds", type=int, default=3)
     parser.add_argument("--timesteps", type=int, required=True, help="training budget per run (the same for all)")
@@ -24,6 +25,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--n-envs", type=int, default=None, help="override the configs' number of actors")
     parser.add_argument("--vec-env", choices=["dummy", "subproc"], default="dummy")
     parser.add_argument("--jobs", type=int, default=None, help="parallel runs (default: CPU cores)")
+    parser.add_argument("--no-baselines", action="store_true",
+                        help="do not add the open-loop and scripted baselines on an assembly env")  # fmt: skip
 
 
 def run(args: argparse.Namespace) -> int:
@@ -34,7 +37,7 @@ def run(args: argparse.Namespace) -> int:
         result = compare(
             args.env, args.algos, seeds=args.seeds, timesteps=args.timesteps, out_dir=args.out, jobs=args.jobs,
             config_dir=args.config_dir, eval_freq=args.eval_freq, n_eval_episodes=args.eval_episodes,
-            n_envs=args.n_envs, vec_env=args.vec_env,
+            n_envs=args.n_envs, vec_env=args.vec_env, baselines=not args.no_baselines,
         )  # fmt: skip
     except ValueError as error:
         print(f"rd2 compare: error: {error}", file=sys.stderr)
