@@ -122,6 +122,8 @@ class AssemblyEnv(gym.Env):
     :param target_position_range: per-episode uniform offset of the task frame's position, half range per axis (m).
     :param target_rotation_range: per-episode uniform rotation of the task frame, half range of each rotation
         vector component (rad).
+    :param guarded_approach: lower the piece onto the fixture at reset (see :meth:`reset`); ``False`` starts the
+        episode at rest at the start pose, a few millimetres above the first contact.
     :param mount_kwargs: keyword arguments for the mount's constructor.
     :param image_size: ``(width, height)`` of rendered frames.
     :param arm_torque_scale: arm mounts: factor on every joint torque limit (``0.0``: a limp arm).
@@ -148,6 +150,7 @@ class AssemblyEnv(gym.Env):
         target_orientation: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0),
         target_position_range: float = 0.0,
         target_rotation_range: float = 0.0,
+        guarded_approach: bool = True,
         mount_kwargs: dict[str, Any] | None = None,
         image_size: tuple[int, int] = (320, 240),
         arm_torque_scale: float = 1.0,
@@ -183,6 +186,7 @@ class AssemblyEnv(gym.Env):
         self.target_position_range = _non_negative(target_position_range, "target_position_range")
         self.target_rotation_range = _non_negative(target_rotation_range, "target_rotation_range")
         self.image_size = (int(image_size[0]), int(image_size[1]))
+        self.guarded_approach = bool(guarded_approach)
         arm_options = {
             name: value
             for name, value, default in (
@@ -293,7 +297,7 @@ class AssemblyEnv(gym.Env):
         if "angular_offset" in options:
             ang = _vector(options["angular_offset"], 3, "angular_offset")
         self.mount.reset(self._world_pose(*self.task.start_pose(lin, ang)))
-        wrench, approach_steps = self._guarded_approach()
+        wrench, approach_steps = self._guarded_approach() if self.guarded_approach else (np.zeros(6), 0)
         self._steps = 0
         self._needs_reset = False
         obs = self._observe(wrench, rng)

@@ -130,6 +130,7 @@ def train_arguments(arguments: Sequence[str]) -> list[str]:
     """
     import rl_zoo3.utils as zoo_utils
 
+    register()  # the plugin algorithms are known to rl_zoo3 however this is called
     arguments = list(arguments)
     known, _ = _train_parser().parse_known_args(arguments)
     if known.algo not in zoo_utils.ALGOS:

@@ -27,6 +27,9 @@ HOLD = np.zeros(6, dtype=np.float32)
 
 
 def make(robot: str, task: str = "LapJoint", **kwargs):
+    """An env whose episodes start at rest at the start pose: these tests probe the mount from a known state (the
+    guarded approach that lowers the piece onto the fixture is tested in tests/test_envs.py)."""
+    kwargs.setdefault("guarded_approach", False)
     return gym.make(f"rd2_envs/{task}-v0", robot=robot, **kwargs).unwrapped
 
 
@@ -85,8 +88,7 @@ def test_arm_options_are_checked(kwargs, message):
 
 
 def test_every_robot_reaches_its_start_poses_without_collisions(env):
-    """Level-5 starts and a moved assembly: the piece starts where the task asked (lowered by the guarded approach
-    onto the fixture), the arm touches nothing."""
+    """Level-5 starts and a moved assembly: the piece starts exactly where the task asked, the arm touches nothing."""
     env_moved = make(env.mount.name, target_position_range=0.1, target_rotation_range=np.deg2rad(15.0))
     try:
         for e, seeds in ((env, range(3)), (env_moved, range(3))):
@@ -97,9 +99,7 @@ def test_every_robot_reaches_its_start_poses_without_collisions(env):
                 e.reset(seed=seed, options={"linear_offset": lin, "angular_offset": ang})
                 p, q = e.piece_pose_task()
                 p_start, R_start = e.task.start_pose(lin, ang)
-                # the approach moves the piece straight down; the first contact may nudge it a little
-                assert np.allclose(p[:2], p_start[:2], atol=5e-4) and p[2] <= p_start[2] + 1e-6
-                assert np.allclose(quat_to_matrix(q), R_start, atol=5e-3)
+                assert np.allclose(p, p_start, atol=1e-6) and np.allclose(quat_to_matrix(q), R_start, atol=1e-6)
                 arm_body = getattr(e.mount, "arm_body", -1)
                 if arm_body >= 0:
                     assert e.mount.last_ik_residual < 1e-5
@@ -165,18 +165,20 @@ def test_a_limp_arm_fails_every_episode(robot):
     below it (4 of 5 episodes), a crash that the task's pose test counts as seated; the test above shows the limp
     KR60 can neither hold nor drive the piece.
     """
-    e = gym.make("rd2_envs/PegInHole-L1-v0", robot=robot, arm_torque_scale=0.0)
+    e = gym.make("rd2_envs/PegInHole-L1-v0", robot=robot, arm_torque_scale=0.0, guarded_approach=False)
     controller = e.unwrapped.scripted_controller()
     try:
         for seed in range(3):
             obs, _ = e.reset(seed=seed)
             controller.reset()
-            done, info, steps = False, {}, 0
-            while not done:
+            start_height = e.unwrapped.piece_pose_task()[0][2]
+            for _ in range(100):  # 4 s: the scripted controller seats a held peg in about 1 s
                 obs, _, terminated, truncated, info = e.step(controller(obs))
-                done, steps = terminated or truncated, steps + 1
-            assert not info["is_success"]
-            assert "sim_error" in info and steps < 30, "the piece falls out of the task within a second"
+                assert not info["is_success"]
+                if terminated or truncated:
+                    break
+            # the tool fell: out of the task (a simulation error) or onto the fixture, far below its start
+            assert "sim_error" in info or start_height - e.unwrapped.piece_pose_task()[0][2] > 5e-3
     finally:
         e.close()
 
@@ -256,10 +258,11 @@ def test_the_reading_is_the_mounting_joints_reaction(arm_env, monkeypatch):
 def press(env, hold_steps=25):
     """Land the lap member flat on the fixed member's top (x offset beyond the clearance), push at full speed, then
     hold still: the admittance bound (the training drive's) sets the press force."""
-    env.reset(seed=0, options={"linear_offset": [0.006, 0.0, 0.0], "angular_offset": [0.0, 0.0, 0.0]})
+    env.reset(seed=0, options={"linear_offset": [0.006, 0.0, 0.003], "angular_offset": [0.0, 0.0, 0.0]})
     hold(env, [0.0, 0.0, -1.0, 0.0, 0.0, 0.0], 40)
     readings = [hold(env, HOLD, 1)["wrench"] for _ in range(hold_steps)]
-    normal = sum(c[9] for c in env.client.getContactPoints(env.tool.body, env.fixture))
+    # the vertical part of the contact normals (the legs may also rub the fixed member's sides)
+    normal = sum(c[9] * abs(c[7][2]) for c in env.client.getContactPoints(env.tool.body, env.fixture))
     return np.mean(readings[-5:], axis=0), normal
 
 
