@@ -32,7 +32,11 @@ def test_arm_conditions_reach_the_arms_controller(robot):
 
 def test_arm_conditions_have_no_robotless_cell():
     cells = evaluation.evaluate_transfer(
-        "scripted", task="peg-in-hole", robots=["robotless", "ur10"], conditions=["nominal", "arm-latency+1"], episodes=1,
+        "scripted",
+        task="peg-in-hole",
+        robots=["robotless", "ur10"],
+        conditions=["nominal", "arm-latency+1"],
+        episodes=1,
         baselines=False,
     )
     assert [(c.robot, c.condition) for c in cells] == [
