@@ -267,9 +267,12 @@ def test_ctrl_c_leaves_no_process_behind(tmp_path):
     script = tmp_path / "run.py"
     script.write_text(SCRIPT)
     # its own session and process group, so that SIGINT goes to the whole group as Ctrl-C in a terminal does
+    # SIGINT at its default disposition, as in a terminal: a test runner's worker may ignore it, and an ignored
+    # signal stays ignored across exec (Python then never raises KeyboardInterrupt)
     learner = subprocess.Popen(
-        [sys.executable, str(script)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True
-    )
+        [sys.executable, str(script)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )  # fmt: skip
     try:
         line = learner.stdout.readline()  # the actors' pids, once they are stepping
         pids = [int(pid) for pid in line.split()]
