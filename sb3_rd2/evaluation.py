@@ -448,6 +448,12 @@ def format_cell(cell: Cell) -> str:
     return f"{100 * cell.success_rate:.0f} % [{100 * low:.0f}-{100 * high:.0f}]"
 
 
+def print_progress(cell: Cell) -> None:
+    """One line per finished cell: policy, robot, condition, success with its interval, seconds."""
+    print(f"  {cell.policy:12s} {cell.robot:9s} {cell.condition:20s} {format_cell(cell):18s} ({cell.seconds:.0f} s)",
+          flush=True)  # fmt: skip
+
+
 def markdown_table(cells: Iterable[Cell], title: str | None = None) -> str:
     """Robots as rows, conditions as columns (the paper's layout), one column per policy within each condition;
     success % with its Wilson 95 % interval."""

@@ -14,7 +14,7 @@ def recorded(monkeypatch):
     """Replace the rollouts by a record of what the demo asked for (the rollouts are tested elsewhere)."""
     calls = []
 
-    def fake_evaluate(model, task, robots, conditions, episodes, level, jobs):
+    def fake_evaluate(model, task, robots, conditions, episodes, level, jobs, on_cell):
         calls.append(
             {"model": model, "task": task, "robots": tuple(robots), "conditions": conditions, "episodes": episodes,
              "level": level}

@@ -46,7 +46,15 @@ def shipped_policy(task: str) -> str | None:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``rd2 demo``."""
-    from sb3_rd2.evaluation import PAPER_TABLES, ROBOTS, SCRIPTED, evaluate_transfer, markdown_table, write_results
+    from sb3_rd2.evaluation import (
+        PAPER_TABLES,
+        ROBOTS,
+        SCRIPTED,
+        evaluate_transfer,
+        markdown_table,
+        print_progress,
+        write_results,
+    )
 
     started = time.perf_counter()
     for number, (task, conditions) in zip(("II", "III"), PAPER_TABLES.items(), strict=True):
@@ -72,8 +80,9 @@ def run(args: argparse.Namespace) -> int:
             )
         level = TABLE_LEVEL[task]
         cells = evaluate_transfer(
-            model, task=task, robots=ROBOTS, conditions=conditions, episodes=episodes, level=level, jobs=args.jobs
-        )
+            model, task=task, robots=ROBOTS, conditions=conditions, episodes=episodes, level=level, jobs=args.jobs,
+            on_cell=print_progress,
+        )  # fmt: skip
         stale = " (stale policy)" if model != SCRIPTED and SHIPPED_STALE else ""
         title = f"Table {number} ({task}, level {level} starts): {os.path.basename(model)}{stale} on four mounts"
         print(markdown_table(cells, title=title))

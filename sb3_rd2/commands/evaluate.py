@@ -39,16 +39,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``rd2 evaluate``: print one line per finished cell, then the table; write it as markdown and CSV."""
-    from sb3_rd2.evaluation import evaluate_transfer, format_cell, markdown_table, policy_name, write_results
-
-    def progress(cell) -> None:  # type: ignore[no-untyped-def]
-        print(f"  {cell.policy:12s} {cell.robot:9s} {cell.condition:20s} {format_cell(cell):18s} ({cell.seconds:.0f} s)",
-              flush=True)  # fmt: skip
+    from sb3_rd2.evaluation import evaluate_transfer, markdown_table, policy_name, print_progress, write_results
 
     try:
         cells = evaluate_transfer(
             args.model, task=args.task, robots=args.robots, conditions=args.conditions, episodes=args.episodes,
-            level=args.level, seed=args.seed, algo=args.algo, jobs=args.jobs, on_cell=progress,
+            level=args.level, seed=args.seed, algo=args.algo, jobs=args.jobs, on_cell=print_progress,
             baselines=not args.no_baselines,
         )  # fmt: skip
     except ValueError as error:
