@@ -24,6 +24,8 @@ from typing import Any
 
 import numpy as np
 
+from rd2_envs.scripted import run_episode
+
 #: the shipped search results, one entry per environment id
 BASELINES_PATH = Path(__file__).with_name("open_loop_baselines.json")
 
@@ -90,16 +92,24 @@ def best_open_loop(env_id: str, path: str | Path = BASELINES_PATH) -> OpenLoopPl
     return OpenLoopPlan.from_json(entries[key]["best"])
 
 
+class _PlanController:
+    """A plan in :func:`rd2_envs.scripted.run_episode`'s controller interface: the step counts, ``obs`` is unused."""
+
+    def __init__(self, plan: OpenLoopPlan) -> None:
+        self.plan, self._step = plan, 0
+
+    def reset(self) -> None:
+        self._step = 0
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        self._step += 1
+        return self.plan.action(self._step - 1)
+
+
 def rollout(env: Any, plan: OpenLoopPlan, seed: int) -> tuple[bool, float]:
     """One seeded episode of ``plan`` in ``env``: ``(success, return)``."""
-    env.reset(seed=seed)
-    total, step = 0.0, 0
-    while True:
-        _, reward, terminated, truncated, info = env.step(plan.action(step))
-        total += float(reward)
-        step += 1
-        if terminated or truncated:
-            return bool(info.get("is_success", False)), total
+    result = run_episode(env, _PlanController(plan), seed=seed)
+    return bool(result.get("is_success", False)), float(result["return"])
 
 
 #: scores plans on episode seeds: ``(len(plans), 2)``, success rate and mean return of each

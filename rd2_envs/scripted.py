@@ -36,7 +36,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -209,7 +209,15 @@ class ScriptedController:
         self._rotation = self._rotation + action[3:] * MAX_ANGULAR_SPEED * dt
 
 
-def run_episode(env: Any, controller: ScriptedController, seed: int | None = None, options: dict | None = None) -> dict:
+class Controller(Protocol):
+    """What :func:`run_episode` drives: reset at the episode start, then one action per observation."""
+
+    def reset(self) -> None: ...
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray: ...
+
+
+def run_episode(env: Any, controller: Controller, seed: int | None = None, options: dict | None = None) -> dict:
     """Run one episode with ``controller``; return the last ``info`` plus ``steps`` and ``return``."""
     obs, info = env.reset(seed=seed, options=options)
     controller.reset()
