@@ -94,7 +94,9 @@ def check_no_member_trained_twice_at_once(trials: list[FrozenTrial]) -> None:
         spans = sorted(
             (trial.datetime_start, trial.datetime_complete)
             for trial in trials
-            if trial.user_attrs.get("member") == member and trial.datetime_start is not None
+            if trial.user_attrs.get("member") == member
+            and trial.datetime_start is not None
+            and "duplicate_of" not in trial.user_attrs  # a second copy of a segment, leased and dropped untrained
         )
         for (_, end), (start, _) in itertools.pairwise(spans):
             assert end <= start

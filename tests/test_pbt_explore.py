@@ -17,6 +17,7 @@ from sb3_rd2.pbt.population import (
     needed_checkpoints,
     next_segment_attrs,
     quantile_size,
+    superseded_by,
 )
 from sb3_rd2.pbt.space import SPACES, Choice, FloatRange, IntRange, explore, get_space, sample
 
@@ -294,3 +295,24 @@ def test_needed_checkpoints_are_the_last_two_per_member_and_what_is_queued() -> 
     needed = needed_checkpoints([*trials, queued])
     assert needed == {f"/ck/{n}.{ext}" for n in (2, 3, 4, 5) for ext in ("zip", "pkl")} | {"/ck/0.zip"}
     assert "/ck/1.zip" not in needed and "/ck/0.pkl" not in needed
+
+
+def _segment(number: int, state: TrialState, member: int = 0, generation: int = 1):
+    value = 0.0 if state == TrialState.COMPLETE else None
+    trial = optuna.trial.create_trial(state=state, value=value, user_attrs={"member": member, "generation": generation})
+    trial.number = number
+    return trial
+
+
+def test_of_two_copies_of_a_segment_the_completed_else_the_first_trains() -> None:
+    first, second = _segment(7, TrialState.RUNNING), _segment(9, TrialState.RUNNING)
+    others = [_segment(5, TrialState.COMPLETE, generation=0), _segment(8, TrialState.RUNNING, member=1)]
+    trials = [*others, first, second]
+    assert superseded_by(trials, second) is first  # both leased at once: both workers agree that 7 trains
+    assert superseded_by(trials, first) is None
+    waiting = _segment(7, TrialState.WAITING)
+    assert superseded_by([*others, waiting, second], second) is waiting  # 7 is still queued: it will train
+    done = _segment(11, TrialState.COMPLETE)
+    assert superseded_by([*others, first, done], first) is done  # a finished copy wins whatever its number
+    failed = _segment(7, TrialState.FAIL)
+    assert superseded_by([*others, failed, second], second) is None  # a retry of a failed segment is no copy

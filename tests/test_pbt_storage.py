@@ -223,3 +223,36 @@ def test_repair_leaves_a_just_finished_member_to_its_live_worker(tmp_path: pathl
     assert queued == []
     assert coordinator.repair(study, config, settle_seconds=0.0) == [0]  # member 1 still has its first segment
     assert queued == [first.number]
+
+
+def test_a_segment_queued_twice_is_trained_once(tmp_path: pathlib.Path, monkeypatch) -> None:
+    # The supervisor's repair and a slow live worker can both queue a member's next segment; the worker that
+    # leases the second copy marks it and trains nothing.
+    from sb3_rd2.pbt import coordinator, worker
+    from sb3_rd2.pbt.population import PBTConfig
+
+    trained: list[int] = []
+
+    def fake_segment(study, storage, config, trial_id, verbose=1):  # 100 steps, then queue the next segment
+        trial = storage.get_trial(trial_id)
+        trained.append(trial.number)
+        attrs = trial.user_attrs
+        end = attrs["member_steps_start"] + 100
+        storage.set_trial_user_attr(trial_id, "member_steps_end", end)
+        study.tell(trial.number, 1.0)
+        if end < config.budget:
+            following = {"member": attrs["member"], "generation": attrs["generation"] + 1, "member_steps_start": end}
+            study.enqueue_trial({}, user_attrs=following)
+
+    monkeypatch.setattr(worker, "run_segment", fake_segment)
+    url = f"sqlite:///{tmp_path / 'pbt.db'}"
+    config = PBTConfig(algo="ddpg", env_id="Pendulum-v1", population=2, budget=200, checkpoint_dir=str(tmp_path))
+    study = optuna.create_study(storage=open_storage(url), study_name="twice", direction="maximize")
+    coordinator.create_population(study, config)
+    copy = next(t for t in study.get_trials() if t.user_attrs["member"] == 1)
+    study.enqueue_trial(copy.params, user_attrs=copy.user_attrs, skip_if_exists=False)
+
+    worker.run_worker(url, "twice", poll_interval=0.01, verbose=0)
+    trials = study.get_trials()
+    assert trained == [0, 1, 3, 4]  # both generations of both members, the copy (trial 2) not
+    assert trials[2].state == TrialState.FAIL and trials[2].user_attrs["duplicate_of"] == 1

@@ -280,6 +280,32 @@ def is_finished(config: PBTConfig, trials: Sequence[FrozenTrial]) -> bool:
 KEEP_PER_MEMBER = 2
 
 
+def superseded_by(trials: Sequence[FrozenTrial], leased: FrozenTrial) -> FrozenTrial | None:
+    """The trial that makes ``leased`` a duplicate of its member's segment, or ``None`` when it is the one to train.
+
+    The same segment (member and generation) can be queued twice: ``rd2 pbt``'s repair re-queues a member whose
+    worker seems to have died between telling a segment and queueing the next, and a live but slow worker may
+    queue it too. Of the segments of one member and generation that have not failed, the completed one, else the
+    one with the lowest trial number is trained; every worker applies the same rule after its lease, so two
+    workers holding the two copies agree on which one trains.
+
+    :param trials: all trials of the study, read after ``leased`` was leased
+    :param leased: the segment a worker has just leased
+    """
+    attrs = leased.user_attrs
+    rivals = [
+        trial
+        for trial in trials
+        if trial.number != leased.number
+        and trial.state != TrialState.FAIL
+        and trial.user_attrs.get("member") == attrs.get("member")
+        and trial.user_attrs.get("generation") == attrs.get("generation")
+    ]
+    return next((t for t in rivals if t.state == TrialState.COMPLETE), None) or next(
+        (t for t in sorted(rivals, key=lambda t: t.number) if t.number < leased.number), None
+    )
+
+
 def needed_checkpoints(trials: Sequence[FrozenTrial]) -> set[str]:
     """The checkpoint files (models and replay buffers) that a segment of the population can still load.
 

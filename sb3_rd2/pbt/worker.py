@@ -33,6 +33,7 @@ from sb3_rd2.pbt.population import (
     is_member_done,
     needed_checkpoints,
     next_segment_attrs,
+    superseded_by,
 )
 from sb3_rd2.pbt.space import SPACE_DEFAULTS, get_space
 from sb3_rd2.pbt.storage import claim, fail_stale_trials, heartbeat, load_study, open_storage
@@ -135,6 +136,13 @@ def run_worker(storage_url: str, study_name: str, poll_interval: float = 0.5, ve
         )
         leased = next((trial for trial in waiting if claim(storage, trial._trial_id)), None)
         if leased is not None:
+            original = superseded_by(study.get_trials(deepcopy=False), leased)
+            if original is not None:
+                storage.set_trial_user_attr(leased._trial_id, "duplicate_of", original.number)
+                study.tell(leased.number, state=TrialState.FAIL)
+                if verbose:
+                    _log(f"trial {leased.number} is a second copy of trial {original.number}'s segment: not trained")
+                continue
             run_segment(study, storage, config, leased._trial_id, verbose=verbose)
             trained += 1
             continue

@@ -5,7 +5,9 @@ torch threads) that has imported torch and this package once, so a second ``lear
 As with SubprocVecEnv, a script must start training under ``if __name__ == "__main__":``. Steps travel as chunks of
 numpy arrays through one bounded queue (one pickled message per chunk, not per step). The learner writes each
 new version of the weights once into a shared float32 array that every actor reads when the version counter
-moved. Actors ignore SIGINT: Ctrl-C reaches the learner, which stops them; an actor whose learner is gone
+moved. An actor's traceback goes through a separate ``SimpleQueue``, written synchronously: the step queue's
+feeder thread is not waited for at exit, so a message put on it just before the process dies can be lost.
+Actors ignore SIGINT: Ctrl-C reaches the learner, which stops them; an actor whose learner is gone
 (killed) stops on its own at its next chunk.
 """
 
@@ -28,12 +30,15 @@ _PUT_POLL_S = 0.1
 
 
 class LocalChannel:
-    """The actor's end: a shared queue, the shared weights and their version, and the stop flag."""
+    """The actor's end: the step queue, the error queue, the shared weights and their version, the stop flag."""
 
-    def __init__(self, data: Any, weights: Any, version: Any, stop: Any) -> None:
-        self.data, self.weights, self.version, self.stop = data, weights, version, stop
+    def __init__(self, data: Any, errors: Any, weights: Any, version: Any, stop: Any) -> None:
+        self.data, self.errors, self.weights, self.version, self.stop = data, errors, weights, version, stop
 
     def put(self, message: dict[str, Any]) -> None:
+        if message["kind"] == "error":
+            self.errors.put(message)  # synchronous: it is in the pipe before the process exits
+            return
         while not self.stop.is_set():
             try:
                 self.data.put(message, timeout=_PUT_POLL_S)
@@ -75,8 +80,9 @@ class ProcessActorPool:
         self._data = self._ctx.Queue(maxsize=QUEUE_CHUNKS_PER_ACTOR * len(specs))
         self._weights = self._ctx.Array(ctypes.c_float, n_parameters, lock=True)
         self._version = self._ctx.Value(ctypes.c_long, specs[0].version if specs else 0, lock=False)
+        self._errors = self._ctx.SimpleQueue()
         self._stop = self._ctx.Event()
-        self._channel = LocalChannel(self._data, self._weights, self._version, self._stop)
+        self._channel = LocalChannel(self._data, self._errors, self._weights, self._version, self._stop)
         self.processes: list[Any] = []
 
     def start(self) -> None:
@@ -94,8 +100,13 @@ class ProcessActorPool:
             self._version.value = version  # type: ignore[assignment]
 
     def receive(self, timeout: float, max_messages: int = 64) -> list[dict[str, Any]]:
-        """Messages waiting now, or the first to arrive within ``timeout`` seconds (possibly none)."""
+        """Messages waiting now, or the first to arrive within ``timeout`` seconds (possibly none).
+
+        An actor's error message, when there is one, comes first.
+        """
         messages = []
+        if not self._errors.empty():
+            return [self._errors.get()]
         try:
             messages.append(self._data.get(timeout=timeout) if timeout > 0 else self._data.get_nowait())
             while len(messages) < max_messages:
@@ -128,3 +139,4 @@ class ProcessActorPool:
                 process.join()
         self._data.close()
         self._data.cancel_join_thread()
+        self._errors.close()
