@@ -55,6 +55,12 @@ class BaselineSpec:
     seed: int
     n_episodes: int
     timesteps: int
+    env_kwargs: dict[str, Any] = dataclasses.field(default_factory=dict)
+
+    @property
+    def label(self) -> str:
+        """The name of its curve."""
+        return self.policy
 
 
 def plan(
@@ -69,11 +75,14 @@ def plan(
     n_envs: int | None = None,
     vec_env: str = "dummy",
     baselines: bool = True,
+    hyperparams: dict[str, Any] | None = None,
+    variants: Sequence[tuple[str, str, dict[str, Any]]] = (),
 ) -> list[RunSpec | BaselineSpec]:
     """Check every run of the comparison and return them; raises before any training on bad input.
 
     :param env_id: the environment id
-    :param algos: registered algorithm names, and/or the baselines ``"scripted"`` and ``"open-loop"``
+    :param algos: registered algorithm names, and/or the baselines ``"scripted"`` and ``"open-loop"``; may be empty
+        when ``variants`` name the learners
     :param seeds: number of seeds (0 .. seeds-1)
     :param timesteps: training budget of every learner
     :param out_dir: the comparison's directory
@@ -83,12 +92,27 @@ def plan(
     :param n_envs: override of the configs' number of actors
     :param vec_env: ``"dummy"`` or ``"subproc"``
     :param baselines: on an assembly env (``rd2_envs/...``), add the :data:`BASELINES` that ``algos`` lacks
-    :raises ValueError: for an unknown algorithm or env id, an unreadable config, unknown config keys, bad counts
+    :param hyperparams: values that override every learner's config entry; its ``env_kwargs`` (the task variant,
+        e.g. ``{"sensor_bias": [0, 0]}``) also reach the baselines' envs
+    :param variants: ``(label, algo, hyperparams)``: one more learner per entry, ``algo``'s config entry with
+        ``hyperparams`` on top (after ``hyperparams`` above), drawn and tabled as ``label`` (an ablation)
+    :raises ValueError: for an unknown algorithm or env id, an unreadable config, unknown config keys, bad counts,
+        a repeated name
     """
-    if not algos:
-        raise ValueError("algos must name at least one algorithm")
-    if len(set(algos)) != len(algos):
-        raise ValueError(f"algos must not repeat a name, got {list(algos)}")
+    labels = [*algos, *(label for label, _algo, _values in variants)]
+    if not labels:
+        raise ValueError("algos or variants must name at least one algorithm")
+    if len(set(labels)) != len(labels):
+        raise ValueError(f"algos and variant labels must not repeat a name, got {labels}")
+    for label, algo, values in variants:
+        if not label or "/" in label or label in BASELINES:
+            raise ValueError(f"a variant label must be a non-empty folder name other than {BASELINES}, got {label!r}")
+        if algo in BASELINES:
+            raise ValueError(f"variant {label!r}: the baselines take no hyperparameters, got algo {algo!r}")
+        if not isinstance(values, dict):
+            raise ValueError(f"variant {label!r}: hyperparams must be a dict, got {values!r}")
+    shared = dict(hyperparams or {})
+    env_kwargs = dict(shared.get("env_kwargs") or {})
     if not isinstance(seeds, int) or seeds < 1:
         raise ValueError(f"seeds must be a positive int, got {seeds!r}")
     if not isinstance(timesteps, int) or timesteps < 1:
@@ -97,21 +121,23 @@ def plan(
     eval_freq = eval_freq or max(1, timesteps // 10)
     if baselines and env_id.startswith("rd2_envs/"):
         algos = [*algos, *(b for b in BASELINES if b not in algos)]
+    learners = [(algo, algo, shared) for algo in algos if algo not in BASELINES]
+    learners += [(label, algo, {**shared, **values}) for label, algo, values in variants]
     runs: list[RunSpec | BaselineSpec] = []
-    for algo in algos:
+    for label, algo, values in learners:
+        config = Path(config_dir) / f"{algo}.yml" if config_dir is not None else None
         for seed in range(seeds):
-            run_dir = out_dir / algo / f"seed_{seed}"
-            if algo in BASELINES:
-                check_baseline(algo, env_id)
-                runs.append(BaselineSpec(algo, env_id, run_dir, seed, max(n_eval_episodes, 20), timesteps))
-                continue
-            config = Path(config_dir) / f"{algo}.yml" if config_dir is not None else None
-            runs.append(
-                prepare_run(
-                    algo, env_id, run_dir, config=config, seed=seed, total_timesteps=timesteps, n_envs=n_envs,
-                    eval_freq=eval_freq, n_eval_episodes=n_eval_episodes, vec_env=vec_env,
-                )
+            spec = prepare_run(
+                algo, env_id, out_dir / label / f"seed_{seed}", config=config, hyperparams=values, seed=seed,
+                total_timesteps=timesteps, n_envs=n_envs, eval_freq=eval_freq, n_eval_episodes=n_eval_episodes,
+                vec_env=vec_env,
             )  # fmt: skip
+            runs.append(dataclasses.replace(spec, variant="" if label == algo else label))
+    for policy in (algo for algo in algos if algo in BASELINES):
+        check_baseline(policy, env_id)
+        for seed in range(seeds):
+            run_dir = out_dir / policy / f"seed_{seed}"
+            runs.append(BaselineSpec(policy, env_id, run_dir, seed, max(n_eval_episodes, 20), timesteps, env_kwargs))
     return runs
 
 
@@ -130,7 +156,7 @@ def run_baseline(spec: BaselineSpec) -> None:
 
     run = RunDir(spec.run_dir)
     run.path.mkdir(parents=True, exist_ok=True)
-    env = make_vec_env(make_env_factory(spec.env_id, {}, None), n_envs=1, seed=spec.seed + 10_000)
+    env = make_vec_env(make_env_factory(spec.env_id, spec.env_kwargs, None), n_envs=1, seed=spec.seed + 10_000)
     try:
         row = evaluate(load_policy(spec.policy, env), env, spec.n_episodes, timesteps=0)
     finally:
@@ -194,9 +220,8 @@ def collect(runs: Sequence[RunSpec | BaselineSpec]) -> list[dict[str, Any]]:
     """All evaluation rows of the runs, labelled with algorithm and seed."""
     rows = []
     for spec in runs:
-        algo = spec.policy if isinstance(spec, BaselineSpec) else spec.algo
         for row in RunDir(spec.run_dir).read_evaluations():
-            rows.append({"algo": algo, "seed": spec.seed, **{key: row[key] for key in CURVE_COLUMNS[2:]}})
+            rows.append({"algo": spec.label, "seed": spec.seed, **{key: row[key] for key in CURVE_COLUMNS[2:]}})
     return rows
 
 

@@ -115,3 +115,50 @@ def test_baselines_are_evaluated_not_trained_and_added_on_assembly_envs(tmp_path
     rate = {row["algo"]: float(row["success_rate"]) for row in rows}
     assert rate["scripted"] >= 0.5 and rate["open-loop"] <= 0.2, rate
     assert "n/a" not in result["markdown"]
+
+
+def test_variants_are_learners_of_their_own_with_the_values_on_top(tmp_path, config_dir):
+    runs = plan(
+        "Pendulum-v1", ["ddpg"], 2, 100, tmp_path / "out", config_dir=config_dir,
+        hyperparams={"batch_size": 8}, variants=[("ddpg-tau1", "ddpg", {"tau": 1.0}), ("big", "ddpg", {"batch_size": 64})],
+    )  # fmt: skip
+    by_label = {}
+    for spec in runs:
+        by_label.setdefault(spec.label, []).append(spec)
+    assert sorted(by_label) == ["big", "ddpg", "ddpg-tau1"]
+    assert all(len(specs) == 2 for specs in by_label.values())
+    assert {spec.algo for spec in runs} == {"ddpg"}
+    assert by_label["ddpg"][0].hyperparams["batch_size"] == 8 and "tau" not in by_label["ddpg"][0].hyperparams
+    assert by_label["ddpg-tau1"][1].hyperparams["tau"] == 1.0 and by_label["ddpg-tau1"][1].hyperparams["batch_size"] == 8
+    assert by_label["big"][0].hyperparams["batch_size"] == 64  # the variant's value wins over the shared one
+    assert by_label["big"][1].run_dir == tmp_path / "out" / "big" / "seed_1"
+
+
+@pytest.mark.parametrize(
+    "variants, message",
+    [
+        ([("ddpg", "ddpg", {})], "must not repeat"),
+        ([("scripted", "ddpg", {})], "non-empty folder name"),
+        ([("a/b", "ddpg", {})], "non-empty folder name"),
+        ([("x", "scripted", {})], "take no hyperparameters"),
+        ([("x", "ddpg", {"nstep": 3})], "unknown hyperparameter"),
+    ],
+)
+def test_bad_variants_fail_before_training(tmp_path, config_dir, variants, message):
+    with pytest.raises(ValueError, match=message):
+        plan("Pendulum-v1", ["ddpg"], 1, 100, tmp_path / "out", config_dir=config_dir, variants=variants)
+    assert not (tmp_path / "out").exists()
+
+
+def test_baselines_take_the_shared_env_kwargs(tmp_path):
+    runs = plan(
+        "rd2_envs/PegInHole-L2-v0", ["scripted"], 1, 100, tmp_path, hyperparams={"env_kwargs": {"sensor_bias": [0, 0]}}
+    )
+    assert {spec.label for spec in runs} == {"scripted", "open-loop"}
+    assert all(spec.env_kwargs == {"sensor_bias": [0, 0]} for spec in runs)
+
+
+def test_variant_json_that_is_not_an_object_is_named(tmp_path, capsys):
+    argv = ["compare", "--env", "Pendulum-v1", "--algos", "ddpg", "--timesteps", "100", "--out", str(tmp_path / "o")]
+    assert main([*argv, "--variant", "x", "ddpg", "[1, 2]"]) == 2
+    assert "--variant: must be a JSON object" in capsys.readouterr().err

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import json
 import sys
+from typing import Any
 
 HELP = "compare algorithms over seeds on one env: CSV, plot with 95 % bands, table of final success rates"
 
@@ -25,8 +27,24 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--n-envs", type=int, default=None, help="override the configs' number of actors")
     parser.add_argument("--vec-env", choices=["dummy", "subproc"], default="dummy")
     parser.add_argument("--jobs", type=int, default=None, help="parallel runs (default: CPU cores)")
+    parser.add_argument("--hyperparams", type=_json_dict, default=None, metavar="JSON",
+                        help='values over every learner\'s config entry, e.g. \'{"env_kwargs": {"sensor_bias": [0, 0]}}\' '
+                             "(its env_kwargs also reach the baselines)")  # fmt: skip
+    parser.add_argument("--variant", nargs=3, action="append", default=[], metavar=("LABEL", "ALGO", "JSON"),
+                        help="one more learner: ALGO's config entry with the JSON values on top, named LABEL "
+                             "(repeat for an ablation)")  # fmt: skip
     parser.add_argument("--no-baselines", action="store_true",
                         help="do not add the open-loop and scripted baselines on an assembly env")  # fmt: skip
+
+
+def _json_dict(text: str) -> dict[str, Any]:
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as error:
+        raise argparse.ArgumentTypeError(f"not JSON ({error}): {text!r}") from error
+    if not isinstance(value, dict):
+        raise argparse.ArgumentTypeError(f"must be a JSON object, got {text!r}")
+    return value
 
 
 def run(args: argparse.Namespace) -> int:
@@ -34,10 +52,16 @@ def run(args: argparse.Namespace) -> int:
     from sb3_rd2.compare import compare
 
     try:
+        variants = [(label, algo, _json_dict(values)) for label, algo, values in args.variant]
+    except argparse.ArgumentTypeError as error:
+        print(f"rd2 compare: error: --variant: {error}", file=sys.stderr)
+        return 2
+    try:
         result = compare(
             args.env, args.algos, seeds=args.seeds, timesteps=args.timesteps, out_dir=args.out, jobs=args.jobs,
             config_dir=args.config_dir, eval_freq=args.eval_freq, n_eval_episodes=args.eval_episodes,
-            n_envs=args.n_envs, vec_env=args.vec_env, baselines=not args.no_baselines,
+            n_envs=args.n_envs, vec_env=args.vec_env, baselines=not args.no_baselines, hyperparams=args.hyperparams,
+            variants=variants,
         )  # fmt: skip
     except ValueError as error:
         print(f"rd2 compare: error: {error}", file=sys.stderr)

@@ -53,6 +53,13 @@ class RunSpec:
     progress_bar: bool
     verbose: int
     device: str
+    #: the name of the run in a comparison (an ablation's variant); default the algorithm's
+    variant: str = ""
+
+    @property
+    def label(self) -> str:
+        """The run's name in a comparison: its variant, else its algorithm."""
+        return self.variant or self.algo
 
     @property
     def n_envs(self) -> int:
