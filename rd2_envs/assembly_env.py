@@ -15,7 +15,9 @@ learning problem) lowers the piece until it touches the fixture; the first obser
 Reward (the paper's): ``r = -d``, plus ``SUCCESS_REWARD`` and termination when the piece is seated
 (:meth:`rd2_envs.tasks.base.Task.is_seated`; the paper's ``d <= task.eps`` implies it), with
 ``d = |dp| / 1 cm + angle / 10 deg`` (:mod:`rd2_envs.tasks.base`). The episode is truncated after
-``max_episode_steps`` control steps, or at once with ``info["sim_error"]`` if the simulation blows up.
+``max_episode_steps`` control steps, or at once with ``info["sim_error"]`` if the simulation blows up, or with
+``info["protective_stop"]`` when the contact force at the sensor exceeds :data:`CONTACT_FORCE_LIMIT` (the attempt
+fails, as a cell's protective stop ends it; a piece rammed home that way is not assembled).
 
 Timing: the policy acts at ``CONTROL_HZ``; each action is held for ``SUBSTEPS`` physics steps (500 Hz) whose F/T
 samples are averaged.
@@ -68,6 +70,11 @@ SENSOR_NOISE = (0.5, 0.05)
 SENSOR_BIAS = (2.0, 0.2)
 #: a wrench above this (N or Nm) means the solver exploded
 WRENCH_LIMIT = 1e4
+#: contact force (N) at the sensor that stops the attempt: the rated force of a wrist F/T sensor of the class the
+#: tasks assume (ATI Mini45: 580 N along z, 290 N sideways; the limit sits between), above which its reading is no
+#: longer valid and a cell's protective stop ends the motion. Nominal insertions stay below 50 N robotless and
+#: peak at about 200 N on the KR60; the limp KR60's 485 kg of links fall onto the piece with about 1 800 N.
+CONTACT_FORCE_LIMIT = 500.0
 #: reward given on a simulation error (the distance is meaningless then); a bad outcome, not an extreme one
 SIM_ERROR_REWARD = -10.0
 
@@ -365,7 +372,7 @@ class AssemblyEnv(gym.Env):
             return np.zeros(6, np.float32), SIM_ERROR_REWARD, False, True, info
         terminated = bool(info["is_success"])
         reward = -info["distance"] + (SUCCESS_REWARD if terminated else 0.0)
-        truncated = not terminated and self._steps >= self.max_episode_steps
+        truncated = not terminated and (self._steps >= self.max_episode_steps or "protective_stop" in info)
         self._needs_reset = terminated or truncated
         return self._observe(wrench, self.np_random), float(reward), terminated, truncated, info
 
@@ -388,8 +395,11 @@ class AssemblyEnv(gym.Env):
             info["wrench"] = np.zeros(6)
             return info
         d, pos_mm, ang_deg = self.task.errors(p, q)
+        force = math.sqrt(float(wrench[:3] @ wrench[:3]))
+        if force > CONTACT_FORCE_LIMIT:
+            info["protective_stop"] = f"contact force {force:.0f} N beyond {CONTACT_FORCE_LIMIT:g} N"
         info.update(
-            is_success=self.task.is_seated(p, q),
+            is_success=force <= CONTACT_FORCE_LIMIT and self.task.is_seated(p, q),
             distance=d,
             position_error_mm=pos_mm,
             orientation_error_deg=ang_deg,

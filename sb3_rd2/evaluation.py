@@ -78,6 +78,7 @@ CSV_COLUMNS = (
     "mean_length",
     "mean_return",
     "sim_errors",
+    "protective_stops",
     "seconds",
 )
 
@@ -164,6 +165,8 @@ class Cell:
     mean_return: float
     sim_errors: int
     seconds: float
+    #: episodes ended by a contact force beyond the sensor's rating (``rd2_envs.assembly_env.CONTACT_FORCE_LIMIT``)
+    protective_stops: int = 0
 
     @property
     def success_rate(self) -> float:
@@ -309,7 +312,7 @@ def make_env(task: str, robot: str, level: int, condition: Condition) -> Any:
 def run_episodes(policy: Any, env: Any, condition: Condition, episodes: int, seed: int) -> dict[str, Any]:
     """Roll ``policy`` out for ``episodes`` seeded episodes; the recurrent state restarts at every episode."""
     rng = np.random.default_rng(seed)
-    successes = sim_errors = 0
+    successes = sim_errors = protective_stops = 0
     lengths, returns = [], []
     for i in range(episodes):
         obs, _ = env.reset(seed=seed + i, options=condition.reset_options(rng))
@@ -324,11 +327,13 @@ def run_episodes(policy: Any, env: Any, condition: Condition, episodes: int, see
                 break
         successes += bool(info.get("is_success", False))
         sim_errors += bool(info.get("sim_error", False))
+        protective_stops += "protective_stop" in info
         lengths.append(length)
         returns.append(total)
     return {
         "successes": successes,
         "sim_errors": sim_errors,
+        "protective_stops": protective_stops,
         "mean_length": float(np.mean(lengths)) if lengths else math.nan,
         "mean_return": float(np.mean(returns)) if returns else math.nan,
     }

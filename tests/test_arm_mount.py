@@ -157,13 +157,13 @@ def test_a_limp_arm_can_neither_hold_nor_drive_the_piece(robot):
             assert miss > 0.01, miss
 
 
-@pytest.mark.parametrize("robot", ["panda", "ur10"])
+@pytest.mark.parametrize("robot", ARMS)
 def test_a_limp_arm_fails_every_episode(robot):
     """The scripted controller never assembles with a limp arm.
 
-    Not on the KR60: its 485 kg of links collapsing straight down onto the peg-in-hole jams the peg into the hole
-    below it (4 of 5 episodes), a crash that the task's pose test counts as seated; the test above shows the limp
-    KR60 can neither hold nor drive the piece.
+    The limp KR60's 485 kg of links collapse onto the peg and ram it into the hole below within two control steps
+    at about 1 800 N; the seating test alone would count that as seated, the sensor's force rating ends it as a
+    protective stop (``CONTACT_FORCE_LIMIT``).
     """
     e = gym.make("rd2_envs/PegInHole-L1-v0", robot=robot, arm_torque_scale=0.0, guarded_approach=False)
     controller = e.unwrapped.scripted_controller()
@@ -177,8 +177,11 @@ def test_a_limp_arm_fails_every_episode(robot):
                 assert not info["is_success"]
                 if terminated or truncated:
                     break
-            # the tool fell: out of the task (a simulation error) or onto the fixture, far below its start
-            assert "sim_error" in info or start_height - e.unwrapped.piece_pose_task()[0][2] > 5e-3
+            # the tool fell: out of the task (a simulation error), into a protective stop, or onto the fixture
+            fell = start_height - e.unwrapped.piece_pose_task()[0][2] > 5e-3
+            assert "sim_error" in info or "protective_stop" in info or fell
+            if robot == "kr60":
+                assert "protective_stop" in info and truncated and not terminated, info
     finally:
         e.close()
 

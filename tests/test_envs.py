@@ -188,6 +188,29 @@ def test_reward_and_success_follow_the_formula_and_success_means_seated(env):
     assert distances[0] > 1.0, "episodes start centimetres away (per-step reward of order one)"
 
 
+def test_a_contact_force_beyond_the_sensor_rating_ends_the_attempt_unassembled(env, monkeypatch):
+    import rd2_envs.assembly_env as assembly_env
+
+    peaks = []
+    for limit in (assembly_env.CONTACT_FORCE_LIMIT, 5.0):
+        monkeypatch.setattr(assembly_env, "CONTACT_FORCE_LIMIT", limit)
+        beside = {**NO_OFFSET, "linear_offset": [0.008, 0.0, 0.0]}  # on the surface: the push meets the fixture
+        env.reset(seed=0, options=NO_OFFSET if limit > 100 else beside)
+        peak = 0.0
+        for _ in range(env.max_episode_steps):
+            _, reward, terminated, truncated, info = env.step(DOWN)
+            peak = max(peak, float(np.linalg.norm(info["wrench"][:3])))
+            if terminated or truncated:
+                break
+        peaks.append(peak)
+        if limit > 100:  # straight down seats the aligned piece well below the rating
+            assert terminated and info["is_success"] and "protective_stop" not in info and peak < 100
+        else:  # the first push above 5 N stops it
+            assert truncated and not terminated and not info["is_success"]
+            assert info["protective_stop"].startswith("contact force") and peak > 5.0
+            assert reward == pytest.approx(-info["distance"])
+
+
 @pytest.mark.parametrize("task", ["lap_joint", "peg_in_hole"])
 def test_no_pose_above_the_seat_counts_as_success(task):
     """Walk the piece down to its seat: success starts within 0.5 mm of it, and ``d <= eps`` implies success."""
