@@ -77,6 +77,9 @@ def test_determinism():
         ({"batch_size": 0}, "batch_size"),
         ({"target_update_interval": 0}, "target_update_interval"),
         ({"exploration_sigma": -1.0}, "exploration_sigma"),
+        ({"policy_delay": 0}, "policy_delay"),
+        ({"target_policy_noise": -0.1}, "target_policy_noise"),
+        ({"actor_learning_rate": 0.0}, "actor_learning_rate"),
     ],
 )
 def test_bad_parameters(kwargs, message):
@@ -87,6 +90,27 @@ def test_bad_parameters(kwargs, message):
 def test_discrete_action_space_rejected():
     with pytest.raises(TypeError, match="Box"):
         ApeXDDPG("MlpPolicy", gym.make("CartPole-v1"))
+
+
+def test_td3_options_give_td3s_update():
+    """RD2's learner options on Ape-X: two critics, the actor every second update and at its own rate."""
+    model = make_model(
+        learning_starts=20, policy_delay=2, target_policy_noise=0.2, actor_learning_rate=1e-4,
+        policy_kwargs={"net_arch": [16, 16], "n_critics": 2},
+    )  # fmt: skip
+    model.learn(20)
+    assert len(model.critic.q_networks) == 2
+    actor_before = [p.detach().clone() for p in model.actor.parameters()]
+    critic_before = [p.detach().clone() for p in model.critic.parameters()]
+
+    def moved(before, module):
+        return any(not th.equal(a, b) for a, b in zip(before, module.parameters(), strict=True))
+
+    model.train(1, 16)  # update 1: critics only
+    assert moved(critic_before, model.critic) and not moved(actor_before, model.actor)
+    model.train(1, 16)  # update 2: the actor too, at its own rate
+    assert moved(actor_before, model.actor)
+    assert model.actor.optimizer.param_groups[0]["lr"] == 1e-4 and model.critic.optimizer.param_groups[0]["lr"] == 1e-3
 
 
 def test_hard_target_updates():

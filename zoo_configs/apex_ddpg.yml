@@ -10,12 +10,17 @@
 rd2_envs/PegInHole-L1-v0: &assembly
   n_timesteps: !!float 1e5
   policy: MlpPolicy
-  n_envs: 4                     # as RD2: four actors with their own exploration scales
+  n_envs: 2                     # as RD2: two actors, scales 0.3 and 0.3^8
   learning_starts: 2000         # as RD2
   buffer_size: 200000           # as RD2: holds the whole run
-  learning_rate: !!float 3e-4   # RD2's default learning rate
-  train_freq: 1                 # as RD2: one gradient step per 4 transitions (one per actor and step)
-  policy_kwargs: "dict(net_arch=[64, 64])"  # RD2's layout (FC 64, LSTM 64) with the LSTM replaced by an FC layer
+  batch_size: 512               # as RD2: 32 windows of 16 transitions per gradient step
+  learning_rate: !!float 1e-3   # as RD2: the critic's rate
+  actor_learning_rate: !!float 1e-4  # as RD2: a tenth of the critic's
+  policy_delay: 2               # as RD2: TD3's learner (with n_critics=2 and target_policy_noise)
+  target_policy_noise: 0.2
+  train_freq: 2                 # as RD2: one gradient step per 4 transitions (2 steps of 2 actors)
+  policy_kwargs: "dict(net_arch=[64, 64, 64], n_critics=2)"  # RD2's layout (FC 64, LSTM 64, FC 64) with the
+                                #   LSTM replaced by an FC layer; two critics as RD2
   monitor_kwargs: "dict(info_keywords=('is_success',))"  # keep success in rl-zoo's monitor files (plot_train -y success)
 
 rd2_envs/PegInHole-v0: *assembly

@@ -1,6 +1,8 @@
 """Ape-X DDPG: DDPG with prioritised n-step replay and per-actor exploration (Horgan et al., 2018).
 
-The paper's baseline: RD2 without the LSTM and without sequence replay. The actors are the envs of a VecEnv
+The paper's baseline: RD2 without the LSTM and without sequence replay. Its learner takes RD2's options
+(:mod:`sb3_rd2.common.learner_options`: DDPG's update by default, TD3's by option, the actor's own rate), so that
+a comparison with RD2 at the same options isolates memory and sequence replay. The actors are the envs of a VecEnv
 (``SubprocVecEnv`` for parallel ones), each exploring with its own Gaussian noise scale
 (:func:`~sb3_rd2.common.exploration.actor_noise_scales`); the learner samples transitions in proportion to
 ``|delta| ** priority_alpha``, corrects with importance weights and writes the new ``|delta|`` back. Sum tree,
@@ -24,17 +26,20 @@ from stable_baselines3.td3.td3 import TD3
 from sb3_rd2.apex_ddpg.buffers import PrioritizedNStepReplayBuffer
 from sb3_rd2.common.actors.learner import AsyncActorsMixin, check_actor_settings
 from sb3_rd2.common.exploration import PerActorGaussianNoise, actor_noise_scales
+from sb3_rd2.common.learner_options import LearnerOptionsMixin, check_learner_options, smoothed_target_actions
 from sb3_rd2.common.validation import check_fraction, check_int, check_non_negative
 
 SelfApeXDDPG = TypeVar("SelfApeXDDPG", bound="ApeXDDPG")
 
 
-class ApeXDDPG(AsyncActorsMixin, TD3):
+class ApeXDDPG(AsyncActorsMixin, LearnerOptionsMixin, TD3):
     """Ape-X DDPG: distributed-actor DDPG with transition-level prioritised replay and n-step returns.
 
     :param policy: the policy model (``MlpPolicy``: an actor and one critic, SB3's TD3 policy)
     :param env: the environment (a VecEnv with several envs gives several actors)
-    :param learning_rate: learning rate of actor and critic (Adam), or a schedule
+    :param learning_rate: learning rate of the critic, and of the actor unless ``actor_learning_rate`` is given
+        (Adam), or a schedule
+    :param actor_learning_rate: the actor's own learning rate (a constant or a schedule); ``None``: ``learning_rate``
     :param buffer_size: replay capacity in transitions (all actors together)
     :param learning_starts: transitions collected (uniformly random actions) before learning starts
     :param batch_size: transitions per gradient step
@@ -43,6 +48,9 @@ class ApeXDDPG(AsyncActorsMixin, TD3):
     :param train_freq: update the model every ``train_freq`` steps (or ``(n, "episode")``)
     :param gradient_steps: gradient steps per update (-1: as many as environment steps collected)
     :param target_update_interval: update the target networks every this many gradient steps
+    :param policy_delay: update the actor every this many critic updates (TD3: 2; DDPG: 1)
+    :param target_policy_noise: std of the Gaussian noise on the target policy's actions (TD3: 0.2; DDPG: 0)
+    :param target_noise_clip: bound of that noise
     :param n_step: rewards per TD target (n-step return; the paper's PBT range is 3..8)
     :param priority_alpha: priority exponent of the sampling probabilities (0: uniform; Ape-X: 0.6)
     :param is_beta: importance-sampling exponent (the paper: 0.4)
@@ -60,7 +68,8 @@ class ApeXDDPG(AsyncActorsMixin, TD3):
     :param replay_ratio_floor: asynchronous mode: below this many updates per transition the learner stops
         reading the actors' steps until it has caught up
     :param replay_buffer_kwargs: more keyword arguments of :class:`PrioritizedNStepReplayBuffer`
-    :param policy_kwargs: keyword arguments of the policy (``net_arch``, ...)
+    :param policy_kwargs: keyword arguments of the policy (``net_arch``, ``n_critics``: 1, or 2 for TD3's clipped
+        double Q, ...)
     :param tensorboard_log: TensorBoard log folder
     :param verbose: 0 no output, 1 info, 2 debug
     :param seed: seed of the random generators
@@ -79,6 +88,7 @@ class ApeXDDPG(AsyncActorsMixin, TD3):
         policy: str | type[TD3Policy],
         env: GymEnv | str,
         learning_rate: float | Schedule = 1e-3,
+        actor_learning_rate: float | Schedule | None = None,
         buffer_size: int = 1_000_000,
         learning_starts: int = 100,
         batch_size: int = 256,
@@ -87,6 +97,9 @@ class ApeXDDPG(AsyncActorsMixin, TD3):
         train_freq: int | tuple[int, str] = 1,
         gradient_steps: int = 1,
         target_update_interval: int = 1,
+        policy_delay: int = 1,
+        target_policy_noise: float = 0.0,
+        target_noise_clip: float = 0.5,
         n_step: int = 5,
         priority_alpha: float = 0.6,
         is_beta: float = 0.4,
@@ -110,6 +123,7 @@ class ApeXDDPG(AsyncActorsMixin, TD3):
     ) -> None:
         check_apex_parameters(n_step, priority_alpha, is_beta, batch_size, target_update_interval, exploration_sigma)
         check_spaces(env)
+        check_learner_options(actor_learning_rate, policy_delay, target_policy_noise, target_noise_clip)
         check_actor_settings(actors, n_actors, actor_backend, actor_update_interval, replay_ratio_cap, replay_ratio_floor)
         buffer_kwargs = {"n_step": n_step, "gamma": gamma, "priority_alpha": priority_alpha}
         buffer_kwargs["priority_epsilon"] = priority_epsilon
@@ -132,12 +146,13 @@ class ApeXDDPG(AsyncActorsMixin, TD3):
             verbose=verbose,
             device=device,
             seed=seed,
-            policy_delay=1,
-            target_policy_noise=0.0,  # DDPG: no target smoothing and a single critic
-            target_noise_clip=0.0,
+            policy_delay=policy_delay,
+            target_policy_noise=target_policy_noise,
+            target_noise_clip=target_noise_clip,
             _init_setup_model=False,
         )
-        self.policy_kwargs.setdefault("n_critics", 1)
+        self.policy_kwargs.setdefault("n_critics", 1)  # DDPG's single critic unless asked for TD3's two
+        self.actor_learning_rate = actor_learning_rate
         self.target_update_interval = target_update_interval
         self.n_step = n_step
         self.priority_alpha = priority_alpha
@@ -159,38 +174,46 @@ class ApeXDDPG(AsyncActorsMixin, TD3):
     def train(self, gradient_steps: int, batch_size: int = 100) -> None:
         """Sample by priority, take IS-weighted critic and policy-gradient steps, write priorities back."""
         self.policy.set_training_mode(True)
-        self._update_learning_rate([self.actor.optimizer, self.critic.optimizer])
+        self._update_learning_rates()
         actor_losses, critic_losses, td_means, weight_mins = [], [], [], []
         for _ in range(gradient_steps):
             self._n_updates += 1
             data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env, beta=self.is_beta)
 
             with th.no_grad():
-                next_q = self.critic_target(data.next_observations, self.actor_target(data.next_observations))[0]
-                target_q = data.returns + data.discounts * next_q
-            td_errors = target_q - self.critic(data.observations, data.actions)[0]
-            critic_loss = (data.weights * td_errors.pow(2)).mean()
+                next_actions = self.actor_target(data.next_observations)
+                next_actions = smoothed_target_actions(next_actions, self.target_policy_noise, self.target_noise_clip)
+                # one column per critic: clipped double Q when there are several
+                next_q = th.cat(self.critic_target(data.next_observations, next_actions), dim=1).min(dim=1, keepdim=True)
+                target_q = data.returns + data.discounts * next_q.values
+            q_values = self.critic(data.observations, data.actions)
+            td_all = [target_q - q for q in q_values]
+            critic_loss = sum((data.weights * td.pow(2)).mean() for td in td_all)
+            assert isinstance(critic_loss, th.Tensor)
             self.critic.optimizer.zero_grad()
             critic_loss.backward()
             self.critic.optimizer.step()
+            td_errors = td_all[0]  # the first critic's errors set the priorities
 
-            actor_loss = -self.critic.q1_forward(data.observations, self.actor(data.observations)).mean()
-            self.actor.optimizer.zero_grad()
-            actor_loss.backward()
-            self.actor.optimizer.step()
+            if self._n_updates % self.policy_delay == 0:
+                actor_loss = -self.critic.q1_forward(data.observations, self.actor(data.observations)).mean()
+                self.actor.optimizer.zero_grad()
+                actor_loss.backward()
+                self.actor.optimizer.step()
+                actor_losses.append(actor_loss.item())
 
             if self._n_updates % self.target_update_interval == 0:
                 self._update_targets()
             errors = td_errors.detach().abs().cpu().numpy().reshape(-1)
             self.replay_buffer.update_priorities(data.indices, errors)
             critic_losses.append(critic_loss.item())
-            actor_losses.append(actor_loss.item())
             td_means.append(float(errors.mean()))
             weight_mins.append(float(data.weights.min()))
 
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
         self.logger.record("train/critic_loss", np.mean(critic_losses))
-        self.logger.record("train/actor_loss", np.mean(actor_losses))
+        if actor_losses:
+            self.logger.record("train/actor_loss", np.mean(actor_losses))
         self.logger.record("train/priority_mean", np.mean(td_means))
         self.logger.record("train/is_weight_min", np.min(weight_mins))
 

@@ -33,10 +33,10 @@ from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
-from stable_baselines3.common.utils import FloatSchedule, update_learning_rate
 
 from sb3_rd2.common.actors.learner import AsyncActorsMixin, check_actor_settings
 from sb3_rd2.common.exploration import PerActorGaussianNoise, actor_noise_scales, add_exploration_noise
+from sb3_rd2.common.learner_options import LearnerOptionsMixin, check_learner_options, smoothed_target_actions
 from sb3_rd2.common.validation import check_fraction, check_int, check_non_negative
 from sb3_rd2.demonstrations import demonstration_buffer
 from sb3_rd2.rd2.buffers import RecurrentPrioritizedReplayBuffer, RecurrentReplaySamples, check_replay_parameters
@@ -45,7 +45,7 @@ from sb3_rd2.rd2.policies import LSTMPolicy, RecurrentActor, RecurrentCritic, Re
 SelfRD2 = TypeVar("SelfRD2", bound="RD2")
 
 
-class RD2(AsyncActorsMixin, OffPolicyAlgorithm):
+class RD2(AsyncActorsMixin, LearnerOptionsMixin, OffPolicyAlgorithm):
     """Recurrent Distributed DDPG.
 
     Paper: "A Learning Approach to Robot-Agnostic Force-Guided High Precision Assembly" (Luo and Li, IROS 2021),
@@ -173,13 +173,9 @@ class RD2(AsyncActorsMixin, OffPolicyAlgorithm):
         check_replay_parameters(sequence_length, n_step, priority_alpha, priority_eta)
         check_actor_settings(actors, n_actors, actor_backend, actor_update_interval, replay_ratio_cap, replay_ratio_floor)
         _check_parameters(batch_size, is_beta, is_beta_final, exploration_sigma, exploration_alpha, target_update_interval)
-        check_int("policy_delay", policy_delay, meaning="critic updates per actor update")
-        check_non_negative("target_policy_noise", target_policy_noise)
-        check_non_negative("target_noise_clip", target_noise_clip)
+        check_learner_options(actor_learning_rate, policy_delay, target_policy_noise, target_noise_clip)
         check_non_negative("demonstration_bc_weight", demonstration_bc_weight)
         check_int("demonstration_batch_size", demonstration_batch_size, meaning="windows per actor update")
-        if isinstance(actor_learning_rate, (int, float)) and not actor_learning_rate > 0:
-            raise ValueError(f"actor_learning_rate must be > 0, a schedule or None, got {actor_learning_rate!r}")
         super().__init__(
             policy,
             env,
@@ -367,11 +363,7 @@ class RD2(AsyncActorsMixin, OffPolicyAlgorithm):
         # n-step targets: the target nets unroll the window and its look-ahead from a zero state
         with th.no_grad():
             next_actions, _ = self.actor_target(batch.observations)
-            if self.target_policy_noise > 0:
-                noise = (th.randn_like(next_actions) * self.target_policy_noise).clamp(
-                    -self.target_noise_clip, self.target_noise_clip
-                )
-                next_actions = (next_actions + noise).clamp(-1.0, 1.0)
+            next_actions = smoothed_target_actions(next_actions, self.target_policy_noise, self.target_noise_clip)
             next_q, _ = self.critic_target(batch.observations, next_actions, previous_actions=batch.previous_actions)
             next_q = next_q.min(dim=-1).values  # one column per critic: clipped double Q when there are several
             bootstrap_q = next_q.gather(1, batch.bootstrap_index)
@@ -444,16 +436,6 @@ class RD2(AsyncActorsMixin, OffPolicyAlgorithm):
         loss = (squared * keep).sum() / demo.mask.sum()
         self._bc_stats.append((loss.detach(), keep.sum() / demo.mask.sum()))
         return loss
-
-    def _update_learning_rates(self) -> None:
-        if self.actor_learning_rate is None:
-            self._update_learning_rate([self.actor.optimizer, self.critic.optimizer])
-            return
-        self._update_learning_rate(self.critic.optimizer)
-        schedule = FloatSchedule(self.actor_learning_rate)
-        actor_rate = schedule(self._current_progress_remaining)
-        self.logger.record("train/actor_learning_rate", actor_rate)
-        update_learning_rate(self.actor.optimizer, actor_rate)
 
     def _current_is_beta(self) -> float:
         if self.is_beta_final is None:
