@@ -140,6 +140,24 @@ def test_every_critic_layout_trains_and_reloads(tmp_path, critic_action_input):
         small_rd2("Pendulum-v1", policy_kwargs={**SMALL, "critic_action_input": "middle"})
 
 
+@pytest.mark.parametrize("critic_action_input", ["lstm", "history"])
+def test_critic_layer_norm_normalises_the_critics_hidden_layers_only(tmp_path, critic_action_input):
+    kwargs = {**SMALL, "head_net_arch": [16], "n_critics": 2, "critic_action_input": critic_action_input}
+    model = small_rd2("Pendulum-v1", policy_kwargs={**kwargs, "critic_layer_norm": True})
+    plain = small_rd2("Pendulum-v1", policy_kwargs=kwargs)
+    norms = [m for m in model.critic.modules() if isinstance(m, th.nn.LayerNorm)]
+    assert len(norms) == 2 * 2  # encoder and head layer of each critic
+    assert not any(isinstance(m, th.nn.LayerNorm) for m in [*model.actor.modules(), *plain.critic.modules()])
+    model.learn(150)
+    batch = model.replay_buffer.sample(2)
+    obs, previous = batch.observations[:, :8], batch.previous_actions[:, :8]
+    q_before, _ = model.critic(obs, th.zeros(2, 8, 1), previous_actions=previous)
+    model.save(tmp_path / "rd2.zip")
+    loaded = RD2.load(tmp_path / "rd2.zip")
+    assert loaded.policy.critic_layer_norm
+    th.testing.assert_close(q_before, loaded.critic(obs, th.zeros(2, 8, 1), previous_actions=previous)[0])
+
+
 def test_actor_learning_rate_is_its_own_and_the_first_actions_are_small(tmp_path):
     model = small_rd2("Pendulum-v1", learning_rate=1e-3, actor_learning_rate=lambda progress: 1e-4 * (1 + progress) / 2)
     action, _ = model.predict(np.ones(3, dtype=np.float32))

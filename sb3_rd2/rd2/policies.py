@@ -24,6 +24,33 @@ from torch import nn
 LSTMState = tuple[th.Tensor, th.Tensor]
 
 
+def mlp(
+    input_dim: int,
+    output_dim: int,
+    net_arch: list[int],
+    activation_fn: type[nn.Module],
+    squash_output: bool = False,
+    layer_norm: bool = False,
+) -> list[nn.Module]:
+    """SB3's ``create_mlp``; with ``layer_norm``, a LayerNorm between each hidden layer and its activation.
+
+    A layer-normalised critic keeps its Q-values from extrapolating wildly to actions it has not seen, the
+    usual cause of a deterministic actor climbing into a corner of the action box (Ball et al. 2023; Nauman et
+    al. 2024, "Bigger, Regularized, Optimistic").
+    """
+    if not layer_norm:
+        return create_mlp(input_dim, output_dim, net_arch, activation_fn, squash_output)
+    modules: list[nn.Module] = []
+    for size in net_arch:
+        modules += [nn.Linear(input_dim, size), nn.LayerNorm(size), activation_fn()]
+        input_dim = size
+    if output_dim > 0:
+        modules.append(nn.Linear(input_dim, output_dim))
+    if squash_output:
+        modules.append(nn.Tanh())
+    return modules
+
+
 class RecurrentNetwork(nn.Module):
     """FC layers -> LSTM -> ReLU -> linear head (optionally squashed), applied to sequences.
 
@@ -34,6 +61,7 @@ class RecurrentNetwork(nn.Module):
     :param activation_fn: activation after each fully-connected layer and after the LSTM
     :param squash_output: a tanh on the output (the actor)
     :param head_net_arch: fully-connected layers between the LSTM and the output layer (Table I: none)
+    :param layer_norm: LayerNorm in the fully-connected hidden layers (see :func:`mlp`)
     """
 
     optimizer: th.optim.Optimizer  # set on the trained networks by LSTMPolicy
@@ -47,11 +75,13 @@ class RecurrentNetwork(nn.Module):
         activation_fn: type[nn.Module] = nn.ReLU,
         squash_output: bool = False,
         head_net_arch: list[int] | None = None,
+        layer_norm: bool = False,
     ) -> None:
         super().__init__()
-        self.encoder = nn.Sequential(*create_mlp(input_dim, -1, net_arch, activation_fn))
+        self.encoder = nn.Sequential(*mlp(input_dim, -1, net_arch, activation_fn, layer_norm=layer_norm))
         self.lstm = nn.LSTM(net_arch[-1] if net_arch else input_dim, lstm_hidden_size, batch_first=True)
-        head = [activation_fn(), *create_mlp(lstm_hidden_size, output_dim, head_net_arch or [], activation_fn, squash_output)]
+        hidden = mlp(lstm_hidden_size, output_dim, head_net_arch or [], activation_fn, squash_output, layer_norm)
+        head = [activation_fn(), *hidden]
         self.head = nn.Sequential(*head)
 
     def forward(self, inputs: th.Tensor, state: LSTMState | None = None) -> tuple[th.Tensor, LSTMState]:
@@ -110,6 +140,7 @@ class RecurrentCritic(nn.Module):
         none given, one layer of ``lstm_hidden_size`` units (a Q linear in the action would drive the actor to the
         bounds of the action space)
     :param action_input: ``"lstm"``, ``"head"`` or ``"history"``
+    :param layer_norm: LayerNorm in the fully-connected hidden layers (see :func:`mlp`)
     """
 
     optimizer: th.optim.Optimizer  # set on the trained critic by LSTMPolicy
@@ -123,6 +154,7 @@ class RecurrentCritic(nn.Module):
         activation_fn: type[nn.Module] = nn.ReLU,
         head_net_arch: list[int] | None = None,
         action_input: str = "lstm",
+        layer_norm: bool = False,
     ) -> None:
         super().__init__()
         if action_input not in CRITIC_ACTION_INPUTS:
@@ -130,14 +162,14 @@ class RecurrentCritic(nn.Module):
         self.action_input = action_input
         if action_input == "lstm":
             self.trunk = RecurrentNetwork(
-                obs_dim + action_dim, 1, net_arch, lstm_hidden_size, activation_fn, False, head_net_arch
+                obs_dim + action_dim, 1, net_arch, lstm_hidden_size, activation_fn, False, head_net_arch, layer_norm
             )
             return
         lstm_input_dim = obs_dim + action_dim if action_input == "history" else obs_dim
-        self.encoder = nn.Sequential(*create_mlp(lstm_input_dim, -1, net_arch, activation_fn))
+        self.encoder = nn.Sequential(*mlp(lstm_input_dim, -1, net_arch, activation_fn, layer_norm=layer_norm))
         self.lstm = nn.LSTM(net_arch[-1] if net_arch else lstm_input_dim, lstm_hidden_size, batch_first=True)
         hidden = list(head_net_arch) if head_net_arch else [lstm_hidden_size]
-        self.q_net = nn.Sequential(*create_mlp(lstm_hidden_size + action_dim, 1, hidden, activation_fn))
+        self.q_net = nn.Sequential(*mlp(lstm_hidden_size + action_dim, 1, hidden, activation_fn, layer_norm=layer_norm))
 
     def forward(
         self,
@@ -214,6 +246,8 @@ class LSTMPolicy(BasePolicy):
         action at the LSTM's input); see :class:`RecurrentCritic`
     :param n_critics: number of critics; with 2 or more the targets take their minimum and the actor follows the
         first (TD3's clipped double Q; the paper's DDPG has one)
+    :param critic_layer_norm: LayerNorm in the critics' fully-connected hidden layers (not in the paper; see
+        :func:`mlp`); the actor is unchanged
     :param activation_fn: activation function
     :param optimizer_class: optimiser (Adam)
     :param optimizer_kwargs: extra optimiser arguments
@@ -229,6 +263,7 @@ class LSTMPolicy(BasePolicy):
         head_net_arch: list[int] | None = None,
         critic_action_input: str = "lstm",
         n_critics: int = 1,
+        critic_layer_norm: bool = False,
         activation_fn: type[nn.Module] = nn.ReLU,
         optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
         optimizer_kwargs: dict[str, Any] | None = None,
@@ -257,9 +292,11 @@ class LSTMPolicy(BasePolicy):
             raise ValueError(f"critic_action_input must be one of {CRITIC_ACTION_INPUTS}, got {critic_action_input!r}")
         self.critic_action_input = critic_action_input
         self.n_critics = n_critics
+        self.critic_layer_norm = bool(critic_layer_norm)
         critic_kwargs: dict[str, Any] = dict(
             obs_dim=obs_dim, action_dim=action_dim, net_arch=self.net_arch, lstm_hidden_size=lstm_hidden_size,
             activation_fn=activation_fn, head_net_arch=head, action_input=critic_action_input,
+            layer_norm=self.critic_layer_norm,
         )  # fmt: skip
         self.critic = make_critic(n_critics, **critic_kwargs)
         self.critic_target = make_critic(n_critics, **critic_kwargs)
@@ -278,6 +315,7 @@ class LSTMPolicy(BasePolicy):
             head_net_arch=self.head_net_arch,
             critic_action_input=self.critic_action_input,
             n_critics=self.n_critics,
+            critic_layer_norm=self.critic_layer_norm,
             activation_fn=self.activation_fn,
             optimizer_class=self.optimizer_class,
             optimizer_kwargs=self.optimizer_kwargs,

@@ -108,6 +108,7 @@ class RD2(AsyncActorsMixin, LearnerOptionsMixin, OffPolicyAlgorithm):
         it stops reading the actors' steps until it has caught up (0: the actors never wait)
     :param policy_kwargs: ``net_arch`` (FC sizes before the LSTM, default ``[256]``), ``lstm_hidden_size`` (256),
         ``head_net_arch``, ``critic_action_input``, ``n_critics`` (2 with the two settings above: TD3's learner),
+        ``critic_layer_norm``,
         ``activation_fn``, ``optimizer_class``, ``optimizer_kwargs``
     :param stats_window_size: episodes averaged in the rollout logs
     :param tensorboard_log: TensorBoard log directory
