@@ -1,0 +1,82 @@
+"""What makes RD2 learn a force-guided level from its own experience: one change at a time against a reference.
+
+Every arm is a ``rd2 compare`` variant (:func:`sb3_rd2.compare.compare`): the zoo entry of ``zoo_configs/rd2.yml``
+for the env, without demonstrations (``callback: null``, no cloning term) and with the actor at a tenth of the
+critic's rate (the entry's level-1 learner), plus the arm's values. The open-loop and scripted baselines run beside
+them. Finished runs are skipped, so the command resumes; the curves, the plot with 95 % bands and the table of
+final success rates land in ``--out`` as each batch of runs finishes.
+
+    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/studies/rd2_ablation.py --env rd2_envs/PegInHole-L2-v0 \\
+        --seeds 2 --timesteps 40000 --arms reference tared critic-ln
+
+``--list`` prints the arms.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+import sys
+
+#: the values every arm starts from: no demonstrations, the level-1 learner's actor rate
+REFERENCE = {"callback": None, "demonstration_bc_weight": 0.0, "actor_learning_rate": 1e-4}
+
+#: the zoo entry's networks (64-unit LSTMs, one layer after them, two critics), with one more keyword
+NETWORKS = "dict(net_arch=[64], lstm_hidden_size=64, head_net_arch=[64], n_critics={n_critics}{extra})"
+
+#: one change each (over REFERENCE and the zoo entry)
+ARMS: dict[str, dict] = {
+    "reference": {},
+    # the sensor tared at the start (no per-episode offset; the additive noise stays): how much of the problem
+    # is the offset, which a policy can only remove by lifting off and comparing
+    "tared": {"env_kwargs": {"sensor_bias": [0.0, 0.0]}},
+    # LayerNorm in the critics' hidden layers
+    "critic-ln": {"policy_kwargs": NETWORKS.format(n_critics=2, extra=", critic_layer_norm=True")},
+    # the previous action into the critic's LSTM, the current one after it (R2D2, Ni et al. 2022)
+    "history-critic": {"policy_kwargs": NETWORKS.format(n_critics=2, extra=", critic_action_input='history'")},
+    # the paper's target update: hard copies (every 2 500 updates here, a tenth of the paper's shortest period,
+    # for budgets of about 10^4 updates)
+    "hard-target": {"tau": 1.0, "target_update_interval": 2500},
+    # the paper's single-critic DDPG learner
+    "ddpg-learner": {"policy_delay": 1, "target_policy_noise": 0.0, "policy_kwargs": NETWORKS.format(n_critics=1, extra="")},
+    # four asynchronous actors (process backend) instead of two lock-step envs
+    "async-4": {"actors": "async", "n_actors": 4, "n_envs": 1},
+    # more exploration on the second actor (scales 0.3 and 0.09 instead of 0.3 and 7e-5)
+    "explore-wide": {"exploration_alpha": 1.0},
+}
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--env", default="rd2_envs/PegInHole-L2-v0")
+    parser.add_argument("--arms", nargs="+", default=["reference", "tared", "critic-ln"], choices=sorted(ARMS))
+    parser.add_argument("--seeds", type=int, default=2)
+    parser.add_argument("--timesteps", type=int, default=40_000)
+    parser.add_argument("--eval-freq", type=int, default=10_000)
+    parser.add_argument("--eval-episodes", type=int, default=20)
+    parser.add_argument("--jobs", type=int, default=2)
+    parser.add_argument("--out", type=pathlib.Path, default=None, help="default runs/ablation/<env>")
+    parser.add_argument("--list", action="store_true", help="print the arms and exit")
+    args = parser.parse_args()
+    if args.list:
+        for name, values in ARMS.items():
+            print(f"{name}: {json.dumps(values)}")
+        return 0
+    from sb3_rd2.compare import compare
+
+    out = args.out or pathlib.Path("runs") / "ablation" / args.env.split("/")[-1]
+    variants = [(f"rd2-{name}", "rd2", values) for name, values in ARMS.items() if name in args.arms]
+    result = compare(
+        args.env, [], seeds=args.seeds, timesteps=args.timesteps, out_dir=out, jobs=args.jobs,
+        eval_freq=args.eval_freq, n_eval_episodes=args.eval_episodes, hyperparams=REFERENCE, variants=variants,
+    )  # fmt: skip
+    print(result["markdown"])
+    print(f"wrote {result['csv']}, {result['plot']}, {result['table']}")
+    for run_dir, message in result["failures"]:
+        print(f"run {run_dir} failed: {message}", file=sys.stderr)
+    return 1 if result["failures"] else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
