@@ -309,31 +309,36 @@ def make_env(task: str, robot: str, level: int, condition: Condition) -> Any:
     return gym.make(TASK_IDS[task], robot=robot, level=level, **condition.env_kwargs)
 
 
+class PolicyController:
+    """An SB3-style policy (``predict(obs, state, episode_start, deterministic)``) as the controller that
+    :func:`rd2_envs.scripted.run_episode` drives: deterministic, its recurrent state restarted at every reset."""
+
+    def __init__(self, policy: Any) -> None:
+        self.policy = policy
+        self.reset()
+
+    def reset(self) -> None:
+        self.state: Any = None
+        self.start = np.ones(1, dtype=bool)
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        action, self.state = self.policy.predict(obs[None], state=self.state, episode_start=self.start, deterministic=True)
+        self.start = np.zeros(1, dtype=bool)
+        return action[0]
+
+
 def run_episodes(policy: Any, env: Any, condition: Condition, episodes: int, seed: int) -> dict[str, Any]:
     """Roll ``policy`` out for ``episodes`` seeded episodes; the recurrent state restarts at every episode."""
+    from rd2_envs.scripted import run_episode
+
     rng = np.random.default_rng(seed)
-    successes = sim_errors = protective_stops = 0
-    lengths, returns = [], []
-    for i in range(episodes):
-        obs, _ = env.reset(seed=seed + i, options=condition.reset_options(rng))
-        state, start, total, length = None, np.ones(1, dtype=bool), 0.0, 0
-        while True:
-            action, state = policy.predict(obs[None], state=state, episode_start=start, deterministic=True)
-            obs, reward, terminated, truncated, info = env.step(action[0])
-            start = np.zeros(1, dtype=bool)
-            total += float(reward)
-            length += 1
-            if terminated or truncated:
-                break
-        successes += bool(info.get("is_success", False))
-        sim_errors += bool(info.get("sim_error", False))
-        protective_stops += "protective_stop" in info
-        lengths.append(length)
-        returns.append(total)
+    controller = PolicyController(policy)
+    ends = [run_episode(env, controller, seed + i, condition.reset_options(rng)) for i in range(episodes)]
+    lengths, returns = [end["steps"] for end in ends], [end["return"] for end in ends]
     return {
-        "successes": successes,
-        "sim_errors": sim_errors,
-        "protective_stops": protective_stops,
+        "successes": sum(bool(end.get("is_success", False)) for end in ends),
+        "sim_errors": sum(bool(end.get("sim_error", False)) for end in ends),
+        "protective_stops": sum("protective_stop" in end for end in ends),
         "mean_length": float(np.mean(lengths)) if lengths else math.nan,
         "mean_return": float(np.mean(returns)) if returns else math.nan,
     }
