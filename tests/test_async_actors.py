@@ -111,9 +111,11 @@ def test_rd2_async_trains_through_sb3_tools(tmp_path):
 
 @pytest.mark.slow
 def test_apex_ddpg_async_trains():
+    # pink exploration noise: the actors draw it themselves (sb3_rd2.common.actors.protocol)
     model = ApeXDDPG(
         "MlpPolicy", "Pendulum-v1", actors="async", n_actors=2, learning_starts=100, batch_size=16,
         buffer_size=4000, actor_update_interval=5, policy_kwargs=dict(net_arch=[16]), seed=0,
+        exploration_noise_color=1.0,
     )  # fmt: skip
     model.learn(1000)
     assert model.num_timesteps >= 1000 and model._n_updates > 0

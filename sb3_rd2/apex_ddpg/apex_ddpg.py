@@ -25,7 +25,7 @@ from stable_baselines3.td3.td3 import TD3
 
 from sb3_rd2.apex_ddpg.buffers import PrioritizedNStepReplayBuffer
 from sb3_rd2.common.actors.learner import AsyncActorsMixin, check_actor_settings
-from sb3_rd2.common.exploration import PerActorGaussianNoise, actor_noise_scales
+from sb3_rd2.common.exploration import per_actor_noise
 from sb3_rd2.common.learner_options import LearnerOptionsMixin, check_learner_options, smoothed_target_actions
 from sb3_rd2.common.validation import check_fraction, check_int, check_non_negative
 
@@ -57,6 +57,7 @@ class ApeXDDPG(AsyncActorsMixin, LearnerOptionsMixin, TD3):
     :param priority_epsilon: added to ``|delta|`` so that no transition gets probability zero
     :param exploration_sigma: noise scale of the most exploring actor, in the normalised action space
     :param exploration_alpha: how fast the scale falls across actors (Ape-X: 7; 0: all actors get sigma)
+    :param exploration_noise_color: exponent beta of the noise's 1/f^beta spectrum (0 white, 1 pink), as in RD2
     :param action_noise: explicit action noise; replaces the per-actor schedule when given
     :param actors: ``"sync"`` (SB3's loop) or ``"async"`` (Ape-X actors that never wait for the learner), as in
         :class:`~sb3_rd2.rd2.RD2`
@@ -106,6 +107,7 @@ class ApeXDDPG(AsyncActorsMixin, LearnerOptionsMixin, TD3):
         priority_epsilon: float = 1e-6,
         exploration_sigma: float = 0.3,
         exploration_alpha: float = 7.0,
+        exploration_noise_color: float = 0.0,
         action_noise: ActionNoise | None = None,
         actors: str = "sync",
         n_actors: int = 2,
@@ -122,6 +124,7 @@ class ApeXDDPG(AsyncActorsMixin, LearnerOptionsMixin, TD3):
         _init_setup_model: bool = True,
     ) -> None:
         check_apex_parameters(n_step, priority_alpha, is_beta, batch_size, target_update_interval, exploration_sigma)
+        check_non_negative("exploration_noise_color", exploration_noise_color)
         check_spaces(env)
         check_learner_options(actor_learning_rate, policy_delay, target_policy_noise, target_noise_clip)
         check_actor_settings(actors, n_actors, actor_backend, actor_update_interval, replay_ratio_cap, replay_ratio_floor)
@@ -160,6 +163,7 @@ class ApeXDDPG(AsyncActorsMixin, LearnerOptionsMixin, TD3):
         self.priority_epsilon = priority_epsilon
         self.exploration_sigma = exploration_sigma
         self.exploration_alpha = exploration_alpha
+        self.exploration_noise_color = exploration_noise_color
         self._init_actors(actors, n_actors, actor_backend, actor_update_interval, replay_ratio_cap, replay_ratio_floor)
         if _init_setup_model:
             self._setup_model()
@@ -167,9 +171,12 @@ class ApeXDDPG(AsyncActorsMixin, LearnerOptionsMixin, TD3):
     def _setup_model(self) -> None:
         with self._n_envs_as_replay_columns():
             super()._setup_model()
-        if self.action_noise is None and self.exploration_sigma > 0:
-            scales = actor_noise_scales(self.n_envs, self.exploration_sigma, self.exploration_alpha)
-            self.action_noise = PerActorGaussianNoise(scales, int(np.prod(self.action_space.shape or ())))
+        if self.action_noise is None:
+            color = getattr(self, "exploration_noise_color", 0.0)  # models saved before the option: white
+            action_dim = int(np.prod(self.action_space.shape or ()))
+            self.action_noise = per_actor_noise(
+                self.n_envs, action_dim, self.exploration_sigma, self.exploration_alpha, color, self.env
+            )
 
     def train(self, gradient_steps: int, batch_size: int = 100) -> None:
         """Sample by priority, take IS-weighted critic and policy-gradient steps, write priorities back."""

@@ -35,7 +35,7 @@ from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 
 from sb3_rd2.common.actors.learner import AsyncActorsMixin, check_actor_settings
-from sb3_rd2.common.exploration import PerActorGaussianNoise, actor_noise_scales, add_exploration_noise
+from sb3_rd2.common.exploration import add_exploration_noise, per_actor_noise
 from sb3_rd2.common.learner_options import LearnerOptionsMixin, check_learner_options, smoothed_target_actions
 from sb3_rd2.common.validation import check_fraction, check_int, check_non_negative
 from sb3_rd2.demonstrations import demonstration_buffer
@@ -79,6 +79,8 @@ class RD2(AsyncActorsMixin, LearnerOptionsMixin, OffPolicyAlgorithm):
     :param is_beta_final: when set, beta is annealed linearly from ``is_beta`` to this value over training
     :param exploration_sigma: largest std of the Gaussian action noise (normalised actions), given to actor 0
     :param exploration_alpha: Ape-X exponent: actor i of N gets ``sigma ** (1 + alpha * i / (N - 1))``
+    :param exploration_noise_color: exponent beta of the exploration noise's 1/f^beta spectrum: 0 white Gaussian
+        (the paper), 1 pink, 2 red (temporally correlated; :mod:`sb3_rd2.common.exploration`)
     :param target_update_interval: update the targets (by ``tau``) every this many gradient steps
     :param policy_delay: update the actor every this many critic updates (TD3: 2; DDPG and the paper: 1)
     :param target_policy_noise: std of the Gaussian noise on the target policy's actions (TD3's target policy
@@ -150,6 +152,7 @@ class RD2(AsyncActorsMixin, LearnerOptionsMixin, OffPolicyAlgorithm):
         is_beta_final: float | None = None,
         exploration_sigma: float = 0.3,
         exploration_alpha: float = 7.0,
+        exploration_noise_color: float = 0.0,
         target_update_interval: int = 1,
         policy_delay: int = 1,
         target_policy_noise: float = 0.0,
@@ -175,6 +178,7 @@ class RD2(AsyncActorsMixin, LearnerOptionsMixin, OffPolicyAlgorithm):
         check_actor_settings(actors, n_actors, actor_backend, actor_update_interval, replay_ratio_cap, replay_ratio_floor)
         _check_parameters(batch_size, is_beta, is_beta_final, exploration_sigma, exploration_alpha, target_update_interval)
         check_learner_options(actor_learning_rate, policy_delay, target_policy_noise, target_noise_clip)
+        check_non_negative("exploration_noise_color", exploration_noise_color)
         check_non_negative("demonstration_bc_weight", demonstration_bc_weight)
         check_int("demonstration_batch_size", demonstration_batch_size, meaning="windows per actor update")
         super().__init__(
@@ -209,6 +213,7 @@ class RD2(AsyncActorsMixin, LearnerOptionsMixin, OffPolicyAlgorithm):
         self.is_beta_final = is_beta_final
         self.exploration_sigma = exploration_sigma
         self.exploration_alpha = exploration_alpha
+        self.exploration_noise_color = exploration_noise_color
         self.target_update_interval = target_update_interval
         self.policy_delay = policy_delay
         self.target_policy_noise = target_policy_noise
@@ -260,8 +265,10 @@ class RD2(AsyncActorsMixin, LearnerOptionsMixin, OffPolicyAlgorithm):
         if not self._noise_from_settings:
             return
         action_dim = int(np.prod(self.action_space.shape or ()))
-        scales = actor_noise_scales(self.n_envs, self.exploration_sigma, self.exploration_alpha)
-        self.action_noise = PerActorGaussianNoise(scales, action_dim) if self.exploration_sigma > 0 else None
+        color = getattr(self, "exploration_noise_color", 0.0)  # models saved before the option have white noise
+        self.action_noise = per_actor_noise(
+            self.n_envs, action_dim, self.exploration_sigma, self.exploration_alpha, color, self.env
+        )
 
     def _setup_learn(
         self,

@@ -38,7 +38,7 @@ from stable_baselines3.common.type_aliases import MaybeCallback, TrainFrequencyU
 from torch import nn
 
 from sb3_rd2.common.actors.protocol import ActingNetwork, ActorSpec, EnvFactory, cpu_copy, env_spec_of, flat_parameters
-from sb3_rd2.common.exploration import actor_noise_scales
+from sb3_rd2.common.exploration import actor_noise_scales, episode_horizon
 from sb3_rd2.common.validation import check_int, check_non_negative
 
 ACTOR_MODES = ("sync", "async")
@@ -262,6 +262,8 @@ class AsyncActorsMixin(_Algorithm):
                 action_low=np.asarray(space.low, dtype=np.float32),
                 action_high=np.asarray(space.high, dtype=np.float32),
                 parent_pid=None,
+                noise_color=float(getattr(self, "exploration_noise_color", 0.0)),
+                noise_length=episode_horizon(self.env),
             )
             for index in range(self.n_actors)
         ]

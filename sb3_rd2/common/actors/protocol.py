@@ -34,6 +34,8 @@ from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecNormalize
 from torch import nn
 
+from sb3_rd2.common.exploration import DEFAULT_NOISE_LENGTH, make_exploration_noise
+
 #: steps of each actor per message: few enough messages that pickling costs nothing per step, small enough
 #: that the learner sees fresh data within milliseconds
 DEFAULT_CHUNK_STEPS = 32
@@ -258,6 +260,8 @@ class ActorSpec:
     :param network: the acting network with the learner's weights at start
     :param version: the version of those weights (the learner's update count)
     :param noise_scale: std of the Gaussian noise on the normalised actions (0: none)
+    :param noise_color: exponent of the noise's 1/f^beta spectrum (0: white; see :mod:`sb3_rd2.common.exploration`)
+    :param noise_length: steps per sampled series of colored noise (the episode horizon)
     :param random_steps: steps (per env) of uniformly random actions first (the learner's ``learning_starts``)
     :param seed: seeds the envs (``seed + j`` for env j) and the actor's noise
     :param action_low: the action space's lower bounds
@@ -277,6 +281,8 @@ class ActorSpec:
     action_high: np.ndarray
     chunk_steps: int = DEFAULT_CHUNK_STEPS
     parent_pid: int | None = field(default=None)
+    noise_color: float = 0.0
+    noise_length: int = DEFAULT_NOISE_LENGTH
 
 
 class ChunkWriter:
@@ -356,13 +362,18 @@ def _actor_loop(spec: ActorSpec, channel: ActorChannel) -> None:
     obs = np.asarray(envs.reset())
     episode_starts = np.ones(n_envs, dtype=bool)
     steps = 0
+    colored = None
+    if spec.noise_color > 0 and spec.noise_scale > 0:
+        colored = make_exploration_noise(
+            np.full(n_envs, spec.noise_scale), action_dim, spec.noise_color, spec.noise_length, rng
+        )
     try:
         while not channel.stopped():
             scaled = network.act(obs, episode_starts)
             if steps < spec.random_steps:
                 scaled = rng.uniform(-1.0, 1.0, size=(n_envs, action_dim)).astype(np.float32)
             elif spec.noise_scale > 0:
-                noise = rng.normal(size=(n_envs, action_dim)) * spec.noise_scale
+                noise = colored() if colored is not None else rng.normal(size=(n_envs, action_dim)) * spec.noise_scale
                 scaled = np.clip(scaled + noise, -1.0, 1.0).astype(np.float32)
             stepped, rewards, dones, infos = envs.step(low + (0.5 * (scaled + 1.0)) * (high - low))
             new_obs = np.asarray(stepped)
