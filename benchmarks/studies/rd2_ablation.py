@@ -35,6 +35,10 @@ ARMS: dict[str, dict] = {
     "critic-ln": {"policy_kwargs": NETWORKS.format(n_critics=2, extra=", critic_layer_norm=True")},
     # the previous action into the critic's LSTM, the current one after it (R2D2, Ni et al. 2022)
     "history-critic": {"policy_kwargs": NETWORKS.format(n_critics=2, extra=", critic_action_input='history'")},
+    # both: the critic queried with the history that happened, and normalised
+    "history-ln": {
+        "policy_kwargs": NETWORKS.format(n_critics=2, extra=", critic_action_input='history', critic_layer_norm=True")
+    },
     # the paper's target update: hard copies (every 2 500 updates here, a tenth of the paper's shortest period,
     # for budgets of about 10^4 updates)
     "hard-target": {"tau": 1.0, "target_update_interval": 2500},
@@ -42,6 +46,8 @@ ARMS: dict[str, dict] = {
     "ddpg-learner": {"policy_delay": 1, "target_policy_noise": 0.0, "policy_kwargs": NETWORKS.format(n_critics=1, extra="")},
     # four asynchronous actors (process backend) instead of two lock-step envs
     "async-4": {"actors": "async", "n_actors": 4, "n_envs": 1},
+    # temporally correlated (pink) exploration noise at the same scales
+    "pink-noise": {"exploration_noise_color": 1.0},
     # more exploration on the second actor (scales 0.3 and 0.09 instead of 0.3 and 7e-5)
     "explore-wide": {"exploration_alpha": 1.0},
 }
