@@ -46,6 +46,9 @@ ARMS: dict[str, dict] = {
     "ddpg-learner": {"policy_delay": 1, "target_policy_noise": 0.0, "policy_kwargs": NETWORKS.format(n_critics=1, extra="")},
     # four asynchronous actors (process backend) instead of two lock-step envs
     "async-4": {"actors": "async", "n_actors": 4, "n_envs": 1},
+    # observations normalised by running statistics (VecNormalize): the centre-of-pressure torques that locate
+    # the hole are a few hundredths of the observation's range, the contact force a few tenths
+    "normalize-obs": {"normalize": "dict(norm_obs=True, norm_reward=False)"},
     # temporally correlated (pink) exploration noise at the same scales
     "pink-noise": {"exploration_noise_color": 1.0},
     # more exploration on the second actor (scales 0.3 and 0.09 instead of 0.3 and 7e-5)
