@@ -29,13 +29,8 @@ MOUNT_SIDE = ("rd2_envs.mounts", "rd2_envs.tool")
 
 #: Import cycles, as the sets of modules that import each other.
 KNOWN_CYCLES: set[frozenset[str]] = set()
-#: Task modules that import the mount side; end when rd2_envs/tool.py is split into the parts that tasks use and
-#: the tool and sensor that mounts use.
-KNOWN_TASK_IMPORTS = {
-    ("rd2_envs.tasks.base", "rd2_envs.tool"),
-    ("rd2_envs.tasks.lap_joint", "rd2_envs.tool"),
-    ("rd2_envs.tasks.peg_in_hole", "rd2_envs.tool"),
-}
+#: Task modules that import the mount side (none since the parts vocabulary moved to rd2_envs/parts.py).
+KNOWN_TASK_IMPORTS: set[tuple[str, str]] = set()
 # ----------------------------------------------------------------------------------------------------------------
 
 

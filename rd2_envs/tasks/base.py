@@ -18,8 +18,8 @@ from typing import Any
 
 import numpy as np
 
+from rd2_envs.parts import GripperSpec, PartSpec, make_static_body
 from rd2_envs.spatial import FloatArray, quat_angle, rotvec_to_matrix
-from rd2_envs.tool import GripperSpec, PartSpec, make_static_body
 
 #: position error that counts as one unit of distance (m)
 DISTANCE_LENGTH = 0.01

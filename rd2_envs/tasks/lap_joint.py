@@ -17,8 +17,8 @@ from __future__ import annotations
 
 import math
 
+from rd2_envs.parts import Box, GripperSpec, PartSpec
 from rd2_envs.tasks.base import Level, SeatTolerance, Task
-from rd2_envs.tool import Box, GripperSpec, PartSpec
 
 WIDTH = 0.06
 THICKNESS = 0.03

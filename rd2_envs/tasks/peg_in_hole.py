@@ -19,8 +19,8 @@ from __future__ import annotations
 
 import math
 
+from rd2_envs.parts import Box, GripperSpec, PartSpec, square_loft
 from rd2_envs.tasks.base import Level, SeatTolerance, Task
-from rd2_envs.tool import Box, GripperSpec, PartSpec, square_loft
 
 PEG_HALF = 0.01
 PEG_HALF_LENGTH = 0.03
