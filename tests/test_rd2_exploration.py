@@ -76,3 +76,29 @@ def test_rd2_and_apex_explore_with_colored_noise_and_the_async_actors_get_it():
     assert isinstance(apex.action_noise, PerActorColoredNoise) and apex.action_noise.color == 2.0
     with pytest.raises(ValueError, match="exploration_noise_color"):
         RD2("LSTMPolicy", "Pendulum-v1", exploration_noise_color=-1.0)
+
+
+@pytest.mark.parametrize("algorithm", ["rd2", "apex_ddpg"])
+def test_loading_with_another_number_of_envs_rebuilds_the_per_actor_noise(tmp_path, algorithm):
+    from stable_baselines3.common.env_util import make_vec_env
+
+    from sb3_rd2.algorithms import get_algorithm
+
+    algo_class = get_algorithm(algorithm)
+    policy = "LSTMPolicy" if algorithm == "rd2" else "MlpPolicy"
+    kwargs = {"policy_kwargs": {"net_arch": [8]}, "learning_starts": 10, "exploration_sigma": 0.3, "seed": 0}
+    model = algo_class(policy, make_vec_env("Pendulum-v1", n_envs=2, seed=0), **kwargs)
+    model.learn(20)
+    np.testing.assert_allclose(model.action_noise.scales, actor_noise_scales(2, 0.3, 7.0))
+    model.save(tmp_path / "model.zip")
+    loaded = algo_class.load(tmp_path / "model.zip", env=make_vec_env("Pendulum-v1", n_envs=4, seed=1))
+    np.testing.assert_allclose(loaded.action_noise.scales, actor_noise_scales(4, 0.3, 7.0))
+    loaded.learn(20, reset_num_timesteps=False)  # a noise row per env: would fail with the saved two
+    loaded.exploration_sigma = 0.5  # a setting changed after construction (as PBT does) reaches the next learn
+    loaded.learn(4, reset_num_timesteps=False)
+    np.testing.assert_allclose(loaded.action_noise.scales, actor_noise_scales(4, 0.5, 7.0))
+    # an explicitly given noise is the user's and is kept
+    given = PerActorGaussianNoise(np.array([0.1, 0.1]), 1)
+    explicit = algo_class(policy, make_vec_env("Pendulum-v1", n_envs=2, seed=0), action_noise=given, **kwargs)
+    explicit.learn(12)
+    assert explicit.action_noise is given

@@ -25,14 +25,14 @@ from stable_baselines3.td3.td3 import TD3
 
 from sb3_rd2.apex_ddpg.buffers import PrioritizedNStepReplayBuffer
 from sb3_rd2.common.actors.learner import AsyncActorsMixin, check_actor_settings
-from sb3_rd2.common.exploration import per_actor_noise
+from sb3_rd2.common.exploration import ApeXExplorationMixin
 from sb3_rd2.common.learner_options import LearnerOptionsMixin, check_learner_options, smoothed_target_actions
 from sb3_rd2.common.validation import check_fraction, check_int, check_non_negative
 
 SelfApeXDDPG = TypeVar("SelfApeXDDPG", bound="ApeXDDPG")
 
 
-class ApeXDDPG(AsyncActorsMixin, LearnerOptionsMixin, TD3):
+class ApeXDDPG(AsyncActorsMixin, ApeXExplorationMixin, LearnerOptionsMixin, TD3):
     """Ape-X DDPG: distributed-actor DDPG with transition-level prioritised replay and n-step returns.
 
     :param policy: the policy model (``MlpPolicy``: an actor and one critic, SB3's TD3 policy)
@@ -164,6 +164,7 @@ class ApeXDDPG(AsyncActorsMixin, LearnerOptionsMixin, TD3):
         self.exploration_sigma = exploration_sigma
         self.exploration_alpha = exploration_alpha
         self.exploration_noise_color = exploration_noise_color
+        self._noise_from_settings = action_noise is None
         self._init_actors(actors, n_actors, actor_backend, actor_update_interval, replay_ratio_cap, replay_ratio_floor)
         if _init_setup_model:
             self._setup_model()
@@ -171,12 +172,7 @@ class ApeXDDPG(AsyncActorsMixin, LearnerOptionsMixin, TD3):
     def _setup_model(self) -> None:
         with self._n_envs_as_replay_columns():
             super()._setup_model()
-        if self.action_noise is None:
-            color = getattr(self, "exploration_noise_color", 0.0)  # models saved before the option: white
-            action_dim = int(np.prod(self.action_space.shape or ()))
-            self.action_noise = per_actor_noise(
-                self.n_envs, action_dim, self.exploration_sigma, self.exploration_alpha, color, self.env
-            )
+        self._setup_exploration()
 
     def train(self, gradient_steps: int, batch_size: int = 100) -> None:
         """Sample by priority, take IS-weighted critic and policy-gradient steps, write priorities back."""

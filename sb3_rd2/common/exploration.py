@@ -142,3 +142,30 @@ def episode_horizon(env: Any) -> int:
 def add_exploration_noise(scaled_action: np.ndarray, noise: np.ndarray) -> np.ndarray:
     """Add noise to actions in the normalised ``[-1, 1]`` space and clip them back into it."""
     return np.clip(scaled_action + noise, -1.0, 1.0)
+
+
+class ApeXExplorationMixin:
+    """The exploration set-up of RD2 and Ape-X DDPG: rebuilt from the settings whenever the model is set up or
+    starts learning, so that it follows the number of envs (``set_env``, ``load`` with another env) and the settings
+    (changed by load keywords or PBT). An ``action_noise`` given to the constructor is kept as it is."""
+
+    _noise_from_settings: bool
+    action_noise: Any
+    action_space: Any
+    env: Any
+    n_envs: int
+    exploration_sigma: float
+    exploration_alpha: float
+
+    def _setup_learn(self, *args: Any, **kwargs: Any) -> Any:
+        self._setup_exploration()
+        return super()._setup_learn(*args, **kwargs)  # type: ignore[misc]
+
+    def _setup_exploration(self) -> None:
+        if not getattr(self, "_noise_from_settings", True):
+            return
+        action_dim = int(np.prod(self.action_space.shape or ()))
+        color = getattr(self, "exploration_noise_color", 0.0)  # models saved before the option have white noise
+        self.action_noise = per_actor_noise(
+            self.n_envs, action_dim, self.exploration_sigma, self.exploration_alpha, color, self.env
+        )

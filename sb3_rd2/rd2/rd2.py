@@ -35,7 +35,7 @@ from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 
 from sb3_rd2.common.actors.learner import AsyncActorsMixin, check_actor_settings
-from sb3_rd2.common.exploration import add_exploration_noise, per_actor_noise
+from sb3_rd2.common.exploration import ApeXExplorationMixin, add_exploration_noise
 from sb3_rd2.common.learner_options import LearnerOptionsMixin, check_learner_options, smoothed_target_actions
 from sb3_rd2.common.validation import check_fraction, check_int, check_non_negative
 from sb3_rd2.demonstrations import demonstration_buffer
@@ -45,7 +45,7 @@ from sb3_rd2.rd2.policies import LSTMPolicy, RecurrentActor, RecurrentCritic, Re
 SelfRD2 = TypeVar("SelfRD2", bound="RD2")
 
 
-class RD2(AsyncActorsMixin, LearnerOptionsMixin, OffPolicyAlgorithm):
+class RD2(AsyncActorsMixin, ApeXExplorationMixin, LearnerOptionsMixin, OffPolicyAlgorithm):
     """Recurrent Distributed DDPG.
 
     Paper: "A Learning Approach to Robot-Agnostic Force-Guided High Precision Assembly" (Luo and Li, IROS 2021),
@@ -259,17 +259,6 @@ class RD2(AsyncActorsMixin, LearnerOptionsMixin, OffPolicyAlgorithm):
             priority_eta=self.priority_eta,
         )
 
-    def _setup_exploration(self) -> None:
-        # Ape-X: one fixed noise scale per actor, rebuilt at each setup so that it follows the number of envs
-        # (set_env, load) and the settings (changed by load kwargs or PBT); the noise itself has no state.
-        if not self._noise_from_settings:
-            return
-        action_dim = int(np.prod(self.action_space.shape or ()))
-        color = getattr(self, "exploration_noise_color", 0.0)  # models saved before the option have white noise
-        self.action_noise = per_actor_noise(
-            self.n_envs, action_dim, self.exploration_sigma, self.exploration_alpha, color, self.env
-        )
-
     def _setup_learn(
         self,
         total_timesteps: int,
@@ -279,7 +268,6 @@ class RD2(AsyncActorsMixin, LearnerOptionsMixin, OffPolicyAlgorithm):
         progress_bar: bool = False,
     ) -> tuple[int, BaseCallback]:
         envs_reset = reset_num_timesteps or self._last_obs is None
-        self._setup_exploration()
         result = super()._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar)
         if envs_reset:
             # Fresh episodes: zero LSTM states, and the episodes left open in the replay end here.
