@@ -75,7 +75,7 @@ def main() -> int:
     from sb3_rd2.compare import compare
 
     out = args.out or pathlib.Path("runs") / "ablation" / args.env.split("/")[-1]
-    variants = [(f"rd2-{name}", "rd2", values) for name, values in ARMS.items() if name in args.arms]
+    variants = [(f"rd2-{name}", "rd2", ARMS[name]) for name in dict.fromkeys(args.arms)]  # in the order given
     result = compare(
         args.env, [], seeds=args.seeds, timesteps=args.timesteps, out_dir=out, jobs=args.jobs,
         eval_freq=args.eval_freq, n_eval_episodes=args.eval_episodes, hyperparams=REFERENCE, variants=variants,
