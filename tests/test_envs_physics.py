@@ -171,6 +171,74 @@ def test_the_robotless_one_loop_step_is_the_generic_substep_loop_bit_for_bit(tas
         generic.close()
 
 
+def reference_drive_wrench(mount, p, q, lin, ang, target_p, target_q, v_cmd, w_cmd, dt):
+    """The robotless drive's control law for one substep, stated plainly in numpy (RobotlessMount._run unrolls
+    it in floats for speed): advance the target by the held twist; the error of the piece centre against it, in the
+    base frame, with the position lead bounded per axis; wrench = M (kp e - kd v) there; back in the world, one
+    force at the base origin plus the weight compensation. Returns the force, the torque, and the new target."""
+    from rd2_envs.mounts.robotless import _rotvec_between, _rotvec_to_quat
+    from rd2_envs.spatial import quat_multiply, quat_to_matrix
+
+    target_p = target_p + v_cmd * dt
+    if np.any(w_cmd):
+        target_q = quat_multiply(_rotvec_to_quat(w_cmd * dt), target_q)
+    R = quat_to_matrix(q)
+    lever = R @ np.asarray(mount._bpp)  # base origin -> piece centre, world
+    error = R.T @ (target_p - p - lever)
+    lead = np.asarray(mount._lead)
+    clipped = np.clip(error, -lead, lead)
+    target_p = target_p + R @ (clipped - error)  # the target is pulled back to within the lead
+    velocity_error = R.T @ (lin + np.cross(ang, lever) - v_cmd)
+    angle_error = R.T @ _rotvec_between(q, target_q)  # rotation from the piece to the target
+    rate_error = R.T @ (ang - w_cmd)
+    wrench_base = mount._gain @ np.concatenate([clipped, angle_error, velocity_error, rate_error])
+    force = R @ wrench_base[:3]
+    weight = np.asarray(mount._weight_t)
+    torque = R @ wrench_base[3:] + np.cross(lever, force) - np.cross(R @ np.asarray(mount._bpc), weight)
+    return force - weight, torque, target_p, target_q
+
+
+@pytest.mark.parametrize("task", ["lap_joint", "peg_in_hole"])
+def test_the_drive_kernel_is_the_plain_control_law_over_random_states(task, monkeypatch):
+    """``RobotlessMount._run`` against :func:`reference_drive_wrench` over 300 random poses, velocities, targets
+    (inside and beyond the lead bound) and commands, to rounding."""
+    import rd2_envs.mounts.robotless as robotless
+
+    env = AssemblyEnv(task=task)
+    try:
+        env.reset(seed=0)
+        mount, client = env.mount, env.client
+        applied = {}
+        monkeypatch.setattr(robotless.pybullet, "applyExternalForce", lambda *a: applied.__setitem__("force", a[2]))
+        monkeypatch.setattr(robotless.pybullet, "applyExternalTorque", lambda *a: applied.__setitem__("torque", a[2]))
+        rng = np.random.default_rng(11)
+        for trial in range(300):
+            q = matrix_to_quat(rotvec_to_matrix(rng.normal(0.0, 0.3, 3)))
+            base_p = np.array([0.0, 0.0, 0.5]) + rng.normal(0.0, 0.05, 3)
+            lin, ang = rng.normal(0.0, 0.05, 3), rng.normal(0.0, 0.3, 3)
+            client.resetBasePositionAndOrientation(mount._body, list(base_p), list(q))
+            client.resetBaseVelocity(mount._body, list(lin), list(ang))
+            p, q = (np.asarray(x, dtype=np.float64) for x in client.getBasePositionAndOrientation(mount._body))
+            lin, ang = (np.asarray(x, dtype=np.float64) for x in client.getBaseVelocity(mount._body))
+            piece = p + robotless.quat_to_matrix(q) @ np.asarray(mount._bpp)
+            v_cmd = rng.uniform(-0.02, 0.02, 3)
+            w_cmd = rng.uniform(-0.1, 0.1, 3) if trial % 2 else np.zeros(3)
+            mount.command(v_cmd, w_cmd)
+            # a target near the piece, some beyond the lead bound (large errors), some orientation error
+            mount._tp = list(piece + rng.normal(0.0, 0.004 if trial % 3 else 0.0005, 3))
+            mount._tq = tuple(robotless.quat_multiply(matrix_to_quat(rotvec_to_matrix(rng.normal(0.0, 0.02, 3))), q))
+            target_p, target_q = np.asarray(mount._tp), np.asarray(mount._tq)
+            dt = 0.002
+            mount._run(1, dt, None)
+            force, torque, new_p, new_q = reference_drive_wrench(mount, p, q, lin, ang, target_p, target_q, v_cmd, w_cmd, dt)
+            np.testing.assert_allclose(applied["force"], force, rtol=1e-9, atol=1e-9)
+            np.testing.assert_allclose(applied["torque"], torque, rtol=1e-9, atol=1e-9)
+            np.testing.assert_allclose(mount._tp, new_p, rtol=0, atol=1e-12)
+            np.testing.assert_allclose(np.abs(np.dot(mount._tq, new_q)), 1.0, atol=1e-12)
+    finally:
+        env.close()
+
+
 def test_spatial_inertia_of_the_tool():
     env = AssemblyEnv(task="lap_joint")
     try:
