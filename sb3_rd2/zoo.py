@@ -49,42 +49,34 @@ def convert_params(params: dict[str, Any]) -> dict[str, Any]:
     return hyperparams
 
 
-def _sample_off_policy(trial: optuna.Trial) -> dict[str, Any]:
-    """The part of the search space RD2 and Ape-X DDPG share (n-step range from the paper's appendix)."""
-    return {
-        "learning_rate": trial.suggest_float("learning_rate", 1e-5, 1e-3, log=True),
-        "one_minus_gamma": trial.suggest_float("one_minus_gamma", 1e-3, 0.05, log=True),
-        "train_freq": trial.suggest_int("train_freq", 1, 8),
-        "tau": trial.suggest_float("tau", 1e-3, 0.05, log=True),
-        "n_step": trial.suggest_int("n_step", 3, 8),
-    }
+def suggest_space(trial: optuna.Trial, algo: str) -> dict[str, Any]:
+    """The trial's values for ``algo``'s search space (:data:`sb3_rd2.pbt.space.SEARCH_SPACES`) as keyword arguments."""
+    from sb3_rd2.pbt.space import SEARCH_SPACES
+
+    return convert_params({name: dimension.suggest(trial, name) for name, dimension in SEARCH_SPACES[algo].items()})
 
 
 def sample_rd2_params(trial: optuna.Trial, n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
-    """Sampler for RD2: the shared space plus the paper's sequence lengths and batch sizes in sequences.
+    """Sampler for RD2 (rl_zoo3's signature): the off-policy space plus the paper's sequence lengths and batch
+    sizes in sequences.
 
     :param trial: the Optuna trial
     :param n_actions: size of the action space (unused: exploration is per actor)
     :param n_envs: number of actors (unused)
     :param additional_args: rl_zoo3's extra arguments (unused)
     """
-    params = _sample_off_policy(trial)
-    params["sequence_length"] = trial.suggest_categorical("sequence_length", [16, 32, 64, 128])
-    params["batch_size"] = trial.suggest_categorical("batch_size", [16, 32, 64, 128])
-    return convert_params(params)
+    return suggest_space(trial, "rd2")
 
 
 def sample_apex_ddpg_params(trial: optuna.Trial, n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
-    """Sampler for Ape-X DDPG: the shared space plus the batch size in transitions.
+    """Sampler for Ape-X DDPG (rl_zoo3's signature): the off-policy space plus the batch size in transitions.
 
     :param trial: the Optuna trial
     :param n_actions: size of the action space (unused: exploration is per actor)
     :param n_envs: number of actors (unused)
     :param additional_args: rl_zoo3's extra arguments (unused)
     """
-    params = _sample_off_policy(trial)
-    params["batch_size"] = trial.suggest_categorical("batch_size", [64, 128, 256, 512])
-    return convert_params(params)
+    return suggest_space(trial, "apex_ddpg")
 
 
 SAMPLERS: dict[str, Callable[..., dict[str, Any]]] = {"rd2": sample_rd2_params, "apex_ddpg": sample_apex_ddpg_params}

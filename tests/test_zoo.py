@@ -9,6 +9,7 @@ import pytest
 import yaml
 
 from sb3_rd2.algorithms import get_algorithm
+from sb3_rd2.pbt.space import SEARCH_SPACES
 from sb3_rd2.training import constructor_parameters, default_config_path
 from sb3_rd2.zoo import SAMPLERS, ZOO_ALGOS, _plot_arguments, convert_params, main, register, train_arguments
 
@@ -44,6 +45,11 @@ def test_samplers_give_constructor_arguments(algo):
         assert set(params) <= accepted, set(params) - accepted
         assert 0.95 <= params["gamma"] < 1.0 and params["gradient_steps"] == params["train_freq"]
         assert convert_params(trial.params) == params  # what --trial-id reloads from the storage
+        # the ranges are the package's one table of them (sb3_rd2.pbt.space)
+        assert set(trial.params) == set(SEARCH_SPACES[algo])
+        for name, dimension in SEARCH_SPACES[algo].items():
+            value = trial.params[name]
+            assert value in dimension.values if hasattr(dimension, "values") else dimension.low <= value <= dimension.high
         study.tell(trial, 0.0)
 
 

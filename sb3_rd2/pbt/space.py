@@ -1,7 +1,10 @@
-"""Mutable hyperparameters of each algorithm for Population Based Training, and how PBT explores them.
+"""The hyperparameter ranges of the package: what Population Based Training mutates and explores, and what the
+rl-zoo samplers search (``rd2 zoo train --optimize``).
 
-One table, :data:`SPACES`, holds the mutable hyperparameters per algorithm. The names are the algorithms'
-constructor arguments, except :data:`PBT_KEYS`, which PBT itself uses.
+:data:`SPACES` holds the mutable hyperparameters per algorithm for PBT; :data:`SEARCH_SPACES` the zoo's Optuna
+search spaces, with the same :class:`Dimension` types and ``suggest``. The names are the algorithms' constructor
+arguments, except :data:`PBT_KEYS`, which PBT itself uses, and ``one_minus_gamma`` (``gamma`` searched on a log
+scale, as rl_zoo3 does; :func:`sb3_rd2.zoo.convert_params`).
 
 RD2's entries follow the paper's appendix (table "hyper-parameters fine-tuned in RD2 using PBT"):
 
@@ -181,6 +184,26 @@ SPACES: dict[str, Space] = {
         "clip_range": Choice((0.1, 0.2, 0.3)),
         "n_epochs": IntRange(3, 10),
     },
+}
+
+
+_OFF_POLICY_SEARCH: dict[str, Dimension] = {
+    "learning_rate": FloatRange(1e-5, 1e-3, log=True),
+    "one_minus_gamma": FloatRange(1e-3, 0.05, log=True),
+    "train_freq": IntRange(1, 8),
+    "tau": FloatRange(1e-3, 0.05, log=True),
+    "n_step": IntRange(3, 8),  # the paper's appendix
+}
+
+#: The rl-zoo hyperparameter search spaces (``sb3_rd2.zoo``'s samplers): the off-policy part RD2 and Ape-X DDPG
+#: share, plus RD2's sequence lengths (the paper's) and batch sizes in windows, and Ape-X's in transitions.
+SEARCH_SPACES: dict[str, Space] = {
+    "rd2": {
+        **_OFF_POLICY_SEARCH,
+        "sequence_length": Choice((16, 32, 64, 128)),
+        "batch_size": Choice((16, 32, 64, 128)),
+    },
+    "apex_ddpg": {**_OFF_POLICY_SEARCH, "batch_size": Choice((64, 128, 256, 512))},
 }
 
 
