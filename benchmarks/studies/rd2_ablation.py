@@ -3,11 +3,12 @@
 Every arm is a ``rd2 compare`` variant (:func:`sb3_rd2.compare.compare`): the zoo entry of ``zoo_configs/rd2.yml``
 for the env, without demonstrations (``callback: null``, no cloning term) and with the actor at a tenth of the
 critic's rate (the entry's level-1 learner), plus the arm's values. The open-loop and scripted baselines run beside
-them. Finished runs are skipped, so the command resumes; the curves, the plot with 95 % bands and the table of
-final success rates land in ``--out`` as each batch of runs finishes.
+them, and ``--peers`` adds other learners from their own zoo entries without demonstrations (Ape-X DDPG with RD2's
+learner options, RecurrentPPO) on the same budget. Finished runs are skipped, so the command resumes; the curves,
+the plot with 95 % bands and the table of final success rates land in ``--out``.
 
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/studies/rd2_ablation.py --env rd2_envs/PegInHole-L2-v0 \\
-        --seeds 2 --timesteps 40000 --arms reference tared critic-ln
+        --seeds 2 --timesteps 40000 --arms reference tared critic-ln --peers apex_ddpg ppo_lstm
 
 ``--list`` prints the arms.
 """
@@ -60,6 +61,7 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--env", default="rd2_envs/PegInHole-L2-v0")
     parser.add_argument("--arms", nargs="+", default=["reference", "tared", "critic-ln"], choices=sorted(ARMS))
+    parser.add_argument("--peers", nargs="*", default=[], choices=["apex_ddpg", "ppo_lstm", "ddpg"])
     parser.add_argument("--seeds", type=int, default=2)
     parser.add_argument("--timesteps", type=int, default=40_000)
     parser.add_argument("--eval-freq", type=int, default=10_000)
@@ -75,10 +77,11 @@ def main() -> int:
     from sb3_rd2.compare import compare
 
     out = args.out or pathlib.Path("runs") / "ablation" / args.env.split("/")[-1]
-    variants = [(f"rd2-{name}", "rd2", ARMS[name]) for name in dict.fromkeys(args.arms)]  # in the order given
+    variants = [(f"rd2-{name}", "rd2", {**REFERENCE, **ARMS[name]}) for name in dict.fromkeys(args.arms)]
+    variants += [(peer, peer, {"callback": None}) for peer in args.peers]  # their entries, no demonstrations
     result = compare(
         args.env, [], seeds=args.seeds, timesteps=args.timesteps, out_dir=out, jobs=args.jobs,
-        eval_freq=args.eval_freq, n_eval_episodes=args.eval_episodes, hyperparams=REFERENCE, variants=variants,
+        eval_freq=args.eval_freq, n_eval_episodes=args.eval_episodes, variants=variants,
     )  # fmt: skip
     print(result["markdown"])
     print(f"wrote {result['csv']}, {result['plot']}, {result['table']}")
