@@ -67,28 +67,6 @@ class _Recorder:
         self.steps.append((*(np.array(x) for x in (obs, next_obs, action, reward, done)), flags))
 
 
-def demonstration_buffer(model: Any, steps: list[tuple[Any, ...]]) -> Any:
-    """A buffer of the model's replay class and settings holding exactly ``steps`` (as recorded by
-    :func:`add_demonstrations`: one row per step of all the demonstrating envs), with windows only from them.
-
-    RD2 saves the steps, not this buffer, and rebuilds it at set-up, so a model loaded with another
-    ``sequence_length`` or ``n_step`` (PBT) cuts its demonstration windows like its replay's.
-    """
-    n_envs = len(steps[0][-1])  # the recording's env count, which need not be the model's now
-    buffer = model.replay_buffer_class(
-        len(steps) * n_envs,
-        model.observation_space,
-        model.action_space,
-        device=model.device,
-        n_envs=n_envs,
-        **model.replay_buffer_kwargs,
-    )
-    for step in steps:
-        buffer.add(*step)
-    buffer.truncate_open_episodes()
-    return buffer
-
-
 def add_demonstrations(
     model: OffPolicyAlgorithm,
     demonstrators: Sequence[Demonstrator],
@@ -163,11 +141,9 @@ def add_demonstrations(
     truncate = getattr(model.replay_buffer, "truncate_open_episodes", None)
     if callable(truncate):
         truncate()  # the recurrent buffer releases the windows of the episodes still running
-    if hasattr(model, "demonstration_buffer"):
-        # earlier calls' episodes are kept: the buffer is rebuilt from all demonstrated steps
-        demonstrated = [*earlier, *recorder.steps]
-        model.demonstration_steps = demonstrated  # type: ignore[attr-defined]
-        model.demonstration_buffer = demonstration_buffer(model, demonstrated)  # type: ignore[attr-defined]
+    keep = getattr(model, "set_demonstrations", None)
+    if callable(keep):  # RD2 keeps them for its cloning term; earlier calls' episodes stay
+        keep([*earlier, *recorder.steps])
     _restart_episodes(model)
     return DemonstrationSummary(tuple(returns[:episodes]), tuple(successes[:episodes]), steps)
 

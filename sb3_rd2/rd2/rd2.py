@@ -38,11 +38,33 @@ from sb3_rd2.common.actors.learner import AsyncActorsMixin, check_actor_settings
 from sb3_rd2.common.exploration import ApeXExplorationMixin, add_exploration_noise
 from sb3_rd2.common.learner_options import LearnerOptionsMixin, check_learner_options, smoothed_target_actions
 from sb3_rd2.common.validation import check_fraction, check_int, check_non_negative
-from sb3_rd2.demonstrations import demonstration_buffer
 from sb3_rd2.rd2.buffers import RecurrentPrioritizedReplayBuffer, RecurrentReplaySamples, check_replay_parameters
 from sb3_rd2.rd2.policies import LSTMPolicy, RecurrentActor, RecurrentCritic, RecurrentCritics
 
 SelfRD2 = TypeVar("SelfRD2", bound="RD2")
+
+
+def demonstration_buffer(model: Any, steps: list[tuple[Any, ...]]) -> Any:
+    """A buffer of the model's replay class and settings holding exactly ``steps`` (as recorded by
+    :func:`sb3_rd2.demonstrations.add_demonstrations`: one row per step of all the demonstrating envs), with
+    windows only from them.
+
+    RD2 saves the steps, not this buffer, and rebuilds it at set-up, so a model loaded with another
+    ``sequence_length`` or ``n_step`` (PBT) cuts its demonstration windows like its replay's.
+    """
+    n_envs = len(steps[0][-1])  # the recording's env count, which need not be the model's now
+    buffer = model.replay_buffer_class(
+        len(steps) * n_envs,
+        model.observation_space,
+        model.action_space,
+        device=model.device,
+        n_envs=n_envs,
+        **model.replay_buffer_kwargs,
+    )
+    for step in steps:
+        buffer.add(*step)
+    buffer.truncate_open_episodes()
+    return buffer
 
 
 class RD2(AsyncActorsMixin, ApeXExplorationMixin, LearnerOptionsMixin, OffPolicyAlgorithm):
@@ -249,6 +271,15 @@ class RD2(AsyncActorsMixin, ApeXExplorationMixin, LearnerOptionsMixin, OffPolicy
         self.actor, self.actor_target = self.policy.actor, self.policy.actor_target
         self.critic, self.critic_target = self.policy.critic, self.policy.critic_target
         self._setup_exploration()
+
+    def set_demonstrations(self, steps: list[tuple[Any, ...]]) -> None:
+        """Keep demonstrated steps for the cloning term (``demonstration_bc_weight``): they are saved with the model
+        and cut into windows at every set-up with the current replay settings.
+
+        :param steps: the steps as :func:`sb3_rd2.demonstrations.add_demonstrations` records them (it calls this)
+        """
+        self.demonstration_steps = list(steps)
+        self.demonstration_buffer = demonstration_buffer(self, self.demonstration_steps) if steps else None
 
     def _replay_settings(self) -> dict[str, Any]:
         return dict(
