@@ -104,8 +104,8 @@ class RobotlessMount(Mount):
     :param damping_ratio: fraction of critical damping of each decoupled mode (1 = no overshoot).
     :param max_lead: how far (m) the target may run ahead of the piece, per axis: 1 mm sideways bounds the
         sideways spring to about 10 N, so a chamfer still moves the piece rather than fighting the drive while
-        the drive can slide a piece pressed onto a surface (at 0.5 mm the scripted lap-joint search stalled on
-        the fixed member's edge: 0.35 vs 0.80 success at level 2); 2.5 mm along z (about 50 N).
+        the drive can slide a piece pressed onto a surface (a smaller bound stalls a search on the fixed member's
+        edge: benchmarks/RESULTS.md, "Robotless environments"); 2.5 mm along z (about 50 N).
     :param max_lead_angle: the same bound for the orientation (rad, norm of the rotation-vector error).
     :param max_frequency: cap on each mode's natural frequency (rad/s); ``max_frequency * dt`` must stay below
         about 0.5 for the explicit drive (200 rad/s at 500 Hz is 0.4). Stiffer settings are lowered to this cap.

@@ -78,10 +78,8 @@ class RD2(AsyncActorsMixin, ApeXExplorationMixin, LearnerOptionsMixin, OffPolicy
     :param learning_rate: Adam learning rate of the critic, and of the actor unless ``actor_learning_rate`` is
         given (a constant or a schedule)
     :param actor_learning_rate: Adam learning rate of the actor (a constant or a schedule); ``None``: the same as
-        ``learning_rate``. Where observations carry little information (a piece in free space reads zero
-        force) every window gives the actor nearly the same gradient, Adam's steps add up coherently over all
-        weights of the output layer, and an actor at the critic's rate saturates its actions within a few hundred
-        updates, before the critic is any good (benchmarks/RESULTS.md, "Learnability of the assembly tasks")
+        ``learning_rate`` (why a slower actor can matter: benchmarks/RESULTS.md, "Learnability of the assembly
+        tasks")
     :param buffer_size: replay capacity in transitions (all actors together)
     :param learning_starts: steps of uniformly random actions before learning starts
     :param batch_size: windows per gradient step (B)
