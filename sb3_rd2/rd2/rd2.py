@@ -20,8 +20,6 @@ from __future__ import annotations
 import os
 import pickle
 import zipfile
-from collections.abc import Iterator
-from contextlib import contextmanager
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
@@ -404,22 +402,23 @@ class RD2(AsyncActorsMixin, ApeXExplorationMixin, LearnerOptionsMixin, OffPolicy
         td_errors = td_all[..., 0]  # the first critic's errors set the priorities
 
         # actor: deterministic policy gradient through the first critic, every policy_delay updates. Only that
-        # critic is unrolled, and its weights are frozen meanwhile: their gradients would be discarded (the
-        # critic's optimiser zeroes them before its next step), so autograd skips them.
+        # critic is unrolled, and the backward pass accumulates into the actor's parameters alone: the critic's
+        # weight gradients would be discarded (its optimiser zeroes them before its next step), so autograd skips
+        # them. The forward pass is the critic's ordinary one (freezing its weights instead changes which CPU
+        # kernels run, and with them the last bits of Q).
         actor_loss = None
         if (self._n_updates + 1) % self.policy_delay == 0:
             actions_pi, _ = self.actor(observations)
             first_critic = self.critic.critics[0] if isinstance(self.critic, RecurrentCritics) else self.critic
-            with _frozen(self.critic):
-                q_pi, _ = first_critic(observations, actions_pi, previous_actions=previous_actions)
-                actor_loss = -(q_pi[..., 0] * batch.mask).sum() / n_valid
-                if self.demonstration_bc_weight > 0 and self.demonstration_buffer is not None:
-                    # TD3+BC's balance (Fujimoto & Gu, 2021): the Q term divided by its mean magnitude, so that the
-                    # weight means the same whatever the scale of the returns
-                    q_scale = ((q_pi[..., 0].abs() * batch.mask).sum() / n_valid).detach().clamp_min(1e-6)
-                    actor_loss = actor_loss / q_scale + self.demonstration_bc_weight * self._behaviour_cloning_loss()
-                self.actor.optimizer.zero_grad()
-                actor_loss.backward()
+            q_pi, _ = first_critic(observations, actions_pi, previous_actions=previous_actions)
+            actor_loss = -(q_pi[..., 0] * batch.mask).sum() / n_valid
+            if self.demonstration_bc_weight > 0 and self.demonstration_buffer is not None:
+                # TD3+BC's balance (Fujimoto & Gu, 2021): the Q term divided by its mean magnitude, so that the
+                # weight means the same whatever the scale of the returns
+                q_scale = ((q_pi[..., 0].abs() * batch.mask).sum() / n_valid).detach().clamp_min(1e-6)
+                actor_loss = actor_loss / q_scale + self.demonstration_bc_weight * self._behaviour_cloning_loss()
+            self.actor.optimizer.zero_grad()
+            actor_loss.backward(inputs=self._actor_parameters())
             self.actor.optimizer.step()
 
         self._n_updates += 1
@@ -430,6 +429,14 @@ class RD2(AsyncActorsMixin, ApeXExplorationMixin, LearnerOptionsMixin, OffPolicy
             None if actor_loss is None else actor_loss.detach(),
             td_errors.detach().cpu().numpy(),
         )
+
+    def _actor_parameters(self) -> list[th.Tensor]:
+        """The actor's trained parameters (what the actor loss's backward pass accumulates into)."""
+        cached = self.__dict__.get("_cached_actor_parameters")
+        if cached is None or cached[1] is not self.policy:
+            cached = ([parameter for parameter in self.actor.parameters() if parameter.requires_grad], self.policy)
+            self.__dict__["_cached_actor_parameters"] = cached
+        return cached[0]
 
     def _parameter_pairs(self) -> tuple[list[th.Tensor], list[th.Tensor]]:
         """The trained networks' parameters and their targets', in matching order."""
@@ -538,19 +545,6 @@ def _multi_tensor_steps(optimizers: list[th.optim.Optimizer]) -> None:
             for group in optimizer.param_groups:
                 if group.get("foreach") is None and not group.get("fused"):
                     group["foreach"] = True
-
-
-@contextmanager
-def _frozen(module: th.nn.Module) -> Iterator[None]:
-    """Within: no gradient for ``module``'s parameters (those that had one get it back after)."""
-    trained = [parameter for parameter in module.parameters() if parameter.requires_grad]
-    for parameter in trained:
-        parameter.requires_grad_(False)
-    try:
-        yield
-    finally:
-        for parameter in trained:
-            parameter.requires_grad_(True)
 
 
 def _check_parameters(
