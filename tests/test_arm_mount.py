@@ -259,10 +259,12 @@ def test_the_reading_is_the_mounting_joints_reaction(arm_env, monkeypatch):
 
 
 def press(env, hold_steps=25):
-    """Land the lap member flat on the fixed member's top (x offset beyond the clearance), push at full speed, then
-    hold still: the admittance bound (the training drive's) sets the press force."""
+    """Land the lap member flat on the fixed member's top (x offset beyond the clearance), push at half speed,
+    then hold still: the admittance bound (the training drive's) sets the press force. (At full speed the stiff
+    KR60 overshoots past the 500 N protective stop for a few steps before its loop catches up, about 560 N; at
+    half speed it peaks near 300 N.)"""
     env.reset(seed=0, options={"linear_offset": [0.006, 0.0, 0.003], "angular_offset": [0.0, 0.0, 0.0]})
-    hold(env, [0.0, 0.0, -1.0, 0.0, 0.0, 0.0], 40)
+    hold(env, [0.0, 0.0, -0.5, 0.0, 0.0, 0.0], 60)
     readings = [hold(env, HOLD, 1)["wrench"] for _ in range(hold_steps)]
     # the vertical part of the contact normals (the legs may also rub the fixed member's sides)
     normal = sum(c[9] * abs(c[7][2]) for c in env.client.getContactPoints(env.tool.body, env.fixture))
