@@ -68,6 +68,10 @@ def main() -> int:
     parser.add_argument("--eval-episodes", type=int, default=20)
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--out", type=pathlib.Path, default=None, help="default runs/ablation/<env>")
+    parser.add_argument(
+        "--set", type=json.loads, default={}, metavar="JSON",
+        help='values on top of every RD2 arm, e.g. \'{"buffer_size": 1000000}\' for budgets beyond the entry\'s buffer',
+    )  # fmt: skip
     parser.add_argument("--list", action="store_true", help="print the arms and exit")
     args = parser.parse_args()
     if args.list:
@@ -77,7 +81,7 @@ def main() -> int:
     from sb3_rd2.compare import compare
 
     out = args.out or pathlib.Path("runs") / "ablation" / args.env.split("/")[-1]
-    variants = [(f"rd2-{name}", "rd2", {**REFERENCE, **ARMS[name]}) for name in dict.fromkeys(args.arms)]
+    variants = [(f"rd2-{name}", "rd2", {**REFERENCE, **ARMS[name], **args.set}) for name in dict.fromkeys(args.arms)]
     variants += [(peer, peer, {"callback": None}) for peer in args.peers]  # their entries, no demonstrations
     result = compare(
         args.env, [], seeds=args.seeds, timesteps=args.timesteps, out_dir=out, jobs=args.jobs,

@@ -1,0 +1,98 @@
+"""How often does exploration alone assemble a level? The success rate of noise-driven episodes, per noise process.
+
+An off-policy learner can only learn the force-guided search from the successes its actors stumble on. Before
+learning starts (and while the actor's output is still near a constant) an actor's action is a constant plus
+its exploration noise, so the rate at which such episodes succeed bounds how many successes a budget of env
+steps puts in the replay. Each process here is ``clip(bias + scale * noise)`` with white Gaussian noise or
+pink-noise-rl's coloured noise (beta 1 pink, 2 red: the spectrum of a random walk), the processes of
+:mod:`sb3_rd2.common.exploration`.
+
+    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/studies/exploration_probe.py --env rd2_envs/PegInHole-L2-v0 \\
+        --episodes 50 --jobs 2
+
+prints one row per process: success rate [Wilson 95 %], successes per 10 000 env steps, mean steps per episode.
+"""
+
+from __future__ import annotations
+
+import argparse
+import concurrent.futures
+import json
+import pathlib
+import sys
+
+import numpy as np
+
+#: (name, constant part of the action, noise scale, noise colour)
+PROCESSES: list[tuple[str, tuple[float, ...], float, float]] = [
+    ("white 0.3", (0, 0, 0, 0, 0, 0), 0.3, 0.0),
+    ("white 0.3, press", (0, 0, -0.3, 0, 0, 0), 0.3, 0.0),
+    ("white 1.0, press", (0, 0, -0.3, 0, 0, 0), 1.0, 0.0),
+    ("pink 0.3, press", (0, 0, -0.3, 0, 0, 0), 0.3, 1.0),
+    ("pink 0.6, press", (0, 0, -0.3, 0, 0, 0), 0.6, 1.0),
+    ("red 0.3, press", (0, 0, -0.3, 0, 0, 0), 0.3, 2.0),
+    ("red 0.6, press", (0, 0, -0.3, 0, 0, 0), 0.6, 2.0),
+]
+
+
+def run_process(env_id: str, process: tuple[str, tuple[float, ...], float, float], episodes: int, seed: int) -> dict:
+    import gymnasium as gym
+    import pink
+
+    import rd2_envs
+
+    rd2_envs.register_envs()
+    name, bias, scale, color = process
+    env = gym.make(env_id)
+    horizon = env.unwrapped.max_episode_steps
+    rng = np.random.default_rng(seed)
+    successes, steps = 0, 0
+    for episode in range(episodes):
+        env.reset(seed=seed * 100_000 + episode)
+        if color > 0:
+            noise = pink.ColoredNoiseProcess(beta=color, size=(6, horizon), rng=rng)
+            draws = [noise.sample() for _ in range(horizon)]
+        else:
+            draws = list(rng.standard_normal((horizon, 6)))
+        for t in range(horizon):
+            action = np.clip(np.asarray(bias) + scale * np.asarray(draws[t]), -1.0, 1.0).astype(np.float32)
+            _, _, terminated, truncated, info = env.step(action)
+            steps += 1
+            if terminated or truncated:
+                successes += bool(info.get("is_success"))
+                break
+    env.close()
+    return {"process": name, "episodes": episodes, "successes": successes, "steps": steps}
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--env", default="rd2_envs/PegInHole-L2-v0")
+    parser.add_argument("--episodes", type=int, default=50)
+    parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--jobs", type=int, default=2)
+    parser.add_argument("--out", type=pathlib.Path, default=None, help="write the rows as JSON here")
+    args = parser.parse_args()
+    from sb3_rd2.common.stats import wilson_interval
+
+    with concurrent.futures.ProcessPoolExecutor(args.jobs) as pool:
+        futures = [pool.submit(run_process, args.env, p, args.episodes, args.seed) for p in PROCESSES]
+        rows = [f.result() for f in futures]
+    print(f"{args.env}, {args.episodes} episodes per process (episode seeds {args.seed * 100_000}+)")
+    print("| process | success [Wilson 95 %] | successes per 10k steps | mean steps |")
+    print("|---|---|---|---|")
+    for row in rows:
+        low, high = wilson_interval(row["successes"], row["episodes"])
+        rate = row["successes"] / row["episodes"]
+        per_10k = 1e4 * row["successes"] / row["steps"]
+        print(
+            f"| {row['process']} | {rate:.2f} [{low:.2f}, {high:.2f}] | {per_10k:.1f} | {row['steps'] / row['episodes']:.0f} |"
+        )
+    if args.out:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(json.dumps({"env": args.env, "rows": rows}, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
