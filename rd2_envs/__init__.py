@@ -10,9 +10,12 @@ from __future__ import annotations
 
 from gymnasium.envs.registration import register, registry
 
+from rd2_envs.tasks import TASKS as _TASK_CLASSES
+
 __version__ = "0.1.0"
 
-TASKS = {"LapJoint": "lap_joint", "PegInHole": "peg_in_hole"}
+#: env-id name -> ``task`` kwarg, from the task classes (``rd2_envs.tasks.TASKS``)
+TASKS = {cls.id_name: name for name, cls in _TASK_CLASSES.items()}
 LEVELS = (1, 2, 3, 4, 5)
 ENTRY_POINT = "rd2_envs.assembly_env:AssemblyEnv"
 

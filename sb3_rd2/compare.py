@@ -34,7 +34,6 @@ from sb3_rd2.training import (
     check_env_id,
     env_folder_name,
     evaluate,
-    is_finished,
     make_env_factory,
     prepare_run,
     train,
@@ -190,7 +189,7 @@ def run_all(runs: Sequence[RunSpec | BaselineSpec], jobs: int = 1) -> list[tuple
 
     :return: ``(run_dir, error message)`` for each run that failed (the others go on)
     """
-    pending = [spec for spec in runs if not is_finished(spec.run_dir)]
+    pending = [spec for spec in runs if not RunDir(spec.run_dir).is_finished()]
     failures: list[tuple[Path, str]] = []
     if jobs <= 1 or len(pending) <= 1:
         for spec in pending:

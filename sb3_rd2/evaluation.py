@@ -52,12 +52,14 @@ from typing import Any
 
 import numpy as np
 
+from rd2_envs.robots import ROBOTS as ROBOT_SPECS
+from rd2_envs.tasks import TASKS, LapJoint, PegInHole
 from sb3_rd2.common.stats import wilson_interval
 
-#: mounts in the paper's order, robotless first
-ROBOTS = ("robotless", "panda", "ur10", "kr60")
-#: CLI task names -> environment ids
-TASK_IDS = {"lap-joint": "rd2_envs/LapJoint-v0", "peg-in-hole": "rd2_envs/PegInHole-v0"}
+#: mounts in the paper's order, robotless first (the arms from ``rd2_envs.robots.ROBOTS``)
+ROBOTS = ("robotless", *ROBOT_SPECS)
+#: CLI task names -> environment ids (from the task classes, ``rd2_envs.tasks.TASKS``)
+TASK_IDS = {cls.label: f"rd2_envs/{cls.id_name}-v0" for cls in TASKS.values()}
 #: the scripted force-guided controller of :mod:`rd2_envs.scripted` as a MODEL
 SCRIPTED = "scripted"
 #: the best open-loop plan of the level (:func:`rd2_envs.open_loop.best_open_loop`) as a MODEL
@@ -145,8 +147,8 @@ CONDITIONS: dict[str, Condition] = {
 }
 #: the paper's Table II (lap joint) and Table III (peg in hole) conditions
 PAPER_TABLES = {
-    "lap-joint": ("nominal", "offset-3mm", "rot-5deg"),
-    "peg-in-hole": ("nominal", "ft-noise-20", "friction-noise-20"),
+    LapJoint.label: ("nominal", "offset-3mm", "rot-5deg"),
+    PegInHole.label: ("nominal", "ft-noise-20", "friction-noise-20"),
 }
 
 
@@ -385,9 +387,21 @@ def policy_name(model: str) -> str:
     return model if model in BASELINES else Path(model).stem
 
 
+def task_of_model(model: str) -> str | None:
+    """The task (a :data:`TASK_IDS` key) of the run that saved ``model``, from the run's record (``None`` for a
+    baseline, a zip outside a finished run, or an env that is not an assembly task)."""
+    if model in BASELINES:
+        return None
+    from sb3_rd2.training import RunDir
+
+    env_id = RunDir(Path(model).parent).done_record().get("env_id", "")
+    name = env_id.split("/")[-1].split("-")[0]
+    return next((cls.label for cls in TASKS.values() if env_id.startswith("rd2_envs/") and cls.id_name == name), None)
+
+
 def evaluate_transfer(
     model: str,
-    task: str = "lap-joint",
+    task: str,
     robots: Sequence[str] = ROBOTS,
     conditions: Sequence[str] = ("nominal",),
     episodes: int = 100,
@@ -401,7 +415,7 @@ def evaluate_transfer(
     """Evaluate ``model`` on every (robot, condition), and the :data:`BASELINES` on the same episodes.
 
     :param model: ``"scripted"``, ``"open-loop"`` or the path of a saved model zip.
-    :param task: ``"lap-joint"`` or ``"peg-in-hole"``.
+    :param task: a key of :data:`TASK_IDS` (``"lap-joint"`` or ``"peg-in-hole"``).
     :param robots: mounts, from :data:`ROBOTS`.
     :param conditions: names from :data:`CONDITIONS`.
     :param episodes: episodes per cell.
@@ -449,7 +463,7 @@ def evaluate_transfer(
 
 # --- tables -----------------------------------------------------------------------------------------------------
 
-ROBOT_TITLES = {"robotless": "Robotless", "panda": "Franka Panda", "ur10": "UR10", "kr60": "Kuka KR60"}
+ROBOT_TITLES = {"robotless": "Robotless", **{name: spec.title for name, spec in ROBOT_SPECS.items()}}
 
 
 def format_cell(cell: Cell) -> str:

@@ -30,7 +30,7 @@ def test_table_has_robots_as_rows_and_conditions_as_columns_with_wilson_interval
     lines = table.splitlines()
     assert lines[0] == "| Robots | nominal | 3 mm offset along XYZ |"
     assert lines[2].startswith("| Franka Panda | 100 % [72-100] |")  # Wilson: 10/10 -> [0.72, 1.0]
-    assert lines[3].startswith("| Kuka KR60 | 40 % [17-69] |")  # 4/10 -> [0.168, 0.687]
+    assert lines[3].startswith("| KUKA KR60 | 40 % [17-69] |")  # 4/10 -> [0.168, 0.687]
     low, high = cells[2].interval
     assert math.isclose(low, 0.1682, abs_tol=1e-3) and math.isclose(high, 0.6873, abs_tol=1e-3)
 
@@ -72,13 +72,45 @@ def test_every_condition_is_accepted_by_the_environment(name):
 
 def test_bad_names_are_clear_errors():
     with pytest.raises(ValueError, match="robot must be one of"):
-        evaluation.evaluate_transfer("scripted", robots=["ur5"])
+        evaluation.evaluate_transfer("scripted", "lap-joint", robots=["ur5"])
     with pytest.raises(ValueError, match="condition must be one of"):
-        evaluation.evaluate_transfer("scripted", conditions=["wet"])
+        evaluation.evaluate_transfer("scripted", "lap-joint", conditions=["wet"])
     with pytest.raises(ValueError, match="task must be one of"):
         evaluation.evaluate_transfer("scripted", task="dovetail")
     with pytest.raises(ValueError, match="MODEL must be"):
         evaluation.load_policy("no_such_model.zip", env=None)
+
+
+def test_the_task_comes_from_the_models_run_or_is_required(saved_model, tmp_path, capsys):
+    from sb3_rd2.training import RunDir
+
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "model.zip").write_bytes(saved_model.read_bytes())
+    RunDir(run).mark_done(algo="ddpg", env_id="rd2_envs/PegInHole-L2-v0", seed=0, timesteps=1)
+    assert evaluation.task_of_model(str(run / "model.zip")) == "peg-in-hole"
+    assert evaluation.task_of_model(str(saved_model)) is None  # no run record beside it
+    assert evaluation.task_of_model("scripted") is None
+    # a baseline, or a zip outside a run, names no task: --task is required, in one line
+    for model in ("scripted", str(saved_model)):
+        assert main(["evaluate", model, "--episodes", "1"]) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and "--task is required" in err and "lap-joint" in err
+    # a model evaluated on another task than its run's is refused
+    assert main(["evaluate", str(run / "model.zip"), "--task", "lap-joint", "--episodes", "1"]) == 2
+    assert "was trained on peg-in-hole, not --task lap-joint" in capsys.readouterr().err
+
+
+def test_task_and_robot_tables_derive_from_rd2_envs():
+    import rd2_envs
+    from rd2_envs.robots import ROBOTS as SPECS
+    from rd2_envs.tasks import TASKS
+
+    assert ("robotless", *SPECS) == evaluation.ROBOTS
+    assert [evaluation.ROBOT_TITLES[name] for name in SPECS] == [spec.title for spec in SPECS.values()]
+    assert set(evaluation.TASK_IDS) == {cls.label for cls in TASKS.values()}
+    assert {cls.id_name: name for name, cls in TASKS.items()} == rd2_envs.TASKS
+    assert all(env_id in __import__("gymnasium").registry for env_id in evaluation.TASK_IDS.values())
 
 
 def test_cli_rejects_unknown_condition_in_one_line(capsys):
@@ -117,8 +149,8 @@ def test_detect_algorithm_reads_the_zip(saved_model, tmp_path):
 def test_rd2_evaluate_end_to_end(saved_model, tmp_path, capsys):
     """Two robots x two conditions x two episodes: prints the table, writes markdown and CSV."""
     code = main(
-        ["evaluate", str(saved_model), "--robots", "robotless", "ur10", "--conditions", "nominal", "ft-noise-20",
-         "--episodes", "2", "--level", "2", "--out", str(tmp_path)]
+        ["evaluate", str(saved_model), "--task", "lap-joint", "--robots", "robotless", "ur10",
+         "--conditions", "nominal", "ft-noise-20", "--episodes", "2", "--level", "2", "--out", str(tmp_path)]
     )  # fmt: skip
     assert code == 0
     out = capsys.readouterr().out

@@ -9,9 +9,9 @@ from optuna.trial import TrialState
 
 from sb3_rd2.pbt.population import (
     PBTConfig,
+    all_members_done,
     best_trial,
     decide,
-    is_finished,
     latest_per_member,
     lineage,
     needed_checkpoints,
@@ -226,8 +226,8 @@ def test_lineage_follows_parents_and_finish() -> None:
     config = _config(population=2, budget=300)
     assert [t.number for t in lineage(trials, trials[4])] == [1, 2, 4]
     assert best_trial(trials).number == 4
-    assert is_finished(config, trials)
-    assert not is_finished(config, trials[:5])
+    assert all_members_done(config, trials)
+    assert not all_members_done(config, trials[:5])
     assert {m: t.number for m, t in latest_per_member(trials[:5]).items()} == {0: 4, 1: 3}
 
 

@@ -1,4 +1,8 @@
-"""Assembly tasks (geometry, goal, distance, levels). ``TASKS`` maps the ``task`` kwarg to a Task class."""
+"""Assembly tasks (geometry, goal, distance, levels). ``TASKS`` maps the ``task`` kwarg to a Task class.
+
+Each Task class carries every spelling of its name (``name``, ``id_name``, ``label``, ``title``); everything else
+derives its tables from ``TASKS``.
+"""
 
 from __future__ import annotations
 
@@ -31,6 +35,17 @@ def level_table() -> str:
     return "\n".join(lines)
 
 
+def task_by_label(label: str) -> type[Task]:
+    """The Task class whose command-line spelling is ``label`` (``"lap-joint"``, ``"peg-in-hole"``).
+
+    :raises ValueError: naming the labels there are
+    """
+    for cls in TASKS.values():
+        if cls.label == label:
+            return cls
+    raise ValueError(f"task must be one of {sorted(cls.label for cls in TASKS.values())}, got {label!r}")
+
+
 def make_task(name: str) -> Task:
     """Instantiate the task named ``name`` (a key of :data:`TASKS`); unknown names raise ``ValueError``."""
     if name not in TASKS:
@@ -48,4 +63,5 @@ __all__ = [
     "Task",
     "level_table",
     "make_task",
+    "task_by_label",
 ]

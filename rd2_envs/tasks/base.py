@@ -96,6 +96,12 @@ class Task(abc.ABC):
 
     #: registry name (``AssemblyEnv(task=name)``)
     name: str = "abstract"
+    #: the name in the registered env ids (``rd2_envs/<id_name>-L<level>-v0``)
+    id_name: str = "Abstract"
+    #: the spelling of the command line (``rd2 evaluate --task <label>``)
+    label: str = "abstract"
+    #: the name in tables and plots
+    title: str = "Abstract"
     #: the gripper that holds this task's piece (frame at the sensing face)
     gripper: GripperSpec
     #: the moving piece (frame at its centre, axes aligned with the task frame at the goal)

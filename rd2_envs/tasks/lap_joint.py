@@ -86,6 +86,9 @@ class LapJoint(Task):
     """Half-lap cross joint of two timber members, 2 mm clearance; see the module docstring for the geometry."""
 
     name = "lap_joint"
+    id_name = "LapJoint"
+    label = "lap-joint"
+    title = "Lap joint"
     gripper = _gripper()
     #: the moving member: 0.42 kg (the paper's member; 60 x 30 x 300 mm of 780 kg/m^3 oak)
     piece = _notched(1, notch_on_top=False, rgba=(0.85, 0.7, 0.5, 1.0), mass=0.42)

@@ -68,6 +68,9 @@ class PegInHole(Task):
     """Chamfered square peg into a 0 mm clearance square hole; see the module docstring."""
 
     name = "peg_in_hole"
+    id_name = "PegInHole"
+    label = "peg-in-hole"
+    title = "Peg in hole"
     gripper = _panda_hand()
     piece = _peg()
     fixture = _hole()

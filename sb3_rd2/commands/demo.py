@@ -17,16 +17,18 @@ import argparse
 import os
 import time
 
+from rd2_envs.tasks import LapJoint, PegInHole
+
 HELP = "run the shipped policies (or the scripted controller) on robotless + three arms; print Tables II and III"
 
 #: task -> file name of its shipped policy in sb3_rd2/policies/
-SHIPPED = {"lap-joint": "rd2_lap_joint_L2.zip", "peg-in-hole": "rd2_peg_in_hole_L1.zip"}
+SHIPPED = {LapJoint.label: "rd2_lap_joint_L2.zip", PegInHole.label: "rd2_peg_in_hole_L1.zip"}
 #: task -> the level its shipped policy was trained at (robotless)
-SHIPPED_LEVEL = {"lap-joint": 2, "peg-in-hole": 1}
+SHIPPED_LEVEL = {LapJoint.label: 2, PegInHole.label: 1}
 #: the shipped policies predate the 0.2 environments (contact starts, seated success, the wrist sensor model)
 SHIPPED_STALE = True
 #: task -> the level whose starts the tables use: the first one that the open-loop baseline fails
-TABLE_LEVEL = {"lap-joint": 2, "peg-in-hole": 2}
+TABLE_LEVEL = {LapJoint.label: 2, PegInHole.label: 2}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -16,7 +16,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("model", metavar="MODEL",
                         help="'scripted' (the env's scripted controller), 'open-loop' (the level's best open-loop "
                              "policy) or a saved model zip")  # fmt: skip
-    parser.add_argument("--task", choices=sorted(TASK_IDS), default="lap-joint")
+    parser.add_argument("--task", choices=sorted(TASK_IDS), default=None,
+                        help="the assembly task (default: the task of MODEL's run; required for the baselines and "
+                             "for a zip outside a run folder)")  # fmt: skip
     parser.add_argument("--robots", nargs="+", choices=list(ROBOTS), default=list(ROBOTS), metavar="ROBOT",
                         help=f"mounts, from {' '.join(ROBOTS)} (default: all)")  # fmt: skip
     parser.add_argument("--conditions", nargs="+", choices=list(CONDITIONS), default=["nominal"], metavar="CONDITION",
@@ -39,8 +41,31 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``rd2 evaluate``: print one line per finished cell, then the table; write it as markdown and CSV."""
-    from sb3_rd2.evaluation import evaluate_transfer, markdown_table, policy_name, print_progress, write_results
+    from sb3_rd2.evaluation import (
+        TASK_IDS,
+        evaluate_transfer,
+        markdown_table,
+        policy_name,
+        print_progress,
+        task_of_model,
+        write_results,
+    )
 
+    recorded = task_of_model(args.model)
+    if args.task is None and recorded is None:
+        print(
+            f"rd2 evaluate: error: --task is required: {args.model!r} records no assembly task (a baseline, or a zip "
+            f"outside a finished run folder); choose from {', '.join(sorted(TASK_IDS))}",
+            file=sys.stderr,
+        )
+        return 2
+    if args.task is not None and recorded is not None and args.task != recorded:
+        print(
+            f"rd2 evaluate: error: {args.model!r} was trained on {recorded}, not --task {args.task}",
+            file=sys.stderr,
+        )
+        return 2
+    args.task = args.task or recorded
     try:
         cells = evaluate_transfer(
             args.model, task=args.task, robots=args.robots, conditions=args.conditions, episodes=args.episodes,

@@ -22,8 +22,8 @@ from sb3_rd2.algorithms import get_algorithm
 from sb3_rd2.pbt.population import (
     CONFIG_ATTR,
     PBTConfig,
+    all_members_done,
     first_segment_attrs,
-    is_finished,
     is_member_done,
     latest_per_member,
 )
@@ -187,7 +187,7 @@ def supervise_workers(
     :return: the exit codes of all worker processes, and how many were restarted
     """
     command = [sys.executable, "-m", "sb3_rd2.cli", "pbt", "worker", "--storage", storage_url, "--study", study_name]
-    if is_finished(config, study.get_trials()):
+    if all_members_done(config, study.get_trials()):
         return [], 0
     running = [subprocess.Popen(command) for _ in range(workers)]
     codes: list[int] = []
@@ -200,7 +200,7 @@ def supervise_workers(
             running.remove(process)
             codes.append(process.returncode)
             killed = process.returncode < 0
-            if killed and restarts < workers * config.max_retry and not is_finished(config, study.get_trials()):
+            if killed and restarts < workers * config.max_retry and not all_members_done(config, study.get_trials()):
                 running.append(subprocess.Popen(command))
                 restarts += 1
                 repair_at = time.monotonic() + settle
@@ -234,7 +234,7 @@ def run_pbt(storage_url: str, study_name: str, options: Mapping[str, Any], worke
     if any(code != 0 for code in codes) and verbose:
         print(f"rd2 pbt: worker exit codes {codes}, {restarts} restarted (a killed worker loses at most its segment)")
     trials = study.get_trials()
-    if not is_finished(config, trials):
+    if not all_members_done(config, trials):
         print(f"rd2 pbt: study {study_name!r} is unfinished; run the same command again to resume it", file=sys.stderr)
         return 1
     from sb3_rd2.pbt.report import write_outputs

@@ -268,7 +268,7 @@ def is_member_done(config: PBTConfig, trial: FrozenTrial | None) -> bool:
     return trial is not None and trial.user_attrs["member_steps_end"] >= config.budget
 
 
-def is_finished(config: PBTConfig, trials: Sequence[FrozenTrial]) -> bool:
+def all_members_done(config: PBTConfig, trials: Sequence[FrozenTrial]) -> bool:
     """True when every member has spent its budget."""
     latest = latest_per_member(trials)
     return all(is_member_done(config, latest.get(member)) for member in range(config.population))

@@ -26,10 +26,10 @@ from sb3_rd2.pbt.population import (
     CONFIG_ATTR,
     PBTConfig,
     algorithm_kwargs,
+    all_members_done,
     completed,
     decide,
     decision_rng,
-    is_finished,
     is_member_done,
     needed_checkpoints,
     next_segment_attrs,
@@ -128,7 +128,7 @@ def run_worker(storage_url: str, study_name: str, poll_interval: float = 0.5, ve
     while True:
         fail_stale_trials(study)
         trials = study.get_trials(deepcopy=False)
-        if is_finished(config, trials):
+        if all_members_done(config, trials):
             return trained
         waiting = sorted(
             (trial for trial in trials if trial.state == TrialState.WAITING),

@@ -434,9 +434,10 @@ class RD2(AsyncActorsMixin, ApeXExplorationMixin, LearnerOptionsMixin, OffPolicy
         """The actor's trained parameters (what the actor loss's backward pass accumulates into)."""
         cached = self.__dict__.get("_cached_actor_parameters")
         if cached is None or cached[1] is not self.policy:
-            cached = ([parameter for parameter in self.actor.parameters() if parameter.requires_grad], self.policy)
+            trained: list[th.Tensor] = [parameter for parameter in self.actor.parameters() if parameter.requires_grad]
+            cached = (trained, self.policy)
             self.__dict__["_cached_actor_parameters"] = cached
-        return cached[0]
+        return list(cached[0])
 
     def _parameter_pairs(self) -> tuple[list[th.Tensor], list[th.Tensor]]:
         """The trained networks' parameters and their targets', in matching order."""

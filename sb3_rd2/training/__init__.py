@@ -34,7 +34,7 @@ from sb3_rd2.training.entry import (
     read_zoo_config,
 )
 from sb3_rd2.training.run_dir import RunDir, env_folder_name, read_evaluations, write_evaluations
-from sb3_rd2.training.runner import evaluate, is_finished, tensorboard_available, train
+from sb3_rd2.training.runner import evaluate, tensorboard_available, train
 
 __all__ = [
     "RUN_KEYS",
@@ -54,7 +54,6 @@ __all__ = [
     "eval_expression",
     "evaluate",
     "import_env_modules",
-    "is_finished",
     "make_env_factory",
     "model_kwargs",
     "prepare_run",

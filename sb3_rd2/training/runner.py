@@ -102,11 +102,6 @@ def tensorboard_available() -> bool:
     return logger.SummaryWriter is not None
 
 
-def is_finished(run_dir: str | Path) -> bool:
-    """Whether the run in ``run_dir`` completed."""
-    return RunDir(run_dir).is_finished()
-
-
 def train(spec: RunSpec) -> Path:
     """Train the run described by ``spec``, resuming from its checkpoint when there is one.
 
