@@ -105,7 +105,7 @@ def main() -> None:
         a.nbytes for a in (sb3.observations, sb3.next_observations, sb3.actions, sb3.rewards, sb3.dones, sb3.timeouts)
     )
     print(
-        f"transitions stored {stored}, windows {rd2.n_windows} in {len(rd2.window_first)} slots, "
+        f"transitions stored {stored}, windows {rd2.n_windows} in {len(rd2.windows)} slots, "
         f"add() {add_time * 1e6:.1f} us per step of {args.n_envs} envs"
     )
     print(

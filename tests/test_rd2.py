@@ -101,7 +101,7 @@ def test_save_load_same_actions_and_continue_training(tmp_path):
         np.testing.assert_allclose(action_a, action_b, rtol=1e-6)
     loaded.load_replay_buffer(tmp_path / "buffer.pkl")
     assert isinstance(loaded.replay_buffer, RecurrentPrioritizedReplayBuffer)
-    np.testing.assert_array_equal(loaded.replay_buffer.window_tree.nodes, model.replay_buffer.window_tree.nodes)
+    np.testing.assert_array_equal(loaded.replay_buffer.windows.tree.nodes, model.replay_buffer.windows.tree.nodes)
     updates = loaded._n_updates
     loaded.learn(100, reset_num_timesteps=False)
     assert loaded._n_updates > updates and loaded.num_timesteps >= 300

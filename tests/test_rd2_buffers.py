@@ -6,7 +6,6 @@ from gymnasium import spaces
 from stable_baselines3.common.save_util import load_from_pkl, save_to_pkl
 
 from sb3_rd2.common.segmentation import window_starts
-from sb3_rd2.common.sum_tree import PrioritySum, SumTree
 from sb3_rd2.rd2.buffers import RecurrentPrioritizedReplayBuffer
 
 OBS_SPACE = spaces.Box(-np.inf, np.inf, (3,), dtype=np.float32)
@@ -53,7 +52,7 @@ def fill(buffer, steps, seed=0, p_end=0.08, labelled_actions=False, first_episod
 
 def live_windows(buffer):
     """The slots of the live windows."""
-    return np.flatnonzero(buffer.window_first >= 0)
+    return np.flatnonzero(buffer.windows.first >= 0)
 
 
 def windows_of(buffer, window_indices):
@@ -164,7 +163,7 @@ def test_priority_write_back_and_new_items_at_max_priority():
         expected = (eta * e.max() + (1 - eta) * e.mean()) ** alpha
         last = np.nonzero(batch.window_indices == window)[0][-1]  # a window drawn twice keeps its last write
         if last == b:
-            assert buffer.window_tree[window] == pytest.approx(expected)
+            assert buffer.windows.tree[window] == pytest.approx(expected)
     # overlapping windows share transitions: the last write of a transition is kept
     last_error = dict(zip(batch.transition_indices[mask].tolist(), errors[mask].tolist(), strict=True))
     indices = np.array(list(last_error))
@@ -177,7 +176,7 @@ def test_priority_write_back_and_new_items_at_max_priority():
     before = set(live_windows(buffer))
     fill(buffer, 40, seed=9)
     new = [w for w in live_windows(buffer) if w not in before]
-    assert new and np.allclose(buffer.window_tree[np.array(new)], buffer.max_priority**alpha)
+    assert new and np.allclose(buffer.windows.tree[np.array(new)], buffer.max_priority**alpha)
 
 
 def test_overwritten_transitions_kill_their_windows():
@@ -187,7 +186,7 @@ def test_overwritten_transitions_kill_their_windows():
     assert buffer.full
     windows = live_windows(buffer)
     assert len(windows) == buffer.n_windows > 0
-    assert buffer.window_tree.total == pytest.approx(buffer.window_tree[windows].sum())
+    assert buffer.windows.tree.total == pytest.approx(buffer.windows.tree[windows].sum())
     batch = windows_of(buffer, windows)
     obs = batch.observations.numpy()
     for b in range(len(windows)):
@@ -219,50 +218,9 @@ def test_save_and_load_keep_priorities(tmp_path):
     buffer.update_priorities(batch, np.random.default_rng(1).normal(size=batch.mask.shape))
     save_to_pkl(tmp_path / "buffer.pkl", buffer)
     loaded = load_from_pkl(tmp_path / "buffer.pkl")
-    np.testing.assert_array_equal(loaded.window_tree.nodes, buffer.window_tree.nodes)
+    np.testing.assert_array_equal(loaded.windows.tree.nodes, buffer.windows.tree.nodes)
     np.testing.assert_array_equal(loaded.transition_priorities.values, buffer.transition_priorities.values)
     assert loaded.max_priority == buffer.max_priority and loaded.n_windows == buffer.n_windows
-
-
-@pytest.mark.parametrize("transition_tree", [False, True])
-def test_a_buffer_saved_with_an_earlier_layout_loads(tmp_path, transition_tree):
-    buffer = make_buffer(buffer_size=2 * 150, m=8, n=3)
-    fill(buffer, 400, seed=6, p_end=0.05)  # wrapped: the oldest windows are not at the lowest rows
-    batch = buffer.sample(8)
-    buffer.update_priorities(batch, np.random.default_rng(1).normal(size=batch.mask.shape))
-    slots = live_windows(buffer)
-    first, window_priorities = buffer.window_first[slots], buffer.window_tree[slots]
-    transition_priorities = buffer.transition_priorities.leaves()
-    # the earlier layouts: windows keyed by their first transition (a leaf and a length per transition), the
-    # transition priorities as float32, in a sum tree before that
-    state = {k: v for k, v in buffer.__dict__.items() if k not in ("window_first", "_slot_tail", "_slots_used")}
-    capacity = buffer.buffer_size * buffer.n_envs
-    state["window_tree"] = SumTree(capacity)
-    state["window_tree"].update(first, window_priorities)
-    state["window_lengths"] = np.zeros((buffer.buffer_size, buffer.n_envs), dtype=np.int16)
-    state["window_lengths"].reshape(-1)[first] = 8
-    old_priorities = SumTree(capacity, dtype=np.float32) if transition_tree else PrioritySum(capacity, np.float32)
-    old_priorities.update(np.arange(capacity), transition_priorities)
-    del state["transition_priorities"]
-    state["transition_tree" if transition_tree else "transition_priorities"] = old_priorities
-    old = RecurrentPrioritizedReplayBuffer.__new__(RecurrentPrioritizedReplayBuffer)
-    old.__dict__.update(state)
-    save_to_pkl(tmp_path / "buffer.pkl", old)
-    loaded = load_from_pkl(tmp_path / "buffer.pkl")
-
-    assert not hasattr(loaded, "transition_tree") and not hasattr(loaded, "window_lengths")
-    loaded_slots = live_windows(loaded)
-    assert loaded.n_windows == buffer.n_windows == len(loaded_slots)
-    by_first = dict(zip(loaded.window_first[loaded_slots].tolist(), loaded.window_tree[loaded_slots], strict=True))
-    assert by_first == pytest.approx(dict(zip(first.tolist(), window_priorities, strict=True)))
-    np.testing.assert_allclose(
-        loaded.transition_priorities.leaves(), transition_priorities, rtol=loaded.transition_priorities.RELATIVE_ERROR
-    )
-    # the loaded buffer goes on as the original: the same windows die and are released
-    fill(buffer, 300, seed=7, p_end=0.05)
-    fill(loaded, 300, seed=7, p_end=0.05)
-    assert sorted(loaded.window_first[live_windows(loaded)]) == sorted(buffer.window_first[live_windows(buffer)])
-    assert loaded.sample(4).weights.shape == (4, 8)
 
 
 @pytest.mark.parametrize(
@@ -273,7 +231,7 @@ def test_live_windows_are_those_whose_first_transition_is_stored(m, n, n_envs, p
     # Brute force over the stored transitions, the episodes' ends read back from the flags. p_end 0.7 gives
     # episodes shorter than m and more windows than the table first has room for.
     buffer = make_buffer(buffer_size=n_envs * 10 * (m + n), n_envs=n_envs, m=m, n=n)
-    slots_before = len(buffer.window_first)
+    slots_before = len(buffer.windows)
     for part in range(4):  # each part ends by truncating the open episodes
         fill(buffer, 150 + 50 * part, seed=20 + part, p_end=p_end, first_episode=10_000 * part)
         buffer.truncate_open_episodes()
@@ -291,10 +249,10 @@ def test_live_windows_are_those_whose_first_transition_is_stored(m, n, n_envs, p
         if t in starts:
             expected.add(flat)
     slots = live_windows(buffer)
-    assert sorted(buffer.window_first[slots]) == sorted(expected)
+    assert sorted(buffer.windows.first[slots]) == sorted(expected)
     assert buffer.n_windows == len(expected)
-    assert buffer.window_tree.total == pytest.approx(buffer.window_tree[slots].sum(), rel=1e-6)
-    assert (len(buffer.window_first) > slots_before) == grows
+    assert buffer.windows.tree.total == pytest.approx(buffer.windows.tree[slots].sum(), rel=1e-6)
+    assert (len(buffer.windows) > slots_before) == grows
 
 
 def test_a_write_back_after_the_window_died_is_dropped():
@@ -302,9 +260,9 @@ def test_a_write_back_after_the_window_died_is_dropped():
     fill(buffer, 200, seed=10)
     batch = buffer.sample(16)
     fill(buffer, 200, seed=11)  # every sampled window died; its slot may hold a newer window
-    before = buffer.window_tree.nodes.copy()
+    before = buffer.windows.tree.nodes.copy()
     buffer.update_priorities(batch, np.full(batch.mask.shape, 50.0))
-    np.testing.assert_array_equal(buffer.window_tree.nodes, before)
+    np.testing.assert_array_equal(buffer.windows.tree.nodes, before)
 
 
 @pytest.mark.parametrize(
@@ -351,9 +309,10 @@ def test_add_rows_leaves_the_buffer_as_add_does(rows_per_call):
         block = slice(start, start + rows_per_call)
         many.add_rows(obs[block], next_obs[block], actions[block], rewards[block], dones[block], timeouts[block])
     assert one.pos == many.pos and one.full == many.full and one.full
-    for name in ("observations", "actions", "rewards", "dones", "timeouts", "window_first", "episode_start_rows"):
+    for name in ("observations", "actions", "rewards", "dones", "timeouts", "episode_start_rows"):
         np.testing.assert_array_equal(getattr(one, name), getattr(many, name), err_msg=name)
-    np.testing.assert_array_equal(one.window_tree.leaves(), many.window_tree.leaves())
+    np.testing.assert_array_equal(one.windows.first, many.windows.first)
+    np.testing.assert_array_equal(one.windows.tree.leaves(), many.windows.tree.leaves())
     np.testing.assert_array_equal(one.transition_priorities.values, many.transition_priorities.values)
     assert one.transition_priorities.total == pytest.approx(many.transition_priorities.total, rel=1e-12)
     assert one.n_windows == many.n_windows and one.terminal_observations.keys() == many.terminal_observations.keys()

@@ -10,12 +10,15 @@ rows of a column are consecutive steps of that actor. A transition's flat index 
   paper's segmentation with the dynamic last overlap), so overlapping windows cost no memory. A window is
   released once ``n_step`` transitions follow it (its targets need them) or its episode has ended, and it dies
   when its first transition is overwritten. Its length is not stored: the episode ends (``dones``) give its mask.
-- **Window table**: a ring of slots, one per released window, holding the flat index of its first transition
-  (int32; -1 once dead). Slots are taken in release order; a window is released at most ``m + n`` steps after
-  its start, so the windows dying at a row are found by scanning the oldest slots only (see
-  :meth:`RecurrentPrioritizedReplayBuffer._kill_windows_starting_at`). Episodes of at least ``m`` transitions
-  give at most ``2 T / m`` windows, so the ring starts with room for ``2 N / m`` (rounded up to a power of two,
-  the sum tree's padding) and doubles when shorter episodes need more.
+- **Window table** (:class:`~sb3_rd2.rd2.window_table.WindowTable`): a ring of slots, one per released window,
+  holding the flat index of its first transition (int32; -1 once dead) and its priority. Slots are taken in
+  release order; a window is released at most ``m + n`` steps after its start, so the windows dying at a row are
+  found by scanning the oldest slots only. Episodes of at least ``m`` transitions give at most ``2 T / m``
+  windows, so the ring starts with room for ``2 N / m`` (rounded up to a power of two, the sum tree's padding)
+  and doubles when shorter episodes need more.
+
+The parts in Acme's terms: the storage is this class's arrays, the adder is one ``OnlineSegmenter`` per actor,
+the table is the ``WindowTable``, and batch assembly is :meth:`RecurrentPrioritizedReplayBuffer.sample`.
 - **Priorities**: a float32 sum tree over the window slots for sampling, ``P(w) ∝ p_w^alpha`` (each node is
   summed afresh from its children, so rounding does not build up; the top 10 levels are searched through float64
   running sums, so rounding moves a window's probability by at most ~4 * 2^-24 times the share of its depth-10
@@ -41,11 +44,9 @@ from stable_baselines3.common.vec_env import VecNormalize
 
 from sb3_rd2.common.n_step import n_step_returns
 from sb3_rd2.common.segmentation import OnlineSegmenter, check_sequence_length
-from sb3_rd2.common.sum_tree import LogPrioritySum, SumTree
+from sb3_rd2.common.sum_tree import LogPrioritySum
 from sb3_rd2.common.validation import check_fraction
-
-#: slots examined per pass of the scan for dying windows
-_SCAN_CHUNK = 64
+from sb3_rd2.rd2.window_table import WindowTable
 
 
 class RecurrentReplaySamples(NamedTuple):
@@ -143,7 +144,7 @@ class RecurrentPrioritizedReplayBuffer(ReplayBuffer):
         self.priority_epsilon = priority_epsilon
 
         capacity = self.buffer_size * self.n_envs
-        self._new_window_table(self._initial_window_slots())
+        self.windows = WindowTable(self.buffer_size, self.n_envs, sequence_length + n_step, self._initial_window_slots())
         # Transition priorities only feed their total and their values (importance weights): no prefix search.
         self.transition_priorities = LogPrioritySum(capacity)
         self.max_priority = 1.0
@@ -277,7 +278,7 @@ class RecurrentPrioritizedReplayBuffer(ReplayBuffer):
 
     def _forget_row(self, row: int) -> None:
         # The windows starting here die with their first transition; later rows of a window are newer.
-        self._kill_windows_starting_at(row)
+        self.windows.kill_starting_at(row)
         for index in range(row * self.n_envs, (row + 1) * self.n_envs):
             self.terminal_observations.pop(index, None)
 
@@ -288,77 +289,14 @@ class RecurrentPrioritizedReplayBuffer(ReplayBuffer):
         m = self.sequence_length
         return 2 * self.buffer_size * self.n_envs // m + self.n_envs * (4 + 2 * (m + self.n_step) // m)
 
-    def _new_window_table(self, min_slots: int) -> None:
-        slots = 1 << max(int(min_slots) - 1, 1).bit_length()  # the sum tree pads to a power of two anyway
-        index_dtype = np.int32 if self.buffer_size * self.n_envs < np.iinfo(np.int32).max else np.int64
-        #: flat index of each slot's first transition; -1 for a dead or free slot
-        self.window_first = np.full(slots, -1, dtype=index_dtype)
-        self.window_tree = SumTree(slots, dtype=np.float32)
-        self._slot_tail = 0  # the oldest slot in use; slots in use follow it in release order
-        self._slots_used = 0
-        self.n_windows = 0
+    def _add_windows(self, first_transitions: list[int]) -> None:
+        """Enter released windows in the table at the current maximum priority."""
+        self.windows.add(first_transitions, self.max_priority**self.priority_alpha)
 
-    def _add_windows(self, first_transitions: list[int] | np.ndarray, priorities: np.ndarray | None = None) -> None:
-        """Give released windows the next slots, at the current maximum priority unless ``priorities`` are given."""
-        count = len(first_transitions)
-        if count == 0:
-            return
-        if self._slots_used + count > len(self.window_first):
-            self._grow_window_table(self._slots_used + count)
-        slots = (self._slot_tail + self._slots_used + np.arange(count)) % len(self.window_first)
-        self.window_first[slots] = first_transitions
-        self._slots_used += count
-        self.n_windows += count
-        self.window_tree.update(slots, self.max_priority**self.priority_alpha if priorities is None else priorities)
-
-    def _grow_window_table(self, needed: int) -> None:
-        # Double until it fits; the live windows move to the front in their order (a batch sampled before keeps
-        # its old slot numbers: update_priorities skips what no longer matches).
-        size = len(self.window_first)
-        in_use = (self._slot_tail + np.arange(self._slots_used)) % size
-        in_use = in_use[self.window_first[in_use] >= 0]
-        first, priorities = self.window_first[in_use], self.window_tree[in_use]
-        while size < needed:
-            size *= 2
-        self._new_window_table(size)
-        self.window_first[: len(first)] = first
-        self.window_tree.update(np.arange(len(first)), priorities)
-        self._slots_used = self.n_windows = len(first)
-
-    def _kill_windows_starting_at(self, row: int) -> None:
-        """Free the slots of the windows whose first transition is in ``row`` (about to be overwritten).
-
-        A window starting at step ``s`` is released at a step in ``[s, s + m + n)``, and slots are taken in
-        release order. So once a slot's window starts more than ``m + n`` rows after ``row``, every later slot's
-        window starts after ``row``: the scan stops there, a few slots past the tail.
-        """
-        size, horizon = len(self.window_first), self.sequence_length + self.n_step
-        # most steps the oldest window starts well after ``row``: nothing to scan
-        oldest = self.window_first[self._slot_tail]
-        if not self._slots_used or (oldest >= 0 and (oldest // self.n_envs - row) % self.buffer_size > horizon):
-            return
-        dying: list[np.ndarray] = []
-        scanned = 0
-        while scanned < self._slots_used:
-            slots = (self._slot_tail + scanned + np.arange(min(_SCAN_CHUNK, self._slots_used - scanned))) % size
-            first = self.window_first[slots]
-            live = first >= 0
-            rows_after = (first // self.n_envs - row) % self.buffer_size  # 0: starts in ``row``
-            beyond = np.flatnonzero(live & (rows_after > horizon))
-            end = int(beyond[0]) if beyond.size else len(slots)
-            dying.append(slots[:end][live[:end] & (rows_after[:end] == 0)])
-            if beyond.size:
-                break
-            scanned += len(slots)
-        dead = np.concatenate(dying) if dying else np.empty(0, dtype=np.int64)
-        if dead.size:
-            self.window_first[dead] = -1
-            self.window_tree.update(dead, 0.0)
-            self.n_windows -= dead.size
-        # reclaim the dead slots at the tail
-        while self._slots_used and self.window_first[self._slot_tail] < 0:
-            self._slot_tail = (self._slot_tail + 1) % size
-            self._slots_used -= 1
+    @property
+    def n_windows(self) -> int:
+        """Live windows: what :meth:`sample` draws from."""
+        return self.windows.live
 
     # ----------------------------------------------------------------- sampling
     def sample(self, batch_size: int, env: VecNormalize | None = None, beta: float = 0.4) -> RecurrentReplaySamples:  # type: ignore[override]
@@ -371,7 +309,7 @@ class RecurrentPrioritizedReplayBuffer(ReplayBuffer):
         """
         if self.n_windows == 0:
             raise ValueError("no complete window in the replay buffer yet; collect more steps before sampling")
-        window_indices = self.window_tree.sample(batch_size)
+        window_indices = self.windows.sample(batch_size)
         return self._get_windows(window_indices, beta, env)
 
     def _get_windows(
@@ -385,7 +323,7 @@ class RecurrentPrioritizedReplayBuffer(ReplayBuffer):
         # Flat indices row * n_envs + env (1-D takes are the cheapest gathers) of the step before the window,
         # the window, its look-ahead and the step after: column k + 1 is o_{s+k}'s transition. k rows on is
         # k * n_envs on in flat indices, modulo the capacity.
-        first = self.window_first.take(window_indices)
+        first = self.windows.first.take(window_indices)
         around = first[:, None] + np.arange(-self.n_envs, (horizon + 1) * self.n_envs, self.n_envs)
         around %= self.buffer_size * self.n_envs
         flat = around[:, 1:-1]
@@ -461,25 +399,6 @@ class RecurrentPrioritizedReplayBuffer(ReplayBuffer):
             stored = rows > 0
         return stored & ~self.dones.reshape(-1).take(previous_flat)
 
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        # Buffers saved with earlier layouts load with their windows and priorities: transition priorities in a
-        # sum tree ("transition_tree") or a float array, windows keyed by their first transition (a tree leaf
-        # and a length per transition, "window_lengths").
-        transition_tree = state.pop("transition_tree", None)
-        window_lengths = state.pop("window_lengths", None)
-        self.__dict__.update(state)
-        old_priorities = transition_tree if transition_tree is not None else self.transition_priorities
-        if not isinstance(old_priorities, LogPrioritySum):
-            self.transition_priorities = LogPrioritySum(old_priorities.capacity)
-            self.transition_priorities.update(np.arange(old_priorities.capacity), old_priorities.leaves())
-        if window_lengths is not None:
-            first = np.flatnonzero(window_lengths.reshape(-1) > 0)
-            # oldest first, as if each had been released at its start
-            first = first[np.argsort((first // self.n_envs - self.pos) % self.buffer_size, kind="stable")]
-            priorities = self.window_tree[first]
-            self._new_window_table(self._initial_window_slots())
-            self._add_windows(first, priorities)
-
     def stored_transitions(self) -> int:
         """N: transitions currently stored, all actors together."""
         return (self.buffer_size if self.full else self.pos) * self.n_envs
@@ -510,12 +429,8 @@ class RecurrentPrioritizedReplayBuffer(ReplayBuffer):
         window_priorities = self.priority_eta * masked.max(axis=1) + (1 - self.priority_eta) * masked.sum(axis=1) / np.maximum(
             mask.sum(axis=1), 1
         )
-        # a window that died since it was sampled (its slot may hold another one now) keeps no write-back
-        alive = self.window_first.take(samples.window_indices) == samples.transition_indices[:, 0]
-        if alive.all():
-            self.window_tree.update(samples.window_indices, window_priorities**self.priority_alpha)
-        else:
-            self.window_tree.update(samples.window_indices[alive], window_priorities[alive] ** self.priority_alpha)
+        first = samples.transition_indices[:, 0]
+        self.windows.update(samples.window_indices, first, window_priorities**self.priority_alpha)
         transition_errors = errors[mask]
         if self.priority_alpha > 0:
             self.transition_priorities.update(samples.transition_indices[mask], transition_errors, self.priority_alpha)
