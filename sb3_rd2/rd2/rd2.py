@@ -44,7 +44,7 @@ SelfRD2 = TypeVar("SelfRD2", bound="RD2")
 
 def demonstration_buffer(model: Any, steps: list[tuple[Any, ...]]) -> Any:
     """A buffer of the model's replay class and settings holding exactly ``steps`` (as recorded by
-    :func:`sb3_rd2.demonstrations.add_demonstrations`: one row per step of all the demonstrating envs), with
+    :func:`sb3_rd2.rd2.demonstrations.add_demonstrations`: one row per step of all the demonstrating envs), with
     windows only from them.
 
     RD2 saves the steps, not this buffer, and rebuilds it at set-up, so a model loaded with another
@@ -105,7 +105,7 @@ class RD2(AsyncActorsMixin, ApeXExplorationMixin, LearnerOptionsMixin, OffPolicy
         smoothing: 0.2; DDPG and the paper: 0)
     :param target_noise_clip: bound of that noise
     :param demonstration_bc_weight: weight w of a behaviour-cloning term on demonstrated windows (Nair et al.,
-        2018), used once demonstrations are stored with :func:`sb3_rd2.demonstrations.add_demonstrations`: the actor
+        2018), used once demonstrations are stored with :func:`sb3_rd2.rd2.demonstrations.add_demonstrations`: the actor
         loss becomes ``-Q / mean|Q| + w * mean ||pi(h) - a_demo||^2`` (TD3+BC's normalisation; its alpha = 2.5 is
         w = 0.4). 0 (the paper): demonstrations reach the critic through the replay only
     :param demonstration_batch_size: demonstrated windows per actor update for that term
@@ -272,7 +272,7 @@ class RD2(AsyncActorsMixin, ApeXExplorationMixin, LearnerOptionsMixin, OffPolicy
         """Keep demonstrated steps for the cloning term (``demonstration_bc_weight``): they are saved with the model
         and cut into windows at every set-up with the current replay settings.
 
-        :param steps: the steps as :func:`sb3_rd2.demonstrations.add_demonstrations` records them (it calls this)
+        :param steps: the steps as :func:`sb3_rd2.rd2.demonstrations.add_demonstrations` records them (it calls this)
         """
         self.demonstration_steps = list(steps)
         self.demonstration_buffer = demonstration_buffer(self, self.demonstration_steps) if steps else None
