@@ -92,7 +92,7 @@ def best_open_loop(env_id: str, path: str | Path = BASELINES_PATH) -> OpenLoopPl
     return OpenLoopPlan.from_json(entries[key]["best"])
 
 
-class _PlanController:
+class PlanController:
     """A plan in :func:`rd2_envs.scripted.run_episode`'s controller interface: the step counts, ``obs`` is unused."""
 
     def __init__(self, plan: OpenLoopPlan) -> None:
@@ -108,7 +108,7 @@ class _PlanController:
 
 def rollout(env: Any, plan: OpenLoopPlan, seed: int) -> tuple[bool, float]:
     """One seeded episode of ``plan`` in ``env``: ``(success, return)``."""
-    result = run_episode(env, _PlanController(plan), seed=seed)
+    result = run_episode(env, PlanController(plan), seed=seed)
     return bool(result.get("is_success", False)), float(result["return"])
 
 
@@ -268,6 +268,7 @@ __all__ = [
     "BASELINES_PATH",
     "OpenLoopPlan",
     "OpenLoopPolicy",
+    "PlanController",
     "PlanEvaluator",
     "best_open_loop",
     "rollout",

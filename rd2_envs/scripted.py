@@ -35,6 +35,7 @@ Usage::
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
@@ -217,13 +218,28 @@ class Controller(Protocol):
     def __call__(self, obs: np.ndarray) -> np.ndarray: ...
 
 
-def run_episode(env: Any, controller: Controller, seed: int | None = None, options: dict | None = None) -> dict:
-    """Run one episode with ``controller``; return the last ``info`` plus ``steps`` and ``return``."""
+def run_episode(
+    env: Any,
+    controller: Controller,
+    seed: int | None = None,
+    options: dict | None = None,
+    on_step: Callable[[int, np.ndarray, np.ndarray, dict], None] | None = None,
+) -> dict:
+    """Run one episode with ``controller``; return the last ``info`` plus ``steps`` and ``return``.
+
+    The one episode loop of the package: evaluations, baselines, probes and rollout media all step through it.
+
+    :param on_step: called after every step with the step's number (from 0), the action, the new observation and
+        the step's ``info`` (traces, frames)
+    """
     obs, info = env.reset(seed=seed, options=options)
     controller.reset()
     total, steps = 0.0, 0
     while True:
-        obs, reward, terminated, truncated, info = env.step(controller(obs))
+        action = controller(obs)
+        obs, reward, terminated, truncated, info = env.step(action)
+        if on_step is not None:
+            on_step(steps, action, obs, info)
         total += float(reward)
         steps += 1
         if terminated or truncated:

@@ -119,3 +119,22 @@ def test_the_shipped_baselines_cover_every_level_and_fail_the_force_guided_ones(
                 assert entry["best_success"] >= 0.9, "level 1 is the open-loop level"
             else:
                 assert entry["best_success"] <= 0.2, (env_id, entry["best_success"])
+
+
+def test_run_episode_reports_every_step_to_on_step():
+    pytest.importorskip("pybullet")
+    import gymnasium as gym
+
+    from rd2_envs.open_loop import PlanController
+    from rd2_envs.scripted import run_episode
+
+    env = gym.make("rd2_envs/PegInHole-L1-v0", max_episode_steps=30)
+    plan = OpenLoopPlan(np.eye(6, dtype=np.float32)[[2, 0]] * -0.5, segment_steps=5)
+    seen: list[tuple[int, np.ndarray, np.ndarray, float]] = []
+    try:
+        info = run_episode(env, PlanController(plan), seed=3, on_step=lambda t, a, o, i: seen.append((t, a, o, i["distance"])))
+    finally:
+        env.close()
+    assert [t for t, *_ in seen] == list(range(info["steps"]))
+    assert all(np.array_equal(a, plan.action(t)) for t, a, *_ in seen)
+    assert seen[-1][3] == info["distance"] and all(o.shape == (6,) for _, _, o, _ in seen)

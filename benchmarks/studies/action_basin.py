@@ -17,23 +17,16 @@ import gymnasium as gym
 import numpy as np
 
 import rd2_envs  # noqa: F401  (registers the ids)
+from rd2_envs.open_loop import OpenLoopPlan, rollout
 
 COMPONENTS = {"vx": 0, "vy": 1, "wx": 3, "wy": 4, "wz": 5}
 
 
 def success_of(env: gym.Env, action: np.ndarray, episodes: int) -> tuple[float, float]:
     """Success rate and mean return of holding ``action`` for ``episodes`` seeded episodes."""
-    successes, returns = [], []
-    for episode in range(episodes):
-        env.reset(seed=100 + episode)
-        total, done, info = 0.0, False, {}
-        while not done:
-            _, reward, terminated, truncated, info = env.step(action)
-            total += float(reward)
-            done = terminated or truncated
-        successes.append(bool(info["is_success"]))
-        returns.append(total)
-    return float(np.mean(successes)), float(np.mean(returns))
+    plan = OpenLoopPlan(np.asarray(action, dtype=np.float32).reshape(1, 6), segment_steps=1)
+    results = [rollout(env, plan, seed=100 + episode) for episode in range(episodes)]
+    return float(np.mean([success for success, _ in results])), float(np.mean([ret for _, ret in results]))
 
 
 def main() -> None:

@@ -40,6 +40,8 @@ def run_process(env_id: str, process: tuple[str, tuple[float, ...], float, float
     import pink
 
     import rd2_envs
+    from rd2_envs.open_loop import OpenLoopPlan, PlanController
+    from rd2_envs.scripted import run_episode
 
     rd2_envs.register_envs()
     name, bias, scale, color = process
@@ -48,19 +50,16 @@ def run_process(env_id: str, process: tuple[str, tuple[float, ...], float, float
     rng = np.random.default_rng(seed)
     successes, steps = 0, 0
     for episode in range(episodes):
-        env.reset(seed=seed * 100_000 + episode)
         if color > 0:
             noise = pink.ColoredNoiseProcess(beta=color, size=(6, horizon), rng=rng)
-            draws = [noise.sample() for _ in range(horizon)]
+            draws = np.stack([noise.sample() for _ in range(horizon)])
         else:
-            draws = list(rng.standard_normal((horizon, 6)))
-        for t in range(horizon):
-            action = np.clip(np.asarray(bias) + scale * np.asarray(draws[t]), -1.0, 1.0).astype(np.float32)
-            _, _, terminated, truncated, info = env.step(action)
-            steps += 1
-            if terminated or truncated:
-                successes += bool(info.get("is_success"))
-                break
+            draws = rng.standard_normal((horizon, 6))
+        actions = np.clip(np.asarray(bias) + scale * draws, -1.0, 1.0).astype(np.float32)
+        # a noise draw is an open-loop sequence, one segment per step
+        info = run_episode(env, PlanController(OpenLoopPlan(actions, segment_steps=1)), seed=seed * 100_000 + episode)
+        successes += bool(info.get("is_success"))
+        steps += info["steps"]
     env.close()
     return {"process": name, "episodes": episodes, "successes": successes, "steps": steps}
 

@@ -12,6 +12,7 @@ import gymnasium as gym
 import numpy as np
 
 import rd2_envs  # noqa: F401  (registers the ids)
+from rd2_envs.scripted import run_episode
 from sb3_rd2.evaluation import PolicyController, load_policy
 
 
@@ -24,20 +25,17 @@ def main() -> None:
     args = parser.parse_args()
     env = gym.make(args.env)
     controller = PolicyController(load_policy(args.model, env))
-    obs, _ = env.reset(seed=args.seed)
-    controller.reset()
     np.set_printoptions(precision=2, suppress=True)
-    for step in range(10**6):
-        action = controller(obs)
-        obs, _, terminated, truncated, info = env.step(action)
-        if step % args.every == 0 or terminated or truncated:
+
+    def show(step: int, action: np.ndarray, obs: np.ndarray, info: dict) -> None:
+        if step % args.every == 0:
             p, _ = env.unwrapped.piece_pose_task()
             offset_mm = (p - env.unwrapped.task.goal_position) * 1e3
             print(f"step {step:3d} action {action} reading {obs} d {info['distance']:.2f} offset_mm {offset_mm}")
-        if terminated or truncated:
-            end = info.get("sim_error") or info.get("protective_stop") or ("seated" if info["is_success"] else "time")
-            print(f"ended after {step + 1} steps: {end}")
-            break
+
+    info = run_episode(env, controller, seed=args.seed, on_step=show)
+    end = info.get("sim_error") or info.get("protective_stop") or ("seated" if info["is_success"] else "time")
+    print(f"ended after {info['steps']} steps: {end}")
     env.close()
 
 

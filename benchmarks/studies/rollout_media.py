@@ -23,27 +23,21 @@ from rd2_envs.assembly_env import CONTROL_HZ
 def rollout(args: argparse.Namespace) -> tuple[list[np.ndarray], np.ndarray, np.ndarray, dict]:
     """Frames, wrenches (T, 6), distances (T,) and the last info of one deterministic episode."""
     env = gym.make(args.env, robot=args.robot, render_mode="rgb_array", image_size=(args.width, args.height))
-    from sb3_rd2.evaluation import load_policy
+    from rd2_envs.scripted import run_episode
+    from sb3_rd2.evaluation import PolicyController, load_policy
 
-    policy = load_policy(args.model, env)
-    obs, info = env.reset(seed=args.seed)
-    state, start = None, np.array([True])
-
-    def act(obs: np.ndarray) -> np.ndarray:
-        nonlocal state, start
-        action, state = policy.predict(obs, state=state, episode_start=start, deterministic=True)
-        start = np.array([False])
-        return action
-
+    env.reset(seed=args.seed)
     frames, wrenches, distances = [env.render()], [], []
-    done, step = False, 0
-    while not done:
-        obs, _, terminated, truncated, info = env.step(act(obs))
-        done, step = terminated or truncated, step + 1
+
+    def record(step: int, action: np.ndarray, obs: np.ndarray, info: dict) -> None:
         wrenches.append(info["wrench"])
         distances.append(info["distance"])
-        if step % args.frame_every == 0 or done:
+        if (step + 1) % args.frame_every == 0:
             frames.append(env.render())
+
+    info = run_episode(env, PolicyController(load_policy(args.model, env)), seed=args.seed, on_step=record)
+    if len(wrenches) % args.frame_every:
+        frames.append(env.render())  # the last step
     env.close()
     return frames, np.asarray(wrenches), np.asarray(distances), info
 
