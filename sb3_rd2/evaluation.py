@@ -296,7 +296,15 @@ def load_policy(model: str, env: Any, algo: str | None = None) -> Any:
         raise ValueError(f"MODEL must be {SCRIPTED!r}, {OPEN_LOOP!r} or the path of a saved model zip, got {model!r}")
     from sb3_rd2.algorithms import get_algorithm
 
-    return get_algorithm(algo or detect_algorithm(model)).load(model, device="cpu")
+    loaded = get_algorithm(algo or detect_algorithm(model)).load(model, device="cpu")
+    for kind in ("observation", "action"):
+        expected, given = getattr(loaded, f"{kind}_space"), getattr(env, f"{kind}_space", None)
+        if given is not None and getattr(expected, "shape", None) != getattr(given, "shape", None):
+            raise ValueError(
+                f"MODEL {model!r} was trained on {kind}s of shape {expected.shape}, but this env's {kind}s have shape "
+                f"{given.shape}: evaluate it on the env it was trained on"
+            )
+    return loaded
 
 
 # --- rollouts ---------------------------------------------------------------------------------------------------

@@ -101,6 +101,18 @@ def test_the_task_comes_from_the_models_run_or_is_required(saved_model, tmp_path
     assert "was trained on peg-in-hole, not --task lap-joint" in capsys.readouterr().err
 
 
+def test_a_model_of_another_env_is_a_clear_error(tmp_path, capsys):
+    pytest.importorskip("torch")
+    from stable_baselines3 import DDPG
+
+    path = tmp_path / "pendulum.zip"
+    DDPG("MlpPolicy", "Pendulum-v1", policy_kwargs={"net_arch": [8]}, device="cpu").save(path)
+    args = ["evaluate", str(path), "--task", "lap-joint", "--robots", "robotless", "--episodes", "1", "--no-baselines"]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert "trained on observations of shape (3,)" in err and "shape (6,)" in err
+
+
 def test_task_and_robot_tables_derive_from_rd2_envs():
     import rd2_envs
     from rd2_envs.robots import ROBOTS as SPECS
