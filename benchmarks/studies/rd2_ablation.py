@@ -50,6 +50,9 @@ ARMS: dict[str, dict] = {
     # observations normalised by running statistics (VecNormalize): the centre-of-pressure torques that locate
     # the hole are a few hundredths of the observation's range, the contact force a few tenths
     "normalize-obs": {"normalize": "dict(norm_obs=True, norm_reward=False)"},
+    # rewards scaled by the running standard deviation of the discounted return (VecNormalize): the critic fits
+    # Q values of order 1 instead of about -200, where 1 mm of lateral progress is worth about 3
+    "normalize-reward": {"normalize": "dict(norm_obs=False, norm_reward=True)"},
     # temporally correlated (pink) exploration noise at the same scales
     "pink-noise": {"exploration_noise_color": 1.0},
     # more exploration on the second actor (scales 0.3 and 0.09 instead of 0.3 and 7e-5)
