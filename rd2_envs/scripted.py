@@ -42,11 +42,10 @@ from typing import Any, Protocol
 import numpy as np
 
 from rd2_envs.spatial import FloatArray
+from rd2_envs.tasks import make_task
 from rd2_envs.units import CONTROL_HZ, FORCE_SCALE, MAX_ANGULAR_SPEED, MAX_LINEAR_SPEED, TORQUE_SCALE
 
 TARE, APPROACH, SEARCH, INSERT = "tare", "approach", "search", "insert"
-#: which way the entry lies from the centre of pressure, per task (see ``ScriptedController.cop_sign``)
-COP_SIGNS = {"peg_in_hole": (-1.0, -1.0), "lap_joint": (-1.0, 1.0)}
 
 
 @dataclass
@@ -111,9 +110,10 @@ class ScriptedController:
 
     @classmethod
     def for_task(cls, task: str, sensor_to_piece: Any, **kwargs: Any) -> ScriptedController:
-        """A controller for task ``task`` (its ``cop_sign``) on a tool with the piece at ``sensor_to_piece`` (m)."""
+        """A controller for task ``task`` (a key of :data:`rd2_envs.tasks.TASKS`, whose ``cop_sign`` it takes) on a
+        tool with the piece at ``sensor_to_piece`` (m)."""
         x, y, z = (float(v) for v in sensor_to_piece)
-        kwargs.setdefault("cop_sign", COP_SIGNS.get(task, (-1.0, -1.0)))
+        kwargs.setdefault("cop_sign", make_task(task).cop_sign)
         return cls(sensor_to_piece=(x, y, z), **kwargs)
 
     def reset(self) -> None:

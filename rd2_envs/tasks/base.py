@@ -102,6 +102,9 @@ class Task(abc.ABC):
     label: str = "abstract"
     #: the name in tables and plots
     title: str = "Abstract"
+    #: per lateral axis, which way the entry lies from the centre of pressure of a contact (-1: away from it), a
+    #: property of the joint's geometry that a force-guided search uses (``ScriptedController.cop_sign``)
+    cop_sign: tuple[float, float] = (-1.0, -1.0)
     #: the gripper that holds this task's piece (frame at the sensing face)
     gripper: GripperSpec
     #: the moving piece (frame at its centre, axes aligned with the task frame at the goal)

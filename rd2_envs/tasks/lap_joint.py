@@ -89,6 +89,8 @@ class LapJoint(Task):
     id_name = "LapJoint"
     label = "lap-joint"
     title = "Lap joint"
+    #: the legs touch the fixed member on the side the member must move to along y
+    cop_sign = (-1.0, 1.0)
     gripper = _gripper()
     #: the moving member: 0.42 kg (the paper's member; 60 x 30 x 300 mm of 780 kg/m^3 oak)
     piece = _notched(1, notch_on_top=False, rgba=(0.85, 0.7, 0.5, 1.0), mass=0.42)

@@ -71,6 +71,8 @@ class PegInHole(Task):
     id_name = "PegInHole"
     label = "peg-in-hole"
     title = "Peg in hole"
+    #: the peg touches the surface on the side away from the hole
+    cop_sign = (-1.0, -1.0)
     gripper = _panda_hand()
     piece = _peg()
     fixture = _hole()
