@@ -25,6 +25,7 @@ samples are averaged.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 import os
@@ -433,6 +434,29 @@ class AssemblyEnv(gym.Env):
             width, height, view, projection, renderer=self.client.ER_TINY_RENDERER, flags=self.client.ER_NO_SEGMENTATION_MASK
         )
         return np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3].copy()
+
+    def set_start_range(self, lateral: tuple[float, float] | None = None) -> None:
+        """Draw the next episodes' lateral start offsets in ``lateral`` (m) instead of the level's range.
+
+        The level's tilt, yaw and kind of draw (radial or per axis) stay. This is for a training curriculum
+        (:class:`sb3_rd2.common.curriculum.StartRangeCallback`): an env that evaluates keeps its level's starts.
+
+        :param lateral: ``(min, max)`` offset magnitude, ``0 <= min <= max``; ``None`` restores the level's range
+        :raises ValueError: for a range outside those bounds
+        """
+        level = self.task.level(self.level)
+        if lateral is None:
+            self._level = level
+            return
+        low, high = (float(v) for v in lateral)
+        if not (math.isfinite(low) and math.isfinite(high) and 0.0 <= low <= high):
+            raise ValueError(f"lateral must be (min, max) with 0 <= min <= max (m), got {lateral!r}")
+        self._level = dataclasses.replace(level, lateral=(low, high))
+
+    @property
+    def start_range(self) -> tuple[float, float]:
+        """The ``(min, max)`` lateral offset magnitude (m) that resets draw from."""
+        return self._level.lateral
 
     def scripted_controller(self, **kwargs: Any) -> Any:
         """The classical force-guided baseline configured for this env (:class:`rd2_envs.scripted.ScriptedController`).

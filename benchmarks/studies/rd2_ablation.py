@@ -53,6 +53,9 @@ ARMS: dict[str, dict] = {
     # rewards scaled by the running standard deviation of the discounted return (VecNormalize): the critic fits
     # Q values of order 1 instead of about -200, where 1 mm of lateral progress is worth about 3
     "normalize-reward": {"normalize": "dict(norm_obs=False, norm_reward=True)"},
+    # training starts widened to the easy ones (lateral offsets 0-8 mm instead of the level's 6-8 mm), the
+    # evaluation on the level's own: a curriculum that puts successes in the replay (sb3_rd2.common.curriculum)
+    "curriculum": {"callback": [{"sb3_rd2.common.curriculum.StartRangeCallback": {"lateral_mm": [0.0, 8.0]}}]},
     # temporally correlated (pink) exploration noise at the same scales
     "pink-noise": {"exploration_noise_color": 1.0},
     # more exploration on the second actor (scales 0.3 and 0.09 instead of 0.3 and 7e-5)

@@ -1,0 +1,58 @@
+"""A start-range curriculum: train on a level's starts widened towards the easy ones, evaluate on the level.
+
+A force-guided level is hard to learn from exploration alone when the successes it needs almost never happen
+(PegInHole-L2: at most 1 episode in 40 under any noise process, RESULTS.md "How often exploration alone
+assembles PegInHole-L2"). Drawing the training starts' lateral offsets from ``[low, high]`` with ``low`` inside
+the fit's capture puts easy, nearly aligned starts beside the level's own: those succeed by pressing, the ones
+just beyond the capture succeed after a short slide in the right direction, and the critic can learn from them
+which way the contact's reading points. The task itself is unchanged (observation, action, reward, success
+test); only the training starts are, and the evaluation env, built apart, keeps the level's starts.
+
+    model.learn(100_000, callback=StartRangeCallback(lateral_mm=(0.0, 8.0)))
+
+or in a zoo entry: ``callback: [{sb3_rd2.common.curriculum.StartRangeCallback: {lateral_mm: [0.0, 8.0]}}]``.
+The envs must offer ``set_start_range`` (``rd2_envs``' assembly envs do). Lock-step actors only: the
+asynchronous actors build their envs in their own processes, out of a callback's reach.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+from stable_baselines3.common.callbacks import BaseCallback
+
+
+class StartRangeCallback(BaseCallback):
+    """Set the training envs' lateral start range when training starts (``env.set_start_range``).
+
+    :param lateral_mm: ``(min, max)`` magnitude of the lateral start offset, in millimetres
+    :param verbose: 1 prints the range set
+    :raises ValueError: for a range that is not two numbers with ``0 <= min <= max``
+    """
+
+    def __init__(self, lateral_mm: Sequence[float] = (0.0, 8.0), verbose: int = 0) -> None:
+        super().__init__(verbose)
+        values = tuple(float(v) for v in lateral_mm)
+        if len(values) != 2 or not 0.0 <= values[0] <= values[1]:
+            raise ValueError(f"lateral_mm must be (min, max) with 0 <= min <= max, got {tuple(lateral_mm)!r}")
+        self.lateral_mm = values
+
+    def _on_training_start(self) -> None:
+        if getattr(self.model, "actors", "sync") != "sync":
+            raise ValueError(
+                "StartRangeCallback needs the lock-step actors (actors='sync'): asynchronous actors build their envs "
+                "in their own processes"
+            )
+        env = self.training_env
+        low, high = (v * 1e-3 for v in self.lateral_mm)
+        # from each env's next reset on (the episodes running now finish from the level's starts: restarting them
+        # here would cut episodes that the replay is segmenting)
+        env.env_method("set_start_range", (low, high))
+        if self.verbose:
+            print(f"start range: lateral offsets {self.lateral_mm[0]:g}-{self.lateral_mm[1]:g} mm in training")
+
+    def _on_step(self) -> bool:
+        return True
+
+
+__all__ = ["StartRangeCallback"]

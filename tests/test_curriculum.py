@@ -1,0 +1,65 @@
+"""The start-range curriculum: the env draws training starts from the range it is given, evaluation keeps its level."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import rd2_envs  # noqa: F401  (registers the ids)
+from sb3_rd2.common.curriculum import StartRangeCallback
+
+pytest.importorskip("pybullet")
+
+
+def lateral_offset_mm(env: gym.Env) -> float:
+    p, _ = env.unwrapped.piece_pose_task()
+    return float(np.linalg.norm(p[:2] - np.asarray(env.unwrapped.task.goal_position)[:2])) * 1e3
+
+
+def test_resets_draw_from_the_range_set_and_the_level_again_after_none():
+    env = gym.make("rd2_envs/PegInHole-L2-v0", guarded_approach=False)
+    try:
+        level = env.unwrapped.start_range
+        assert level == pytest.approx((0.006, 0.008))
+        env.unwrapped.set_start_range((0.0, 0.002))
+        offsets = []
+        for seed in range(8):
+            env.reset(seed=seed)
+            offsets.append(lateral_offset_mm(env))
+        assert max(offsets) <= 2.0 + 1e-6
+        env.unwrapped.set_start_range(None)
+        env.reset(seed=0)
+        assert 6.0 - 1e-6 <= lateral_offset_mm(env) <= 8.0 + 1e-6
+        with pytest.raises(ValueError, match="lateral must be"):
+            env.unwrapped.set_start_range((0.003, 0.001))
+    finally:
+        env.close()
+
+
+def test_the_callback_sets_the_training_envs_only_and_rejects_async_actors():
+    pytest.importorskip("torch")
+    from stable_baselines3.common.env_util import make_vec_env
+
+    from sb3_rd2 import RD2
+
+    with pytest.raises(ValueError, match="lateral_mm must be"):
+        StartRangeCallback(lateral_mm=(3.0, 1.0))
+    train, evaluation = make_vec_env("rd2_envs/PegInHole-L2-v0", n_envs=2), gym.make("rd2_envs/PegInHole-L2-v0")
+    try:
+        model = RD2("LSTMPolicy", train, learning_starts=10**6, policy_kwargs=dict(net_arch=[8], lstm_hidden_size=8))
+        model.learn(2, callback=StartRangeCallback(lateral_mm=(0.0, 1.5)))
+        assert train.get_attr("start_range") == [pytest.approx((0.0, 0.0015))] * 2
+        assert evaluation.unwrapped.start_range == pytest.approx((0.006, 0.008))
+        model.actors = "async"  # the asynchronous actors' envs are out of a callback's reach
+        with pytest.raises(ValueError, match="lock-step actors"):
+            _start(model)
+    finally:
+        train.close()
+        evaluation.close()
+
+
+def _start(model) -> None:
+    callback = StartRangeCallback()
+    callback.init_callback(model)
+    callback.on_training_start({}, {})
