@@ -52,19 +52,28 @@ def fill_sb3(buffer: ReplayBuffer, seed: int = 0) -> None:
     buffer.full = True
 
 
+def array_bytes(value: object, depth: int = 3) -> int:
+    """Bytes of the numpy arrays in ``value``: itself, its items, its attributes' objects, ``depth`` levels down."""
+    if isinstance(value, np.ndarray):
+        return value.nbytes
+    if depth == 0 or isinstance(value, th.device):
+        return 0
+    if isinstance(value, (list, tuple)):
+        return sum(array_bytes(item, depth - 1) for item in value)
+    if hasattr(value, "__dict__"):
+        return sum(array_bytes(item, depth - 1) for item in vars(value).values())
+    return 0
+
+
 def rd2_bytes(buffer: RecurrentPrioritizedReplayBuffer) -> int:
-    """Every numpy array the buffer holds, directly or in its attributes' objects (trees, priorities, segmenters),
-    and the terminal observations with ~100 B of dict entry and array header each."""
+    """Every numpy array the buffer holds, directly or in its objects (window table and its tree, priorities,
+    segmenters), and the terminal observations with ~100 B of dict entry and array header each."""
     total = 0
     for value in vars(buffer).values():
         if value is buffer.terminal_observations:
             total += sum(o.nbytes + 100 for o in value.values())
-            continue
-        for item in value if isinstance(value, (list, tuple)) else [value]:
-            if isinstance(item, np.ndarray):
-                total += item.nbytes
-            elif hasattr(item, "__dict__") and not isinstance(item, th.device):
-                total += sum(a.nbytes for a in vars(item).values() if isinstance(a, np.ndarray))
+        else:
+            total += array_bytes(value)
     return total
 
 

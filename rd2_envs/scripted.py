@@ -42,7 +42,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from rd2_envs.spatial import FloatArray
-from rd2_envs.tasks import make_task
+from rd2_envs.tasks import TASKS
 from rd2_envs.units import CONTROL_HZ, FORCE_SCALE, MAX_ANGULAR_SPEED, MAX_LINEAR_SPEED, TORQUE_SCALE
 
 TARE, APPROACH, SEARCH, INSERT = "tare", "approach", "search", "insert"
@@ -113,7 +113,9 @@ class ScriptedController:
         """A controller for task ``task`` (a key of :data:`rd2_envs.tasks.TASKS`, whose ``cop_sign`` it takes) on a
         tool with the piece at ``sensor_to_piece`` (m)."""
         x, y, z = (float(v) for v in sensor_to_piece)
-        kwargs.setdefault("cop_sign", make_task(task).cop_sign)
+        if task not in TASKS:
+            raise ValueError(f"task must be one of {sorted(TASKS)}, got {task!r}")
+        kwargs.setdefault("cop_sign", TASKS[task].cop_sign)
         return cls(sensor_to_piece=(x, y, z), **kwargs)
 
     def reset(self) -> None:

@@ -1,5 +1,8 @@
 """RD2 in sb3-contrib's test style: run, multi-env, determinism, save/load, logging, bad input."""
 
+import json
+import zipfile
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -88,6 +91,9 @@ def test_save_load_same_actions_and_continue_training(tmp_path):
     model.learn(200)
     model.save(tmp_path / "rd2.zip")
     model.save_replay_buffer(tmp_path / "buffer.pkl")
+    with zipfile.ZipFile(tmp_path / "rd2.zip") as archive:  # no cache of the networks rides along in the data
+        saved = json.loads(archive.read("data"))
+    assert not [key for key in saved if key.startswith("_cached")]
     loaded = RD2.load(tmp_path / "rd2.zip", env=make_vec_env("Pendulum-v1", n_envs=2, seed=1))
     assert loaded.policy.head_net_arch == [8]
     shapes = {name: tensor.shape for name, tensor in model.policy.state_dict().items()}

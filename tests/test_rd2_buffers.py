@@ -223,6 +223,29 @@ def test_save_and_load_keep_priorities(tmp_path):
     assert loaded.max_priority == buffer.max_priority and loaded.n_windows == buffer.n_windows
 
 
+def test_a_buffer_pickled_before_the_window_table_class_resumes(tmp_path):
+    buffer = make_buffer(buffer_size=2 * 150, m=8, n=3)
+    fill(buffer, 400, seed=6, p_end=0.05)
+    batch = buffer.sample(8)
+    buffer.update_priorities(batch, np.random.default_rng(1).normal(size=batch.mask.shape))
+    # that layout kept the table's fields on the buffer itself
+    old = RecurrentPrioritizedReplayBuffer.__new__(RecurrentPrioritizedReplayBuffer)
+    old.__dict__.update({k: v for k, v in buffer.__dict__.items() if k != "windows"})
+    old.__dict__.update(
+        window_first=buffer.windows.first.copy(), window_tree=buffer.windows.tree, _slot_tail=buffer.windows.tail,
+        _slots_used=buffer.windows.used, n_windows=buffer.windows.live,
+    )  # fmt: skip
+    save_to_pkl(tmp_path / "buffer.pkl", old)
+    loaded = load_from_pkl(tmp_path / "buffer.pkl")
+    assert "window_first" not in vars(loaded)
+    np.testing.assert_array_equal(loaded.windows.first, buffer.windows.first)
+    assert loaded.n_windows == buffer.n_windows and loaded.windows.tail == buffer.windows.tail
+    fill(buffer, 300, seed=7, p_end=0.05)
+    fill(loaded, 300, seed=7, p_end=0.05)
+    np.testing.assert_array_equal(loaded.windows.first, buffer.windows.first)
+    np.testing.assert_array_equal(loaded.windows.tree.leaves(), buffer.windows.tree.leaves())
+
+
 @pytest.mark.parametrize(
     "m,n,n_envs,p_end,grows",
     [(8, 3, 2, 0.02, False), (8, 3, 2, 0.7, True), (2, 1, 1, 0.3, False), (4, 3, 3, 0.1, False), (16, 5, 2, 0.04, False)],

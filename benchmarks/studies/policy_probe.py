@@ -27,13 +27,18 @@ def main() -> None:
     controller = PolicyController(load_policy(args.model, env))
     np.set_printoptions(precision=2, suppress=True)
 
+    lines: list[str] = []
+
     def show(step: int, action: np.ndarray, obs: np.ndarray, info: dict) -> None:
+        p, _ = env.unwrapped.piece_pose_task()
+        offset_mm = (p - env.unwrapped.task.goal_position) * 1e3
+        lines.append(f"step {step:3d} action {action} reading {obs} d {info['distance']:.2f} offset_mm {offset_mm}")
         if step % args.every == 0:
-            p, _ = env.unwrapped.piece_pose_task()
-            offset_mm = (p - env.unwrapped.task.goal_position) * 1e3
-            print(f"step {step:3d} action {action} reading {obs} d {info['distance']:.2f} offset_mm {offset_mm}")
+            print(lines[-1])
 
     info = run_episode(env, controller, seed=args.seed, on_step=show)
+    if (info["steps"] - 1) % args.every:
+        print(lines[-1])  # the last step
     end = info.get("sim_error") or info.get("protective_stop") or ("seated" if info["is_success"] else "time")
     print(f"ended after {info['steps']} steps: {end}")
     env.close()

@@ -17,8 +17,6 @@ rows of a column are consecutive steps of that actor. A transition's flat index 
   windows, so the ring starts with room for ``2 N / m`` (rounded up to a power of two, the sum tree's padding)
   and doubles when shorter episodes need more.
 
-The parts in Acme's terms: the storage is this class's arrays, the adder is one ``OnlineSegmenter`` per actor,
-the table is the ``WindowTable``, and batch assembly is :meth:`RecurrentPrioritizedReplayBuffer.sample`.
 - **Priorities**: a float32 sum tree over the window slots for sampling, ``P(w) ∝ p_w^alpha`` (each node is
   summed afresh from its children, so rounding does not build up; the top 10 levels are searched through float64
   running sums, so rounding moves a window's probability by at most ~4 * 2^-24 times the share of its depth-10
@@ -27,6 +25,9 @@ the table is the ``WindowTable``, and batch assembly is :meth:`RecurrentPrioriti
   normalised by the batch maximum (no prefix search needed; a weight is within a factor ``2^(beta/512)`` of the
   exact one). New windows and transitions get the largest priority seen so far; after each update the learner
   writes back ``p_w = eta * max|delta| + (1 - eta) * mean|delta|`` per window and ``|delta|`` per transition.
+
+The parts in Acme's terms: the storage is this class's arrays, the adder is one ``OnlineSegmenter`` per actor,
+the table is the ``WindowTable``, and batch assembly is :meth:`RecurrentPrioritizedReplayBuffer.sample`.
 
 Memory per transition beyond the raw arrays (observation, action, reward, two flags): the terminal observation of
 each episode, 2 bytes of transition priority and 12 bytes per window slot (start, and two float32 tree nodes).
@@ -398,6 +399,19 @@ class RecurrentPrioritizedReplayBuffer(ReplayBuffer):
         else:
             stored = rows > 0
         return stored & ~self.dones.reshape(-1).take(previous_flat)
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        # A buffer pickled before the window table had its own class kept the table's fields on the buffer: move
+        # them into a WindowTable (the same slots, priorities and order), so that a run saved then resumes.
+        if "windows" not in state and "window_first" in state:
+            windows = WindowTable.__new__(WindowTable)
+            windows.rows, windows.n_envs = state["buffer_size"], state["n_envs"]
+            windows.horizon = state["sequence_length"] + state["n_step"]
+            windows.first, windows.tree = state.pop("window_first"), state.pop("window_tree")
+            windows.tail, windows.used = state.pop("_slot_tail"), state.pop("_slots_used")
+            windows.live = state.pop("n_windows")
+            state["windows"] = windows
+        self.__dict__.update(state)
 
     def stored_transitions(self) -> int:
         """N: transitions currently stored, all actors together."""

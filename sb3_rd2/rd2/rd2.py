@@ -501,6 +501,7 @@ class RD2(AsyncActorsMixin, ApeXExplorationMixin, LearnerOptionsMixin, OffPolicy
         return [
             *super()._excluded_save_params(),
             *("actor", "critic", "actor_target", "critic_target", "_bc_stats", "_cached_parameter_pairs"),
+            "_cached_actor_parameters",
             "demonstration_buffer",  # rebuilt from demonstration_steps at set-up
         ]
 

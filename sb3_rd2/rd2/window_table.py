@@ -9,8 +9,9 @@ float32 :class:`~sb3_rd2.common.sum_tree.SumTree`.
 - A window is released at most ``horizon = m + n`` steps after its first transition, so the windows whose first
   row is about to be overwritten are found by scanning the oldest slots only (:meth:`WindowTable.kill_starting_at`);
   dead slots at the tail are reclaimed.
-- The ring doubles when more windows are live than it has slots (episodes shorter than ``m`` give more windows
-  per transition); the live windows move to the front in their order.
+- The ring doubles when the slots in use (live windows and dead ones not reclaimed yet) and the new windows
+  exceed it (episodes shorter than ``m`` give more windows per transition); the live windows move to the front
+  in their order.
 
 This is the table of Acme/Reverb's shape (an item per sequence, a sampler over priorities, a remover by age) over
 SB3-style storage; the adder is :class:`~sb3_rd2.common.segmentation.OnlineSegmenter`.
