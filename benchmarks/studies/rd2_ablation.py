@@ -56,8 +56,8 @@ ARMS: dict[str, dict] = {
     # training starts widened to the easy ones (lateral offsets 0-8 mm instead of the level's 6-8 mm), the
     # evaluation on the level's own: a curriculum that puts successes in the replay (sb3_rd2.common.curriculum)
     "curriculum": {"callback": [{"sb3_rd2.common.curriculum.StartRangeCallback": {"lateral_mm": [0.0, 8.0]}}]},
-    # the same with the trivially easy starts left out (3-8 mm: straight down assembles about half of 2-4 mm and a
-    # fifth of 4-6 mm), so more of the successes need a slide in the right direction
+    # the same with the easiest starts left out (3-8 mm; the level's open-loop baseline assembles 10 of 10 starts
+    # at 2-4 mm and 2 of 10 at 4-6 mm, success_by_offset.py), so more of the successes need a slide
     "curriculum-edge": {"callback": [{"sb3_rd2.common.curriculum.StartRangeCallback": {"lateral_mm": [3.0, 8.0]}}]},
     # temporally correlated (pink) exploration noise at the same scales
     "pink-noise": {"exploration_noise_color": 1.0},
