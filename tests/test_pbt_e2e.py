@@ -156,7 +156,9 @@ def test_pbt_survives_a_killed_worker(backend: str, tmp_path: pathlib.Path) -> N
     assert len(retries) == 1 and retries[0].state == TrialState.COMPLETE
     assert retries[0].user_attrs["member"] == trials[killed].user_attrs["member"]
     assert retries[0].params == trials[killed].params or not trials[killed].params
-    assert sum(trial.state == TrialState.COMPLETE for trial in trials) >= POPULATION * GENERATIONS
+    # Every member trains to the budget, each generation once (check_lineage); a member that copied one ahead of
+    # it takes over that member's steps and needs fewer than GENERATIONS segments, so the count is bounded.
+    assert POPULATION <= sum(trial.state == TrialState.COMPLETE for trial in trials) <= POPULATION * GENERATIONS
     check_lineage(trials)
     check_no_member_trained_twice_at_once(trials)
 
