@@ -2,7 +2,7 @@
 
 Both train on the same env with 2 envs in a DummyVecEnv, ``train_freq=2`` and one gradient step (one update per 4
 transitions) for the same wall-clock budget; RD2 with zoo_configs/rd2.yml's settings (64-unit LSTM networks, two
-critics, 32 windows of 16 steps), TD3 with an MLP of 64-64 and batches of 512 transitions (32 x 16). Rates are
+critics, 32 windows of 16 steps), with its critics on two threads (the default) and on one, TD3 with an MLP of 64-64 and batches of 512 transitions (32 x 16). Rates are
 measured after ``learning_starts``. Goal: RD2 at >= 0.6x TD3's env steps/s.
 
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/bench_lockstep.py --env rd2_envs/PegInHole-L1-v0 --seconds 60
@@ -12,6 +12,9 @@ from __future__ import annotations
 
 import argparse
 import pathlib
+import time
+
+import numpy as np
 
 from bench_async import ZOO_SETTINGS, Curve
 from stable_baselines3 import TD3
@@ -29,6 +32,22 @@ def measure(name: str, model, seconds: float, csv_dir: pathlib.Path) -> dict[str
     return {"env_steps_per_s": (steps1 - steps0) / (t1 - t0), "updates_per_s": (updates1 - updates0) / (t1 - t0)}
 
 
+def update_times(model: RD2, blocks: int = 7, updates: int = 20) -> dict[bool, float]:
+    """Median ms per gradient step with the critics on two threads and on one, blocks interleaved, on one batch
+    of the model's replay: the learner's own cost, apart from the env's (which depends on what the policy does)."""
+    batch = model.replay_buffer.sample(model.batch_size, beta=model.is_beta)
+    times: dict[bool, list[float]] = {True: [], False: []}
+    for _ in range(blocks):
+        for parallel in (True, False):
+            model.parallel_critics = parallel
+            start = time.perf_counter()
+            for _ in range(updates):
+                model._update(batch)
+            times[parallel].append((time.perf_counter() - start) / updates * 1e3)
+    model.parallel_critics = True
+    return {parallel: float(np.median(values)) for parallel, values in times.items()}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--env", default="rd2_envs/PegInHole-L1-v0", help="gymnasium id")
@@ -43,14 +62,20 @@ def main() -> None:
     def envs():
         return make_vec_env(args.env, n_envs=2, seed=args.seed)
 
-    rd2 = RD2("LSTMPolicy", envs(), **{**ZOO_SETTINGS, **common})
-    td3 = TD3("MlpPolicy", envs(), batch_size=512, policy_kwargs=dict(net_arch=[64, 64]), buffer_size=200_000, **common)
-    results = {name: measure(name, model, args.seconds, args.csv_dir) for name, model in (("td3", td3), ("rd2", rd2))}
+    models = {
+        "td3": TD3("MlpPolicy", envs(), batch_size=512, policy_kwargs=dict(net_arch=[64, 64]), buffer_size=200_000, **common),
+        "rd2": RD2("LSTMPolicy", envs(), **{**ZOO_SETTINGS, **common}),
+        "rd2, one thread": RD2("LSTMPolicy", envs(), parallel_critics=False, **{**ZOO_SETTINGS, **common}),
+    }
+    results = {name: measure(name.replace(", ", "-").replace(" ", "-"), model, args.seconds, args.csv_dir) for name, model in models.items()}
     print(f"{args.env}, {args.seconds:.0f} s each, rates after learning_starts={args.learning_starts}")
     td3_steps = results["td3"]["env_steps_per_s"]
     for name, result in results.items():
         steps, updates = result["env_steps_per_s"], result["updates_per_s"]
-        print(f"{name:>4}: {steps:7.1f} env steps/s {updates:6.1f} updates/s  {steps / td3_steps:.2f}x TD3")
+        print(f"{name:>15}: {steps:7.1f} env steps/s {updates:6.1f} updates/s  {steps / td3_steps:.2f}x TD3")
+    times = update_times(models["rd2"])
+    print(f"RD2 gradient step: {times[True]:.2f} ms with the critics on two threads, {times[False]:.2f} ms on one "
+          f"({times[False] / times[True]:.2f}x), medians of 7 interleaved blocks of 20")
 
 
 if __name__ == "__main__":

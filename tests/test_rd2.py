@@ -87,8 +87,11 @@ def test_predict_threads_the_lstm_state():
 
 
 def test_save_load_same_actions_and_continue_training(tmp_path):
-    model = small_rd2(make_vec_env("Pendulum-v1", n_envs=2, seed=0), policy_kwargs={**SMALL, "head_net_arch": [8]})
+    model = small_rd2(
+        make_vec_env("Pendulum-v1", n_envs=2, seed=0), policy_kwargs={**SMALL, "head_net_arch": [8], "n_critics": 2}
+    )
     model.learn(200)
+    assert "_cached_critic_threads" in model.__dict__  # the twin critics trained on their threads
     model.save(tmp_path / "rd2.zip")
     model.save_replay_buffer(tmp_path / "buffer.pkl")
     with zipfile.ZipFile(tmp_path / "rd2.zip") as archive:  # no cache of the networks rides along in the data

@@ -78,6 +78,15 @@ def state(model: RD2) -> dict[str, th.Tensor]:
             policy_kwargs=dict(net_arch=[16], lstm_hidden_size=16, head_net_arch=[16], n_critics=2),
         ),
         dict(policy_kwargs=dict(net_arch=[16], lstm_hidden_size=16, n_critics=2, critic_action_input="history")),
+        dict(  # the critics on one thread
+            parallel_critics=False,
+            policy_delay=2,
+            policy_kwargs=dict(net_arch=[16], lstm_hidden_size=16, head_net_arch=[16], n_critics=2),
+        ),
+        dict(  # three critics on two threads
+            target_policy_noise=0.2,
+            policy_kwargs=dict(net_arch=[16], lstm_hidden_size=16, n_critics=3),
+        ),
     ],
 )
 def test_updates_equal_the_reference_update(settings):

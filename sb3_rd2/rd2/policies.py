@@ -324,6 +324,9 @@ class LSTMPolicy(BasePolicy):
         return data
 
     def set_training_mode(self, mode: bool) -> None:
+        # predict() calls this on every step; nn.Module.train walks every submodule, so skip it when nothing changes
+        if self.training == mode and self.actor.training == mode and self.critic.training == mode:
+            return
         self.actor.train(mode)
         self.critic.train(mode)
         self.training = mode

@@ -20,6 +20,7 @@ from __future__ import annotations
 import os
 import pickle
 import zipfile
+from concurrent.futures import ThreadPoolExecutor
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
@@ -113,6 +114,10 @@ class RD2(AsyncActorsMixin, ApeXExplorationMixin, LearnerOptionsMixin, OffPolicy
         own action (Nair et al.'s Q-filter, which lets the actor outgrow an imperfect demonstrator). Off by
         default: on LapJoint-L1 the critic, early on, rates the drifting actor above the demonstrations, the filter
         then switches the cloning off and the actor drifts away (benchmarks/RESULTS.md, "Learnability")
+    :param parallel_critics: with several critics (``n_critics``), unroll each critic and its target on its own
+        thread, and the actor's forward pass beside them: the same update bit for bit on up to two cores (in the
+        lock-step loop the envs wait while the learner trains, so the second core is otherwise idle). ``False``:
+        one thread
     :param actors: ``"sync"``: SB3's loop, the envs of ``env`` step in lock-step with the learner; ``"async"``:
         ``n_actors`` Ape-X actors, each with its own copies of ``env`` (rebuilt from its gymnasium spec, as many
         as ``env`` has envs, with their own seeds), a CPU copy of the actor and its own exploration scale, step
@@ -178,6 +183,7 @@ class RD2(AsyncActorsMixin, ApeXExplorationMixin, LearnerOptionsMixin, OffPolicy
         demonstration_bc_weight: float = 0.0,
         demonstration_batch_size: int = 16,
         demonstration_q_filter: bool = False,
+        parallel_critics: bool = True,
         actors: str = "sync",
         n_actors: int = 2,
         actor_backend: str = "process",
@@ -239,6 +245,7 @@ class RD2(AsyncActorsMixin, ApeXExplorationMixin, LearnerOptionsMixin, OffPolicy
         self.demonstration_bc_weight = demonstration_bc_weight
         self.demonstration_batch_size = demonstration_batch_size
         self.demonstration_q_filter = demonstration_q_filter
+        self.parallel_critics = bool(parallel_critics)
         #: demonstrated episodes only (small; saved with the model), see ``add_demonstrations``
         self.demonstration_buffer: RecurrentPrioritizedReplayBuffer | None = None
         self.demonstration_steps: list[tuple[Any, ...]] = []
@@ -382,23 +389,10 @@ class RD2(AsyncActorsMixin, ApeXExplorationMixin, LearnerOptionsMixin, OffPolicy
         observations = batch.observations[:, :m]
         previous_actions = batch.previous_actions[:, :m]
         n_valid = batch.mask.sum()
-
-        # n-step targets: the target nets unroll the window and its look-ahead from a zero state
-        with th.no_grad():
-            next_actions, _ = self.actor_target(batch.observations)
-            next_actions = smoothed_target_actions(next_actions, self.target_policy_noise, self.target_noise_clip)
-            next_q, _ = self.critic_target(batch.observations, next_actions, previous_actions=batch.previous_actions)
-            next_q = next_q.min(dim=-1).values  # one column per critic: clipped double Q when there are several
-            bootstrap_q = next_q.gather(1, batch.bootstrap_index)
-            target_q = batch.returns + batch.discounts * bootstrap_q
-
-        # critic(s): importance-weighted squared TD error over the window (BPTT from a zero state)
-        q, _ = self.critic(observations, batch.actions, previous_actions=previous_actions)
-        td_all = target_q[..., None] - q
-        critic_loss = (batch.weights[..., None] * td_all.pow(2)).sum() / n_valid
-        self.critic.optimizer.zero_grad()
-        critic_loss.backward()
-        self.critic.optimizer.step()
+        actor_turn = (self._n_updates + 1) % self.policy_delay == 0
+        twin = self.parallel_critics and isinstance(self.critic, RecurrentCritics)
+        fit = self._fit_critics_in_threads if twin else self._fit_critics
+        critic_loss, td_all, actions_pi = fit(batch, observations, previous_actions, n_valid, actor_turn)
         td_errors = td_all[..., 0]  # the first critic's errors set the priorities
 
         # actor: deterministic policy gradient through the first critic, every policy_delay updates. Only that
@@ -407,8 +401,9 @@ class RD2(AsyncActorsMixin, ApeXExplorationMixin, LearnerOptionsMixin, OffPolicy
         # them. The forward pass is the critic's ordinary one (freezing its weights instead changes which CPU
         # kernels run, and with them the last bits of Q).
         actor_loss = None
-        if (self._n_updates + 1) % self.policy_delay == 0:
-            actions_pi, _ = self.actor(observations)
+        if actor_turn:
+            if actions_pi is None:
+                actions_pi, _ = self.actor(observations)
             first_critic = self.critic.critics[0] if isinstance(self.critic, RecurrentCritics) else self.critic
             q_pi, _ = first_critic(observations, actions_pi, previous_actions=previous_actions)
             actor_loss = -(q_pi[..., 0] * batch.mask).sum() / n_valid
@@ -429,6 +424,109 @@ class RD2(AsyncActorsMixin, ApeXExplorationMixin, LearnerOptionsMixin, OffPolicy
             None if actor_loss is None else actor_loss.detach(),
             td_errors.detach().cpu().numpy(),
         )
+
+    def _target_q(self, batch: RecurrentReplaySamples, next_q: th.Tensor) -> th.Tensor:
+        """n-step targets (B, m) from the target critics' Q-values (B, T, n_critics) along the whole window."""
+        next_q = next_q.min(dim=-1).values  # one column per critic: clipped double Q when there are several
+        bootstrap_q = next_q.gather(1, batch.bootstrap_index)
+        return batch.returns + batch.discounts * bootstrap_q
+
+    def _fit_critics(
+        self,
+        batch: RecurrentReplaySamples,
+        observations: th.Tensor,
+        previous_actions: th.Tensor,
+        n_valid: th.Tensor,
+        actor_turn: bool,
+    ) -> tuple[th.Tensor, th.Tensor, th.Tensor | None]:
+        """The critic step, one network after the other; returns the loss, the TD errors (B, m, n_critics) and
+        ``None`` (the actor's actions are left to the caller)."""
+        # n-step targets: the target nets unroll the window and its look-ahead from a zero state
+        with th.no_grad():
+            next_actions, _ = self.actor_target(batch.observations)
+            next_actions = smoothed_target_actions(next_actions, self.target_policy_noise, self.target_noise_clip)
+            next_q, _ = self.critic_target(batch.observations, next_actions, previous_actions=batch.previous_actions)
+            target_q = self._target_q(batch, next_q)
+
+        # critic(s): importance-weighted squared TD error over the window (BPTT from a zero state)
+        q, _ = self.critic(observations, batch.actions, previous_actions=previous_actions)
+        td_all = target_q[..., None] - q
+        critic_loss = (batch.weights[..., None] * td_all.pow(2)).sum() / n_valid
+        self.critic.optimizer.zero_grad()
+        critic_loss.backward()
+        self.critic.optimizer.step()
+        return critic_loss, td_all, None
+
+    def _fit_critics_in_threads(
+        self,
+        batch: RecurrentReplaySamples,
+        observations: th.Tensor,
+        previous_actions: th.Tensor,
+        n_valid: th.Tensor,
+        actor_turn: bool,
+    ) -> tuple[th.Tensor, th.Tensor, th.Tensor | None]:
+        """:meth:`_fit_critics` with the critics' unrolls spread over threads, the same arithmetic bit for bit.
+
+        The critics share no parameters, so each one's forward and backward pass, and its target's, are
+        independent of the others' until the targets take their minimum; torch releases the GIL inside its
+        kernels, so the threads run on separate cores. Each critic's backward pass starts from the joint loss
+        with the other critics' columns detached, which gives its gradient the joint pass's values and memory
+        layout. The actor's forward pass (its weights do not change in the critic step) runs on
+        the other thread while this one waits for the targets. The target policy's noise is drawn on this
+        thread, so the random stream is the one-thread step's.
+        """
+        online, targets = list(self.critic.critics), list(self.critic_target.critics)
+        pool = self._critic_pool(len(online) - 1)
+
+        def online_q(critic: RecurrentCritic) -> th.Tensor:
+            with th.enable_grad():
+                return critic(observations, batch.actions, previous_actions=previous_actions)[0]
+
+        def next_q_of(critic: RecurrentCritic, next_actions: th.Tensor) -> th.Tensor:
+            with th.no_grad():
+                return critic(batch.observations, next_actions, previous_actions=batch.previous_actions)[0]
+
+        def fit(index: int, q: list[th.Tensor], target_q: th.Tensor) -> th.Tensor:
+            # the joint loss with every other critic's column detached: this critic's gradient then arrives as
+            # the same strided column of the same (B, m, n_critics) tensor as in the joint backward pass, and
+            # its layers' backward kernels see the same memory layout (a contiguous column sums differently)
+            td_all = target_q[..., None] - th.cat([q_j if j == index else q_j.detach() for j, q_j in enumerate(q)], -1)
+            ((batch.weights[..., None] * td_all.pow(2)).sum() / n_valid).backward()
+            return td_all.detach()
+
+        def actor_actions() -> th.Tensor:
+            with th.enable_grad():
+                return self.actor(observations)[0]
+
+        q_jobs = [pool.submit(online_q, critic) for critic in online[1:]]
+        with th.no_grad():
+            next_actions, _ = self.actor_target(batch.observations)
+            next_actions = smoothed_target_actions(next_actions, self.target_policy_noise, self.target_noise_clip)
+        next_q_jobs = [pool.submit(next_q_of, critic, next_actions) for critic in targets[1:]]
+        actor_job = pool.submit(actor_actions) if actor_turn else None
+        next_q = [next_q_of(targets[0], next_actions)]
+        q = [online_q(online[0])]
+        next_q += [job.result() for job in next_q_jobs]
+        with th.no_grad():
+            target_q = self._target_q(batch, th.cat(next_q, dim=-1))
+
+        self.critic.optimizer.zero_grad()
+        q += [job.result() for job in q_jobs]
+        fit_jobs = [pool.submit(fit, index, q, target_q) for index in range(1, len(q))]
+        td_all = fit(0, q, target_q)
+        for job in fit_jobs:
+            job.result()
+        self.critic.optimizer.step()
+        critic_loss = (batch.weights[..., None] * td_all.pow(2)).sum() / n_valid
+        return critic_loss, td_all, None if actor_job is None else actor_job.result()
+
+    def _critic_pool(self, workers: int) -> ThreadPoolExecutor:
+        """The threads of :meth:`_fit_critics_in_threads` (not saved; made again after a load or in a copy)."""
+        pool = self.__dict__.get("_cached_critic_threads")
+        if pool is None or pool[1] != workers or pool[2] != os.getpid():
+            pool = (ThreadPoolExecutor(workers, thread_name_prefix="rd2-critic"), workers, os.getpid())
+            self.__dict__["_cached_critic_threads"] = pool
+        return pool[0]
 
     def _actor_parameters(self) -> list[th.Tensor]:
         """The actor's trained parameters (what the actor loss's backward pass accumulates into)."""
@@ -502,6 +600,7 @@ class RD2(AsyncActorsMixin, ApeXExplorationMixin, LearnerOptionsMixin, OffPolicy
             *super()._excluded_save_params(),
             *("actor", "critic", "actor_target", "critic_target", "_bc_stats", "_cached_parameter_pairs"),
             "_cached_actor_parameters",
+            "_cached_critic_threads",
             "demonstration_buffer",  # rebuilt from demonstration_steps at set-up
         ]
 
