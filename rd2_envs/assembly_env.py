@@ -15,9 +15,16 @@ learning problem) lowers the piece until it touches the fixture; the first obser
 Reward (the paper's): ``r = -d``, plus ``SUCCESS_REWARD`` and termination when the piece is seated
 (:meth:`rd2_envs.tasks.base.Task.is_seated`; the paper's ``d <= task.eps`` implies it), with
 ``d = |dp| / 1 cm + angle / 10 deg`` (:mod:`rd2_envs.tasks.base`). The episode is truncated after
-``max_episode_steps`` control steps, or at once with ``info["sim_error"]`` if the simulation blows up, or with
-``info["protective_stop"]`` when the contact force at the sensor exceeds :data:`CONTACT_FORCE_LIMIT` (the attempt
-fails, as a cell's protective stop ends it; a piece rammed home that way is not assembled).
+``max_episode_steps`` control steps, or at once with ``info["sim_error"]`` if the simulation blows up.
+
+A failed attempt ends at once, as a cell stops: with ``info["protective_stop"]`` when the contact force at the
+sensor exceeds :data:`CONTACT_FORCE_LIMIT` (a piece rammed home that way is not assembled), and with
+``info["workspace_exit"]`` when the piece leaves the search region (``workspace_radius``, default
+:data:`WORKSPACE_RADIUS`). Both are terminal states (``terminated``, not a time limit:
+nothing follows them), and their step's reward is ``-d`` for that step and for every step left to the time
+limit, the return of a piece held where it stopped until the episode would have ended. Ending the attempt
+early therefore never saves cost: with ``-d`` alone, a policy far from the goal would gain by provoking a stop,
+and with a truncation the learner would bootstrap as if the attempt went on.
 
 Timing: the policy acts at ``CONTROL_HZ``; each action is held for ``SUBSTEPS`` physics steps (500 Hz) whose F/T
 samples are averaged.
@@ -76,6 +83,10 @@ WRENCH_LIMIT = 1e4
 #: longer valid and a cell's protective stop ends the motion. Nominal insertions stay below 50 N robotless and
 #: peak at about 200 N on the KR60; the limp KR60's 485 kg of links fall onto the piece with about 1 800 N.
 CONTACT_FORCE_LIMIT = 500.0
+#: the search region (m from the goal): leaving it ends the attempt (``workspace_radius``). About twice
+#: the farthest start of any level (34 mm, LapJoint-L5) and of the scripted controller's farthest excursion (37 mm,
+#: PegInHole-L5, 12 episodes)
+WORKSPACE_RADIUS = 0.07
 #: reward given on a simulation error (the distance is meaningless then); a bad outcome, not an extreme one
 SIM_ERROR_REWARD = -10.0
 
@@ -130,6 +141,8 @@ class AssemblyEnv(gym.Env):
     :param target_position_range: per-episode uniform offset of the task frame's position, half range per axis (m).
     :param target_rotation_range: per-episode uniform rotation of the task frame, half range of each rotation
         vector component (rad).
+    :param workspace_radius: the search region (m from the goal) whose exit ends the attempt (default
+        :data:`WORKSPACE_RADIUS`); ``None``: no region (tests of the mount in free space)
     :param guarded_approach: lower the piece onto the fixture at reset (see :meth:`reset`); ``False`` starts the
         episode at rest at the start pose, a few millimetres above the first contact.
     :param mount_kwargs: keyword arguments for the mount's constructor.
@@ -158,6 +171,7 @@ class AssemblyEnv(gym.Env):
         target_orientation: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0),
         target_position_range: float = 0.0,
         target_rotation_range: float = 0.0,
+        workspace_radius: float | None = WORKSPACE_RADIUS,
         guarded_approach: bool = True,
         mount_kwargs: dict[str, Any] | None = None,
         image_size: tuple[int, int] = (320, 240),
@@ -186,6 +200,9 @@ class AssemblyEnv(gym.Env):
         self.sensor_noise = _force_torque(sensor_noise, "sensor_noise")
         self.sensor_bias = _force_torque(sensor_bias, "sensor_bias")
         self.friction_noise = _non_negative(friction_noise, "friction_noise")
+        if workspace_radius is not None and not (np.isfinite(workspace_radius) and workspace_radius > 0):
+            raise ValueError(f"workspace_radius must be None or a distance > 0 (m), got {workspace_radius!r}")
+        self.workspace_radius = None if workspace_radius is None else float(workspace_radius)
         self.target_position = _vector(target_position, 3, "target_position")
         q = _vector(target_orientation, 4, "target_orientation")
         if np.linalg.norm(q) < 1e-9:
@@ -371,9 +388,13 @@ class AssemblyEnv(gym.Env):
         if error is not None:
             self._needs_reset = True
             return np.zeros(6, np.float32), SIM_ERROR_REWARD, False, True, info
-        terminated = bool(info["is_success"])
-        reward = -info["distance"] + (SUCCESS_REWARD if terminated else 0.0)
-        truncated = not terminated and (self._steps >= self.max_episode_steps or "protective_stop" in info)
+        failed = "protective_stop" in info or "workspace_exit" in info
+        terminated = bool(info["is_success"]) or failed
+        if failed:  # this step and every one left to the time limit, held where it stopped (module docstring)
+            reward = -info["distance"] * (1 + max(self.max_episode_steps - self._steps, 0))
+        else:
+            reward = -info["distance"] + (SUCCESS_REWARD if terminated else 0.0)
+        truncated = not terminated and self._steps >= self.max_episode_steps
         self._needs_reset = terminated or truncated
         return self._observe(wrench, self.np_random), float(reward), terminated, truncated, info
 
@@ -399,6 +420,8 @@ class AssemblyEnv(gym.Env):
         force = math.sqrt(float(wrench[:3] @ wrench[:3]))
         if force > CONTACT_FORCE_LIMIT:
             info["protective_stop"] = f"contact force {force:.0f} N beyond {CONTACT_FORCE_LIMIT:g} N"
+        if self.workspace_radius is not None and pos_mm > self.workspace_radius * 1e3:
+            info["workspace_exit"] = f"piece {pos_mm:.0f} mm from the goal, beyond the {self.workspace_radius * 1e3:g} mm search region"
         info.update(
             is_success=force <= CONTACT_FORCE_LIMIT and self.task.is_seated(p, q),
             distance=d,

@@ -81,6 +81,7 @@ CSV_COLUMNS = (
     "mean_return",
     "sim_errors",
     "protective_stops",
+    "workspace_exits",
     "seconds",
 )
 
@@ -169,6 +170,8 @@ class Cell:
     seconds: float
     #: episodes ended by a contact force beyond the sensor's rating (``rd2_envs.assembly_env.CONTACT_FORCE_LIMIT``)
     protective_stops: int = 0
+    #: episodes ended by the piece leaving the search region (``rd2_envs.tasks.base.WORKSPACE_RADIUS``)
+    workspace_exits: int = 0
 
     @property
     def success_rate(self) -> float:
@@ -349,6 +352,7 @@ def run_episodes(policy: Any, env: Any, condition: Condition, episodes: int, see
         "successes": sum(bool(end.get("is_success", False)) for end in ends),
         "sim_errors": sum(bool(end.get("sim_error", False)) for end in ends),
         "protective_stops": sum("protective_stop" in end for end in ends),
+        "workspace_exits": sum("workspace_exit" in end for end in ends),
         "mean_length": float(np.mean(lengths)) if lengths else math.nan,
         "mean_return": float(np.mean(returns)) if returns else math.nan,
     }

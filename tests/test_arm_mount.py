@@ -30,6 +30,7 @@ def make(robot: str, task: str = "LapJoint", **kwargs):
     """An env whose episodes start at rest at the start pose: these tests probe the mount from a known state (the
     guarded approach that lowers the piece onto the fixture is tested in tests/test_envs.py)."""
     kwargs.setdefault("guarded_approach", False)
+    kwargs.setdefault("workspace_radius", None)  # some start tens of millimetres up in free space
     return gym.make(f"rd2_envs/{task}-v0", robot=robot, **kwargs).unwrapped
 
 
@@ -177,11 +178,12 @@ def test_a_limp_arm_fails_every_episode(robot):
                 assert not info["is_success"]
                 if terminated or truncated:
                     break
-            # the tool fell: out of the task (a simulation error), into a protective stop, or onto the fixture
+            # the tool fell: out of the task (a simulation error, or out of the search region), into a protective stop,
+            # or onto the fixture
             fell = start_height - e.unwrapped.piece_pose_task()[0][2] > 5e-3
-            assert "sim_error" in info or "protective_stop" in info or fell
+            assert "sim_error" in info or "workspace_exit" in info or "protective_stop" in info or fell
             if robot == "kr60":
-                assert "protective_stop" in info and truncated and not terminated, info
+                assert "protective_stop" in info and terminated and not truncated, info
     finally:
         e.close()
 

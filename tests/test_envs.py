@@ -205,10 +205,31 @@ def test_a_contact_force_beyond_the_sensor_rating_ends_the_attempt_unassembled(e
         peaks.append(peak)
         if limit > 100:  # straight down seats the aligned piece well below the rating
             assert terminated and info["is_success"] and "protective_stop" not in info and peak < 100
-        else:  # the first push above 5 N stops it
-            assert truncated and not terminated and not info["is_success"]
+        else:  # the first push above 5 N stops it: a terminal failure that costs the rest of the episode
+            assert terminated and not truncated and not info["is_success"]
             assert info["protective_stop"].startswith("contact force") and peak > 5.0
-            assert reward == pytest.approx(-info["distance"])
+            remaining = env.max_episode_steps - env._steps
+            assert remaining > 0 and reward == pytest.approx(-info["distance"] * (1 + remaining))
+
+
+def test_leaving_the_search_region_ends_the_attempt_at_the_cost_of_the_rest_of_the_episode(env):
+    from rd2_envs.assembly_env import WORKSPACE_RADIUS
+
+    env.reset(seed=0, options=NO_OFFSET)
+    sideways = np.array([1.0, 0.0, 0.3, 0.0, 0.0, 0.0], dtype=np.float32)  # up and away along x
+    total, steps = 0.0, 0
+    for steps in range(1, env.max_episode_steps + 1):
+        _, reward, terminated, truncated, info = env.step(sideways)
+        total += reward
+        if terminated or truncated:
+            break
+        assert info["position_error_mm"] <= WORKSPACE_RADIUS * 1e3 + 1e-6
+    assert terminated and not truncated and not info["is_success"] and "sim_error" not in info
+    assert info["workspace_exit"].startswith("piece") and info["position_error_mm"] > WORKSPACE_RADIUS * 1e3
+    assert steps < env.max_episode_steps
+    # the last step charges -d for itself and every step left: stopping early saves nothing
+    assert reward == pytest.approx(-info["distance"] * (1 + env.max_episode_steps - steps))
+    assert total < -info["distance"] * env.max_episode_steps / 2
 
 
 @pytest.mark.parametrize("task", ["lap_joint", "peg_in_hole"])
