@@ -19,8 +19,8 @@ Reward (the paper's): ``r = -d``, plus ``SUCCESS_REWARD`` and termination when t
 
 A failed attempt ends at once, as a cell stops: with ``info["protective_stop"]`` when the contact force at the
 sensor exceeds :data:`CONTACT_FORCE_LIMIT` (a piece rammed home that way is not assembled), and with
-``info["workspace_exit"]`` when the piece leaves the search region (``workspace_radius``, default
-:data:`WORKSPACE_RADIUS`). Both are terminal states (``terminated``, not a time limit:
+``info["workspace_exit"]`` when the piece leaves the search region (``workspace``, default
+:data:`WORKSPACE`). Both are terminal states (``terminated``, not a time limit:
 nothing follows them), and their step's reward is ``-d`` for that step and for every step left to the time
 limit, the return of a piece held where it stopped until the episode would have ended. Ending the attempt
 early therefore never saves cost: with ``-d`` alone, a policy far from the goal would gain by provoking a stop,
@@ -83,10 +83,12 @@ WRENCH_LIMIT = 1e4
 #: longer valid and a cell's protective stop ends the motion. Nominal insertions stay below 50 N robotless and
 #: peak at about 200 N on the KR60; the limp KR60's 485 kg of links fall onto the piece with about 1 800 N.
 CONTACT_FORCE_LIMIT = 500.0
-#: the search region (m from the goal): leaving it ends the attempt (``workspace_radius``). About twice
-#: the farthest start of any level (34 mm, LapJoint-L5) and of the scripted controller's farthest excursion (37 mm,
-#: PegInHole-L5, 12 episodes)
-WORKSPACE_RADIUS = 0.07
+#: the search region about the goal: leaving it ends the attempt (``workspace``): lateral distance from the
+#: goal's axis (m), 40 mm (the peg's plate ends 50 mm from the hole, the peg is 10 mm wide: beyond it the peg slides
+#: off the plate), and height above the goal (m), 70 mm. Every level's start lies within 14 mm laterally and 35 mm
+#: of the goal; the scripted controller's excursions stay within it (RESULTS.md, "The curriculum without the
+#: easiest starts")
+WORKSPACE = (0.04, 0.07)
 #: reward given on a simulation error (the distance is meaningless then); a bad outcome, not an extreme one
 SIM_ERROR_REWARD = -10.0
 
@@ -141,8 +143,9 @@ class AssemblyEnv(gym.Env):
     :param target_position_range: per-episode uniform offset of the task frame's position, half range per axis (m).
     :param target_rotation_range: per-episode uniform rotation of the task frame, half range of each rotation
         vector component (rad).
-    :param workspace_radius: the search region (m from the goal) whose exit ends the attempt (default
-        :data:`WORKSPACE_RADIUS`); ``None``: no region (tests of the mount in free space)
+    :param workspace: the search region whose exit ends the attempt, ``(lateral, height)``: the largest distance
+        from the goal's axis and height above the goal (m; default :data:`WORKSPACE`); ``None``: no region (tests of
+        the mount in free space)
     :param guarded_approach: lower the piece onto the fixture at reset (see :meth:`reset`); ``False`` starts the
         episode at rest at the start pose, a few millimetres above the first contact.
     :param mount_kwargs: keyword arguments for the mount's constructor.
@@ -171,7 +174,7 @@ class AssemblyEnv(gym.Env):
         target_orientation: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0),
         target_position_range: float = 0.0,
         target_rotation_range: float = 0.0,
-        workspace_radius: float | None = WORKSPACE_RADIUS,
+        workspace: tuple[float, float] | None = WORKSPACE,
         guarded_approach: bool = True,
         mount_kwargs: dict[str, Any] | None = None,
         image_size: tuple[int, int] = (320, 240),
@@ -200,9 +203,11 @@ class AssemblyEnv(gym.Env):
         self.sensor_noise = _force_torque(sensor_noise, "sensor_noise")
         self.sensor_bias = _force_torque(sensor_bias, "sensor_bias")
         self.friction_noise = _non_negative(friction_noise, "friction_noise")
-        if workspace_radius is not None and not (np.isfinite(workspace_radius) and workspace_radius > 0):
-            raise ValueError(f"workspace_radius must be None or a distance > 0 (m), got {workspace_radius!r}")
-        self.workspace_radius = None if workspace_radius is None else float(workspace_radius)
+        if workspace is not None:
+            workspace = _vector(workspace, 2, "workspace")
+            if not (workspace > 0).all():
+                raise ValueError(f"workspace must be None or (lateral, height) > 0 (m), got {tuple(workspace)!r}")
+        self.workspace: tuple[float, float] | None = None if workspace is None else (float(workspace[0]), float(workspace[1]))
         self.target_position = _vector(target_position, 3, "target_position")
         q = _vector(target_orientation, 4, "target_orientation")
         if np.linalg.norm(q) < 1e-9:
@@ -410,7 +415,8 @@ class AssemblyEnv(gym.Env):
     def _info(self, wrench: FloatArray) -> dict[str, Any]:
         p, q = self.piece_pose_task()
         info: dict[str, Any] = {"wrench": wrench, "level": self.level, "task": self.task.name}
-        error = self._sim_error(p, q, wrench)
+        exit_reason = self._workspace_exit(p)
+        error = self._sim_error(p, q, wrench, inside_workspace=exit_reason is None)
         if error is not None:
             info.update(sim_error=error, is_success=False, distance=float("inf"), position_error_mm=float("nan"))
             info["orientation_error_deg"] = float("nan")
@@ -420,8 +426,8 @@ class AssemblyEnv(gym.Env):
         force = math.sqrt(float(wrench[:3] @ wrench[:3]))
         if force > CONTACT_FORCE_LIMIT:
             info["protective_stop"] = f"contact force {force:.0f} N beyond {CONTACT_FORCE_LIMIT:g} N"
-        if self.workspace_radius is not None and pos_mm > self.workspace_radius * 1e3:
-            info["workspace_exit"] = f"piece {pos_mm:.0f} mm from the goal, beyond the {self.workspace_radius * 1e3:g} mm search region"
+        if exit_reason is not None:
+            info["workspace_exit"] = exit_reason
         info.update(
             is_success=force <= CONTACT_FORCE_LIMIT and self.task.is_seated(p, q),
             distance=d,
@@ -435,13 +441,28 @@ class AssemblyEnv(gym.Env):
         )
         return info
 
-    def _sim_error(self, p: FloatArray, q: FloatArray, wrench: FloatArray) -> str | None:
+    def _workspace_exit(self, p: FloatArray) -> str | None:
+        """Why the piece is out of the search region, or ``None`` (also for a non-finite pose: a simulation error)."""
+        if self.workspace is None:
+            return None
+        gx, gy, gz = self.task.goal_position
+        lateral = math.hypot(float(p[0]) - gx, float(p[1]) - gy)
+        height = float(p[2]) - gz
+        if lateral > self.workspace[0]:
+            return f"piece {lateral * 1e3:.0f} mm from the goal's axis, beyond the {self.workspace[0] * 1e3:g} mm search region"
+        if height > self.workspace[1]:
+            return f"piece {height * 1e3:.0f} mm above the goal, beyond the {self.workspace[1] * 1e3:g} mm search region"
+        return None
+
+    def _sim_error(self, p: FloatArray, q: FloatArray, wrench: FloatArray, inside_workspace: bool = True) -> str | None:
         # plain floats (every control step): the same tests as np.isfinite / np.abs(...).max() at a fifth of the cost
         if not all(math.isfinite(c) for c in (*p.tolist(), *q.tolist())):
             return "non-finite piece pose"
         if not all(abs(c) <= WRENCH_LIMIT for c in wrench.tolist()):  # also false for nan
             return f"wrench beyond {WRENCH_LIMIT:g} N/Nm"
-        if self.task.is_lost(p):
+        # beyond the search region a piece below the goal has moved off the fixture's edge, a motion (the region's
+        # exit), not a solver failure; a jump far away is one wherever it lands
+        if self.task.is_lost(p) and (inside_workspace or self.task.is_far(p)):
             return "piece lost or through the fixture"
         return None
 

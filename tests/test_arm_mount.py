@@ -30,7 +30,7 @@ def make(robot: str, task: str = "LapJoint", **kwargs):
     """An env whose episodes start at rest at the start pose: these tests probe the mount from a known state (the
     guarded approach that lowers the piece onto the fixture is tested in tests/test_envs.py)."""
     kwargs.setdefault("guarded_approach", False)
-    kwargs.setdefault("workspace_radius", None)  # some start tens of millimetres up in free space
+    kwargs.setdefault("workspace", None)  # some start tens of millimetres up in free space
     return gym.make(f"rd2_envs/{task}-v0", robot=robot, **kwargs).unwrapped
 
 

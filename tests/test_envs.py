@@ -212,21 +212,25 @@ def test_a_contact_force_beyond_the_sensor_rating_ends_the_attempt_unassembled(e
             assert remaining > 0 and reward == pytest.approx(-info["distance"] * (1 + remaining))
 
 
-def test_leaving_the_search_region_ends_the_attempt_at_the_cost_of_the_rest_of_the_episode(env):
-    from rd2_envs.assembly_env import WORKSPACE_RADIUS
+@pytest.mark.parametrize(
+    "action, which",
+    [([1.0, 0.0, -0.2, 0.0, 0.0, 0.0], "axis"), ([0.0, 0.0, 1.0, 0.0, 0.0, 0.0], "above")],
+    ids=["sideways-along-the-surface", "up"],
+)
+def test_leaving_the_search_region_ends_the_attempt_at_the_cost_of_the_rest_of_the_episode(env, action, which):
+    from rd2_envs.assembly_env import WORKSPACE
 
-    env.reset(seed=0, options=NO_OFFSET)
-    sideways = np.array([1.0, 0.0, 0.3, 0.0, 0.0, 0.0], dtype=np.float32)  # up and away along x
+    env.reset(seed=0, options={**NO_OFFSET, "linear_offset": [0.008, 0.0, 0.0]})  # on the surface, beside the goal
     total, steps = 0.0, 0
     for steps in range(1, env.max_episode_steps + 1):
-        _, reward, terminated, truncated, info = env.step(sideways)
+        _, reward, terminated, truncated, info = env.step(np.array(action, dtype=np.float32))
         total += reward
         if terminated or truncated:
             break
-        assert info["position_error_mm"] <= WORKSPACE_RADIUS * 1e3 + 1e-6
-    assert terminated and not truncated and not info["is_success"] and "sim_error" not in info
-    assert info["workspace_exit"].startswith("piece") and info["position_error_mm"] > WORKSPACE_RADIUS * 1e3
-    assert steps < env.max_episode_steps
+        assert np.hypot(*info["lateral_error_mm"]) <= WORKSPACE[0] * 1e3 and info["seating_depth_mm"] <= WORKSPACE[1] * 1e3
+    # sliding off the fixture's edge, or rising out of reach, is the region's exit: not a simulation error
+    assert terminated and not truncated and not info["is_success"] and "sim_error" not in info, info
+    assert which in info["workspace_exit"] and steps < env.max_episode_steps
     # the last step charges -d for itself and every step left: stopping early saves nothing
     assert reward == pytest.approx(-info["distance"] * (1 + env.max_episode_steps - steps))
     assert total < -info["distance"] * env.max_episode_steps / 2

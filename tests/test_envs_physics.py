@@ -20,7 +20,7 @@ HOLD = np.zeros(6)
 def test_gravity_only_reading_is_zero_at_rest_in_any_orientation(task, rotvec):
     """The payload's weight is compensated whichever way the tool points (here: the whole assembly rotated)."""
     q = matrix_to_quat(rotvec_to_matrix(rotvec))
-    env = AssemblyEnv(task=task, target_orientation=tuple(q), workspace_radius=None)  # well above the search region
+    env = AssemblyEnv(task=task, target_orientation=tuple(q), workspace=None)  # well above the search region
     try:
         env.reset(seed=0, options={"linear_offset": [0, 0, 0.05], "angular_offset": [0, 0, 0]})  # well clear
         height = env.piece_pose_task()[0][2]  # the guarded approach's travel is bounded: it ends in free space

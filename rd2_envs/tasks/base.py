@@ -166,9 +166,14 @@ class Task(abc.ABC):
         gx, gy, gz = self.goal_position
         return math.sqrt((x - gx) ** 2 + (y - gy) ** 2 + (z - gz) ** 2)
 
+    def is_far(self, p_task: FloatArray) -> bool:
+        """True when the piece centre is more than 15 cm from the goal: further than any control step moves it from
+        the search region, so only a simulation failure puts it there."""
+        return self._goal_offset(p_task) > 0.15
+
     def is_lost(self, p_task: FloatArray) -> bool:
         """True when the piece is where no valid simulation puts it: far away, or through the fixture's floor.
 
         The goal is seated on a bottom face, so a piece centre more than 5 mm below the goal has tunnelled.
         """
-        return self._goal_offset(p_task) > 0.15 or float(p_task[2]) - self.goal_position[2] < -5e-3
+        return self.is_far(p_task) or float(p_task[2]) - self.goal_position[2] < -5e-3
