@@ -2,8 +2,9 @@
 
 Both train on the same env with 2 envs in a DummyVecEnv, ``train_freq=2`` and one gradient step (one update per 4
 transitions) for the same wall-clock budget; RD2 with zoo_configs/rd2.yml's settings (64-unit LSTM networks, two
-critics, 32 windows of 16 steps), with its critics on two threads (the default) and on one, TD3 with an MLP of 64-64 and batches of 512 transitions (32 x 16). Rates are
-measured after ``learning_starts``. Goal: RD2 at >= 0.6x TD3's env steps/s.
+critics, 32 windows of 16 steps) with its critics on two threads (the default) and on one, TD3 with an MLP of
+64-64 and batches of 512 transitions (32 x 16). Rates are measured after ``learning_starts``; the gradient step
+is also timed apart from the env. Goal: RD2 at >= 0.6x TD3's env steps/s.
 
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/bench_lockstep.py --env rd2_envs/PegInHole-L1-v0 --seconds 60
 """
@@ -15,7 +16,6 @@ import pathlib
 import time
 
 import numpy as np
-
 from bench_async import ZOO_SETTINGS, Curve
 from stable_baselines3 import TD3
 from stable_baselines3.common.env_util import make_vec_env
@@ -67,15 +67,20 @@ def main() -> None:
         "rd2": RD2("LSTMPolicy", envs(), **{**ZOO_SETTINGS, **common}),
         "rd2, one thread": RD2("LSTMPolicy", envs(), parallel_critics=False, **{**ZOO_SETTINGS, **common}),
     }
-    results = {name: measure(name.replace(", ", "-").replace(" ", "-"), model, args.seconds, args.csv_dir) for name, model in models.items()}
+    results = {
+        name: measure(name.replace(", ", "-").replace(" ", "-"), model, args.seconds, args.csv_dir)
+        for name, model in models.items()
+    }
     print(f"{args.env}, {args.seconds:.0f} s each, rates after learning_starts={args.learning_starts}")
     td3_steps = results["td3"]["env_steps_per_s"]
     for name, result in results.items():
         steps, updates = result["env_steps_per_s"], result["updates_per_s"]
         print(f"{name:>15}: {steps:7.1f} env steps/s {updates:6.1f} updates/s  {steps / td3_steps:.2f}x TD3")
     times = update_times(models["rd2"])
-    print(f"RD2 gradient step: {times[True]:.2f} ms with the critics on two threads, {times[False]:.2f} ms on one "
-          f"({times[False] / times[True]:.2f}x), medians of 7 interleaved blocks of 20")
+    print(
+        f"RD2 gradient step: {times[True]:.2f} ms with the critics on two threads, {times[False]:.2f} ms on one "
+        f"({times[False] / times[True]:.2f}x), medians of 7 interleaved blocks of 20"
+    )
 
 
 if __name__ == "__main__":

@@ -203,11 +203,12 @@ class AssemblyEnv(gym.Env):
         self.sensor_noise = _force_torque(sensor_noise, "sensor_noise")
         self.sensor_bias = _force_torque(sensor_bias, "sensor_bias")
         self.friction_noise = _non_negative(friction_noise, "friction_noise")
+        self.workspace: tuple[float, float] | None = None
         if workspace is not None:
-            workspace = _vector(workspace, 2, "workspace")
-            if not (workspace > 0).all():
+            lateral, height = _vector(workspace, 2, "workspace").tolist()
+            if not (lateral > 0 and height > 0):
                 raise ValueError(f"workspace must be None or (lateral, height) > 0 (m), got {tuple(workspace)!r}")
-        self.workspace: tuple[float, float] | None = None if workspace is None else (float(workspace[0]), float(workspace[1]))
+            self.workspace = (lateral, height)
         self.target_position = _vector(target_position, 3, "target_position")
         q = _vector(target_orientation, 4, "target_orientation")
         if np.linalg.norm(q) < 1e-9:
@@ -448,10 +449,11 @@ class AssemblyEnv(gym.Env):
         gx, gy, gz = self.task.goal_position
         lateral = math.hypot(float(p[0]) - gx, float(p[1]) - gy)
         height = float(p[2]) - gz
+        region = f"the {self.workspace[0] * 1e3:g} x {self.workspace[1] * 1e3:g} mm search region"
         if lateral > self.workspace[0]:
-            return f"piece {lateral * 1e3:.0f} mm from the goal's axis, beyond the {self.workspace[0] * 1e3:g} mm search region"
+            return f"piece {lateral * 1e3:.0f} mm from the goal's axis, beyond {region}"
         if height > self.workspace[1]:
-            return f"piece {height * 1e3:.0f} mm above the goal, beyond the {self.workspace[1] * 1e3:g} mm search region"
+            return f"piece {height * 1e3:.0f} mm above the goal, beyond {region}"
         return None
 
     def _sim_error(self, p: FloatArray, q: FloatArray, wrench: FloatArray, inside_workspace: bool = True) -> str | None:

@@ -147,6 +147,8 @@ def test_bad_actions_raise(env, action, error):
         ({"sensor_noise": (0.5,)}, "sensor_noise"),
         ({"sensor_bias": (-1.0, 0.1)}, "sensor_bias"),
         ({"target_orientation": (0, 0, 0, 0)}, "target_orientation"),
+        ({"workspace": (0.04, 0.0)}, r"workspace must be None or \(lateral, height\) > 0"),
+        ({"workspace": (0.04,)}, "workspace"),
         ({"mount_kwargs": {"stiffness": (1.0, 2.0)}}, "three values"),
     ],
 )
@@ -222,9 +224,9 @@ def test_leaving_the_search_region_ends_the_attempt_at_the_cost_of_the_rest_of_t
 
     env.reset(seed=0, options={**NO_OFFSET, "linear_offset": [0.008, 0.0, 0.0]})  # on the surface, beside the goal
     total, steps = 0.0, 0
-    for steps in range(1, env.max_episode_steps + 1):
+    while steps < env.max_episode_steps:
         _, reward, terminated, truncated, info = env.step(np.array(action, dtype=np.float32))
-        total += reward
+        total, steps = total + reward, steps + 1
         if terminated or truncated:
             break
         assert np.hypot(*info["lateral_error_mm"]) <= WORKSPACE[0] * 1e3 and info["seating_depth_mm"] <= WORKSPACE[1] * 1e3

@@ -39,7 +39,8 @@ def main() -> None:
     info = run_episode(env, controller, seed=args.seed, on_step=show)
     if (info["steps"] - 1) % args.every:
         print(lines[-1])  # the last step
-    end = info.get("sim_error") or info.get("protective_stop") or info.get("workspace_exit") or ("seated" if info["is_success"] else "time")
+    stop = info.get("sim_error") or info.get("protective_stop") or info.get("workspace_exit")
+    end = stop or ("seated" if info["is_success"] else "time")
     print(f"ended after {info['steps']} steps: {end}")
     env.close()
 

@@ -475,14 +475,15 @@ class RD2(AsyncActorsMixin, ApeXExplorationMixin, LearnerOptionsMixin, OffPolicy
         the other thread while this one waits for the targets. The target policy's noise is drawn on this
         thread, so the random stream is the one-thread step's.
         """
+        assert isinstance(self.critic, RecurrentCritics) and isinstance(self.critic_target, RecurrentCritics)
         online, targets = list(self.critic.critics), list(self.critic_target.critics)
         pool = self._critic_pool(len(online) - 1)
 
-        def online_q(critic: RecurrentCritic) -> th.Tensor:
+        def online_q(critic: th.nn.Module) -> th.Tensor:
             with th.enable_grad():
                 return critic(observations, batch.actions, previous_actions=previous_actions)[0]
 
-        def next_q_of(critic: RecurrentCritic, next_actions: th.Tensor) -> th.Tensor:
+        def next_q_of(critic: th.nn.Module, next_actions: th.Tensor) -> th.Tensor:
             with th.no_grad():
                 return critic(batch.observations, next_actions, previous_actions=batch.previous_actions)[0]
 
