@@ -32,20 +32,26 @@ def measure(name: str, model, seconds: float, csv_dir: pathlib.Path) -> dict[str
     return {"env_steps_per_s": (steps1 - steps0) / (t1 - t0), "updates_per_s": (updates1 - updates0) / (t1 - t0)}
 
 
-def update_times(model: RD2, blocks: int = 7, updates: int = 20) -> dict[bool, float]:
-    """Median ms per gradient step with the critics on two threads and on one, blocks interleaved, on one batch
-    of the model's replay: the learner's own cost, apart from the env's (which depends on what the policy does)."""
-    batch = model.replay_buffer.sample(model.batch_size, beta=model.is_beta)
-    times: dict[bool, list[float]] = {True: [], False: []}
+def update_times(rd2: RD2, td3: TD3, blocks: int = 7, updates: int = 20) -> dict[str, float]:
+    """Median ms per gradient step of RD2 with the critics on two threads and on one, and of TD3 (its ``train``
+    call, sampling included), blocks interleaved: the learners' own costs, apart from the env's (which depends on
+    what the policy does). RD2's steps run on one batch of its replay."""
+    batch = rd2.replay_buffer.sample(rd2.batch_size, beta=rd2.is_beta)
+    steps = {
+        "rd2": lambda: rd2._update(batch),
+        "rd2, one thread": lambda: rd2._update(batch),
+        "td3": lambda: td3.train(1, td3.batch_size),
+    }
+    times: dict[str, list[float]] = {name: [] for name in steps}
     for _ in range(blocks):
-        for parallel in (True, False):
-            model.parallel_critics = parallel
+        for name, step in steps.items():
+            rd2.parallel_critics = name == "rd2"
             start = time.perf_counter()
             for _ in range(updates):
-                model._update(batch)
-            times[parallel].append((time.perf_counter() - start) / updates * 1e3)
-    model.parallel_critics = True
-    return {parallel: float(np.median(values)) for parallel, values in times.items()}
+                step()
+            times[name].append((time.perf_counter() - start) / updates * 1e3)
+    rd2.parallel_critics = True
+    return {name: float(np.median(values)) for name, values in times.items()}
 
 
 def main() -> None:
@@ -76,10 +82,17 @@ def main() -> None:
     for name, result in results.items():
         steps, updates = result["env_steps_per_s"], result["updates_per_s"]
         print(f"{name:>15}: {steps:7.1f} env steps/s {updates:6.1f} updates/s  {steps / td3_steps:.2f}x TD3")
-    times = update_times(models["rd2"])
+    times = update_times(models["rd2"], models["td3"])
     print(
-        f"RD2 gradient step: {times[True]:.2f} ms with the critics on two threads, {times[False]:.2f} ms on one "
-        f"({times[False] / times[True]:.2f}x), medians of 7 interleaved blocks of 20"
+        f"gradient step: RD2 {times['rd2']:.2f} ms with the critics on two threads, {times['rd2, one thread']:.2f} ms "
+        f"on one, TD3 {times['td3']:.2f} ms (medians of 7 interleaved blocks of 20)"
+    )
+    # a lock-step cycle of 4 transitions is TD3's step plus what both pay alike (env, acting, storing)
+    cycle = 4e3 / td3_steps
+    shared = cycle - times["td3"]
+    print(
+        f"TD3's cycle of 4 transitions: {cycle:.1f} ms, {shared:.1f} ms of it besides its step; RD2 with the same "
+        f"{shared:.1f} ms reaches at most {cycle / (shared + times['rd2']):.2f}x TD3"
     )
 
 
