@@ -37,7 +37,11 @@ def pbt_command(url: str, study: str, checkpoint_dir: pathlib.Path) -> list[str]
 
 
 def kill_a_worker_mid_segment(study: optuna.Study, coordinator: subprocess.Popen, timeout: float = 120) -> int:
-    """Wait until two segments completed and another is training, then SIGKILL its worker; return the trial."""
+    """Wait until two segments completed and another is training, then SIGKILL its worker; return the trial.
+
+    The worker is stopped (SIGSTOP) first and the trial read again: a segment that finished between the first read
+    and the signal would otherwise be counted as killed mid-segment. A stopped worker cannot finish it.
+    """
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline and coordinator.poll() is None:
         trials = study.get_trials()
@@ -45,8 +49,12 @@ def kill_a_worker_mid_segment(study: optuna.Study, coordinator: subprocess.Popen
         running = [trial for trial in trials if trial.state == TrialState.RUNNING and "worker" in trial.user_attrs]
         if done >= 2 and running:
             victim = running[0]
-            os.kill(int(victim.user_attrs["worker"].rsplit(":", 1)[1]), signal.SIGKILL)
-            return victim.number
+            pid = int(victim.user_attrs["worker"].rsplit(":", 1)[1])
+            os.kill(pid, signal.SIGSTOP)
+            if study.get_trials()[victim.number].state == TrialState.RUNNING:
+                os.kill(pid, signal.SIGKILL)
+                return victim.number
+            os.kill(pid, signal.SIGCONT)  # it finished in between: let it go on and pick another
         time.sleep(0.05)
     raise AssertionError("no segment was running to kill")
 
