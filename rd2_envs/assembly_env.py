@@ -449,12 +449,13 @@ class AssemblyEnv(gym.Env):
         gx, gy, gz = self.task.goal_position
         lateral = math.hypot(float(p[0]) - gx, float(p[1]) - gy)
         height = float(p[2]) - gz
-        region = f"the {self.workspace[0] * 1e3:g} x {self.workspace[1] * 1e3:g} mm search region"
         if lateral > self.workspace[0]:
-            return f"piece {lateral * 1e3:.0f} mm from the goal's axis, beyond {region}"
-        if height > self.workspace[1]:
-            return f"piece {height * 1e3:.0f} mm above the goal, beyond {region}"
-        return None
+            where = f"{lateral * 1e3:.0f} mm from the goal's axis"
+        elif height > self.workspace[1]:
+            where = f"{height * 1e3:.0f} mm above the goal"
+        else:
+            return None
+        return f"piece {where}, beyond the {self.workspace[0] * 1e3:g} x {self.workspace[1] * 1e3:g} mm search region"
 
     def _sim_error(self, p: FloatArray, q: FloatArray, wrench: FloatArray, inside_workspace: bool = True) -> str | None:
         # plain floats (every control step): the same tests as np.isfinite / np.abs(...).max() at a fifth of the cost

@@ -170,7 +170,7 @@ class Cell:
     seconds: float
     #: episodes ended by a contact force beyond the sensor's rating (``rd2_envs.assembly_env.CONTACT_FORCE_LIMIT``)
     protective_stops: int = 0
-    #: episodes ended by the piece leaving the search region (``rd2_envs.tasks.base.WORKSPACE_RADIUS``)
+    #: episodes ended by the piece leaving the search region (``rd2_envs.assembly_env.WORKSPACE``)
     workspace_exits: int = 0
 
     @property
