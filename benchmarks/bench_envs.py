@@ -106,7 +106,7 @@ def _time_raw(env: AssemblyEnv, state: int, steps: int, press_force: float) -> t
 def bench(task: str, situation: str, steps: int, rounds: int) -> dict[str, float]:
     """Median env and raw control steps per second, their median ratio, and the contact scene of both."""
     options, action = SITUATIONS[situation]
-    env = AssemblyEnv(task=task, max_episode_steps=10**9)
+    env = AssemblyEnv(task=task, max_episode_steps=10**9, workspace=None)  # the free-space scene is above the region
     try:
         state, force = _prepare(env, options, action)
         press_force = force if situation == "pressing" else 0.0
