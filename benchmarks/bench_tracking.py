@@ -104,8 +104,8 @@ def known_load(env):
 
 def press(env):
     env.reset(seed=0, options={"linear_offset": [0.006, 0.0, 0.0], "angular_offset": [0.0, 0.0, 0.0]})
-    for _ in range(40):
-        _, _, _, _, info = env.step(np.array([0.0, 0.0, -1.0, 0.0, 0.0, 0.0], dtype=np.float32))
+    for _ in range(80):  # at half speed: the KR60 rams a full-speed landing past the 500 N protective stop
+        _, _, _, _, info = env.step(np.array([0.0, 0.0, -0.5, 0.0, 0.0, 0.0], dtype=np.float32))
     pushing = info["wrench"][2]
     readings = []
     for _ in range(25):
@@ -153,7 +153,7 @@ def first_contact(robot, seeds=range(6)):
 def main():
     print(
         "| mount | 12 mm / 4 deg move error (mm / deg) | servo error (mrad) | response delay (ms) | known load error "
-        "(N / Nm) | press held f_z (N) vs robotless, vs contact | f_z pushing at 2 cm/s (N) | IK residual, failures | "
+        "(N / Nm) | press held f_z (N) vs robotless, vs contact | f_z pushing at 1 cm/s (N) | IK residual, failures | "
         "time per step vs robotless |"
     )
     print("|---|---|---|---|---|---|---|---|---|")
