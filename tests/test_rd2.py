@@ -202,6 +202,36 @@ def test_td3_learner_twin_critics_delay_and_target_smoothing(tmp_path):
         small_rd2("Pendulum-v1", policy_kwargs={**SMALL, "n_critics": 0})
 
 
+@pytest.mark.parametrize("weight", [0.0, 0.5])
+def test_action_l2_weight_pulls_the_actor_to_zero_where_the_critic_is_flat(tmp_path, weight):
+    model = small_rd2("Pendulum-v1", learning_starts=10_000, action_l2_weight=weight)
+    model.learn(200)  # random actions into the replay, no update yet
+    with th.no_grad():
+        # a flat critic: its output layer zeroed, so the Q term has no action gradient
+        last = [m for m in model.critic.modules() if isinstance(m, th.nn.Linear)][-1]
+        last.weight.zero_()
+        last.bias.zero_()
+        for group in model.critic.optimizer.param_groups:  # and kept flat: the critic's steps move nothing
+            group["lr"] = 0.0
+        for group in model.actor.optimizer.param_groups:
+            group["lr"] = 1e-2
+        # an actor far from zero: its output layer's bias at 1 (pre-tanh)
+        out = [m for m in model.actor.modules() if isinstance(m, th.nn.Linear)][-1]
+        out.bias.fill_(1.0)
+    batch = model.replay_buffer.sample(4)
+    observations = batch.observations[:, : batch.mask.shape[1]]
+    before = model.actor(observations)[0].abs().mean().item()
+    for _ in range(20):
+        model._update(model.replay_buffer.sample(4))
+    after = model.actor(observations)[0].abs().mean().item()
+    if weight == 0:
+        assert after == pytest.approx(before, abs=1e-6)  # no action gradient, no penalty: the actor stays
+    else:
+        assert after < 0.8 * before  # the penalty alone moves it towards zero
+    model.save(tmp_path / "rd2.zip")
+    assert RD2.load(tmp_path / "rd2.zip").action_l2_weight == weight
+
+
 def test_corrupt_checkpoint_is_a_clear_error(tmp_path):
     path = tmp_path / "broken.zip"
     path.write_bytes(b"PK\x03\x04 this is not a model")
@@ -260,6 +290,7 @@ def test_target_update_interval_copies_by_tau():
         ({"actor_learning_rate": 0.0}, "actor_learning_rate"),
         ({"policy_delay": 0}, "policy_delay"),
         ({"target_policy_noise": -0.1}, "target_policy_noise"),
+        ({"action_l2_weight": -0.1}, "action_l2_weight"),
     ],
 )
 def test_bad_parameters_fail_in_the_constructor(kwargs, match):

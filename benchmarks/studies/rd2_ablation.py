@@ -61,6 +61,9 @@ ARMS: dict[str, dict] = {
     "curriculum-edge": {"callback": [{"sb3_rd2.common.curriculum.StartRangeCallback": {"lateral_mm": [3.0, 8.0]}}]},
     # temporally correlated (pink) exploration noise at the same scales
     "pink-noise": {"exploration_noise_color": 1.0},
+    # a penalty on the actor's squared actions (the Q term divided by its mean magnitude): the actor stays near
+    # zero twist where the critic's action gradient is weak instead of climbing into a corner of the box
+    "action-l2": {"action_l2_weight": 0.01},
     # more exploration on the second actor (scales 0.3 and 0.09 instead of 0.3 and 7e-5)
     "explore-wide": {"exploration_alpha": 1.0},
 }

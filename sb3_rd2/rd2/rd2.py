@@ -110,6 +110,11 @@ class RD2(AsyncActorsMixin, ApeXExplorationMixin, LearnerOptionsMixin, OffPolicy
         loss becomes ``-Q / mean|Q| + w * mean ||pi(h) - a_demo||^2`` (TD3+BC's normalisation; its alpha = 2.5 is
         w = 0.4). 0 (the paper): demonstrations reach the critic through the replay only
     :param demonstration_batch_size: demonstrated windows per actor update for that term
+    :param action_l2_weight: weight c of a penalty on the actor's squared actions (normalised space): the actor
+        loss becomes ``-Q / mean|Q| + c * mean ||pi(h)||^2`` (with the cloning term if there is one). A
+        deterministic actor climbs along whatever action gradient the critic has; where that gradient is weak
+        (the sideways and angular twists on a surface away from the entry) the penalty holds the action near
+        zero, and only a gradient of the critic larger than ``2 c |a|`` moves it. 0 (the paper): no penalty
     :param demonstration_q_filter: clone a demonstrated action only where the critic rates it above the actor's
         own action (Nair et al.'s Q-filter, which lets the actor outgrow an imperfect demonstrator). Off by
         default: on LapJoint-L1 the critic, early on, rates the drifting actor above the demonstrations, the filter
@@ -183,6 +188,7 @@ class RD2(AsyncActorsMixin, ApeXExplorationMixin, LearnerOptionsMixin, OffPolicy
         demonstration_bc_weight: float = 0.0,
         demonstration_batch_size: int = 16,
         demonstration_q_filter: bool = False,
+        action_l2_weight: float = 0.0,
         parallel_critics: bool = True,
         actors: str = "sync",
         n_actors: int = 2,
@@ -204,6 +210,7 @@ class RD2(AsyncActorsMixin, ApeXExplorationMixin, LearnerOptionsMixin, OffPolicy
         check_learner_options(actor_learning_rate, policy_delay, target_policy_noise, target_noise_clip)
         check_non_negative("exploration_noise_color", exploration_noise_color)
         check_non_negative("demonstration_bc_weight", demonstration_bc_weight)
+        check_non_negative("action_l2_weight", action_l2_weight)
         check_int("demonstration_batch_size", demonstration_batch_size, meaning="windows per actor update")
         super().__init__(
             policy,
@@ -245,6 +252,7 @@ class RD2(AsyncActorsMixin, ApeXExplorationMixin, LearnerOptionsMixin, OffPolicy
         self.demonstration_bc_weight = demonstration_bc_weight
         self.demonstration_batch_size = demonstration_batch_size
         self.demonstration_q_filter = demonstration_q_filter
+        self.action_l2_weight = action_l2_weight
         self.parallel_critics = bool(parallel_critics)
         #: demonstrated episodes only (small; saved with the model), see ``add_demonstrations``
         self.demonstration_buffer: RecurrentPrioritizedReplayBuffer | None = None
@@ -407,11 +415,18 @@ class RD2(AsyncActorsMixin, ApeXExplorationMixin, LearnerOptionsMixin, OffPolicy
             first_critic = self.critic.critics[0] if isinstance(self.critic, RecurrentCritics) else self.critic
             q_pi, _ = first_critic(observations, actions_pi, previous_actions=previous_actions)
             actor_loss = -(q_pi[..., 0] * batch.mask).sum() / n_valid
-            if self.demonstration_bc_weight > 0 and self.demonstration_buffer is not None:
+            cloning = self.demonstration_bc_weight > 0 and self.demonstration_buffer is not None
+            action_l2_weight = getattr(self, "action_l2_weight", 0.0)  # models saved before the option: none
+            if cloning or action_l2_weight > 0:
                 # TD3+BC's balance (Fujimoto & Gu, 2021): the Q term divided by its mean magnitude, so that the
-                # weight means the same whatever the scale of the returns
+                # weights mean the same whatever the scale of the returns
                 q_scale = ((q_pi[..., 0].abs() * batch.mask).sum() / n_valid).detach().clamp_min(1e-6)
-                actor_loss = actor_loss / q_scale + self.demonstration_bc_weight * self._behaviour_cloning_loss()
+                actor_loss = actor_loss / q_scale
+                if cloning:
+                    actor_loss = actor_loss + self.demonstration_bc_weight * self._behaviour_cloning_loss()
+                if action_l2_weight > 0:
+                    squared = actions_pi.pow(2).sum(dim=-1)
+                    actor_loss = actor_loss + action_l2_weight * (squared * batch.mask).sum() / n_valid
             self.actor.optimizer.zero_grad()
             actor_loss.backward(inputs=self._actor_parameters())
             self.actor.optimizer.step()
