@@ -71,6 +71,10 @@ class ScriptedController:
     :param smoothing: weight of the newest reading in the low-pass filter (1 = no filter).
     :param tilt_limit: how far (rad) the controller tilts the piece from its start orientation while complying.
     :param yaw_gain: angular speed fraction per Nm of torque about the insertion axis (the yaw search).
+    :param search: ``False`` leaves out the search (the centre-of-pressure slide and the spiral): with the
+        compliance gains at 0 as well, what is left is the force reflex an integrator writes first, a guarded
+        approach and a force loop that holds ``press_force`` (and ``insert_force`` once the piece drops), which
+        assembles only where pressing does.
     """
 
     sensor_to_piece: tuple[float, float, float] = (0.0, 0.0, -0.09)
@@ -91,6 +95,7 @@ class ScriptedController:
     smoothing: float = 0.3
     tilt_limit: float = math.radians(2.0)
     yaw_gain: float = 3.0
+    search: bool = True
     phase: str = field(default=TARE, init=False)
     _t: int = field(default=0, init=False)
     _offset: FloatArray = field(default_factory=lambda: np.zeros(6), init=False)
@@ -156,7 +161,8 @@ class ScriptedController:
             away = np.sign(action[3:5]) == np.sign(self._rotation[:2])
             action[3:5][beyond & away] = 0.0
             if self.phase == SEARCH:
-                action[:2] += self._search_step(f, tau)
+                if self.search:
+                    action[:2] += self._search_step(f, tau)
                 if self._z < self._z_contact - self.drop_depth:
                     self.phase, self._stalled = INSERT, 0
             else:

@@ -205,3 +205,22 @@ def test_callback_demonstrates_once_per_model_and_rd2_train_takes_it_from_the_co
                        eval_freq=80, n_eval_episodes=1, tensorboard=False)  # fmt: skip
     trained = RD2.load(train(spec))
     assert len(trained.demonstration_steps) > 0 and trained.demonstration_bc_weight == 0.4
+
+
+def test_callback_demonstrates_a_force_reflex_without_the_search() -> None:
+    import rd2_envs  # noqa: F401
+    from rd2_envs.units import FORCE_SCALE
+    from sb3_rd2.demonstrations import DemonstrationCallback
+
+    env = make_vec_env("rd2_envs/PegInHole-L2-v0", n_envs=1, seed=0, env_kwargs={"max_episode_steps": 80})
+    model = rd2(env)
+    reflex = {"search": False, "lateral_gain": 0.0, "torque_gain": 0.0, "yaw_gain": 0.0}
+    callback = DemonstrationCallback(episodes=1, seed=0, controller_kwargs=reflex)
+    model.learn(10, callback=callback)
+    obs, _next, actions = (np.concatenate([step[k] for step in model.demonstration_steps]) for k in range(3))
+    assert callback.summary is not None and callback.summary.steps == 80
+    assert not callback.summary.successes[0]  # 6-8 mm off: pressing alone does not assemble it
+    # only the z speed moves (the force loop), and from the middle of the episode on it holds press_force
+    assert np.all(actions[:, [0, 1, 3, 4, 5]] == 0.0) and np.any(actions[:, 2] != 0.0)
+    assert abs(np.mean(obs[40:, 2]) * FORCE_SCALE - 15.0) < 3.0
+    env.close()

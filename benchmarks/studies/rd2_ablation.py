@@ -64,6 +64,23 @@ ARMS: dict[str, dict] = {
     # a penalty on the actor's squared actions (the Q term divided by its mean magnitude): the actor stays near
     # zero twist where the critic's action gradient is weak instead of climbing into a corner of the box
     "action-l2": {"action_l2_weight": 0.01},
+    # 20 demonstrations of a force reflex without the search (guarded approach, a force loop holding 15 N, no
+    # compliance, no slide or spiral), with white noise 0.3 on their actions, and a cloning term: what the actor
+    # clones is the force loop; where the hole is has to come from its own exploration (reported as a run with
+    # demonstrations: the reflex assembles only where pressing does)
+    "force-reflex-demos": {
+        "callback": [
+            {
+                "sb3_rd2.demonstrations.DemonstrationCallback": {
+                    "episodes": 20,
+                    "action_noise": 0.3,
+                    "controller_kwargs": {"search": False, "lateral_gain": 0.0, "torque_gain": 0.0, "yaw_gain": 0.0},
+                }
+            }
+        ],
+        "demonstration_bc_weight": 0.4,
+        "actor_learning_rate": 1e-3,
+    },
     # more exploration on the second actor (scales 0.3 and 0.09 instead of 0.3 and 7e-5)
     "explore-wide": {"exploration_alpha": 1.0},
 }

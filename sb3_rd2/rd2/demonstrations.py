@@ -171,18 +171,29 @@ class DemonstrationCallback(BaseCallback):
     :param action_noise: Gaussian noise on the demonstrated actions (normalised units)
     :param seed: seeds the demonstrations' resets and noise
     :param verbose: 1 prints what was stored
+    :param controller_kwargs: keywords of each env's ``scripted_controller(**controller_kwargs)``
+        (:class:`rd2_envs.scripted.ScriptedController`), e.g. ``{"search": False, "lateral_gain": 0,
+        "torque_gain": 0, "yaw_gain": 0}`` for a force reflex without the search
     """
 
-    def __init__(self, episodes: int = 20, action_noise: float = 0.0, seed: int | None = None, verbose: int = 0) -> None:
+    def __init__(
+        self,
+        episodes: int = 20,
+        action_noise: float = 0.0,
+        seed: int | None = None,
+        verbose: int = 0,
+        controller_kwargs: dict[str, Any] | None = None,
+    ) -> None:
         super().__init__(verbose)
         self.episodes = episodes
         self.action_noise = action_noise
         self.seed = seed
+        self.controller_kwargs = dict(controller_kwargs or {})
         self.summary: DemonstrationSummary | None = None
 
     def demonstrators(self) -> list[Demonstrator]:
-        """One controller per env; the default asks each env for its ``scripted_controller()``."""
-        return list(self.training_env.env_method("scripted_controller"))
+        """One controller per env; the default asks each env for its ``scripted_controller(**controller_kwargs)``."""
+        return list(self.training_env.env_method("scripted_controller", **self.controller_kwargs))
 
     def _on_training_start(self) -> None:
         model = self.model
