@@ -67,7 +67,8 @@ class ScriptedController:
     :param cop_speed: sliding speed (m/s) towards the entry.
     :param drop_depth: dead-reckoned depth below the first contact (m) that means the entry is found.
     :param stall_steps: steps of pressing without progress after which an insertion searches again.
-    :param tare_steps: steps of the tare at the start of an episode (half lifting off, half averaging).
+    :param tare_steps: steps of the tare at the start of an episode (half lifting off, half averaging); 0 skips
+        the tare (the readings keep the sensor's offset).
     :param smoothing: weight of the newest reading in the low-pass filter (1 = no filter).
     :param tilt_limit: how far (rad) the controller tilts the piece from its start orientation while complying.
     :param yaw_gain: angular speed fraction per Nm of torque about the insertion axis (the yaw search).
@@ -107,6 +108,11 @@ class ScriptedController:
     _theta: float = field(default=0.0, init=False)
     _stalled: int = field(default=0, init=False)
 
+    def __post_init__(self) -> None:
+        if not isinstance(self.tare_steps, int) or self.tare_steps < 0:
+            raise ValueError(f"tare_steps must be an int >= 0, got {self.tare_steps!r}")
+        self.reset()
+
     @classmethod
     def for_env(cls, env: Any, **kwargs: Any) -> ScriptedController:
         """A controller configured for the env's task and tool geometry (``env`` may be wrapped)."""
@@ -125,7 +131,7 @@ class ScriptedController:
 
     def reset(self) -> None:
         """Forget the episode (call at every ``env.reset``)."""
-        self.phase = TARE
+        self.phase = TARE if self.tare_steps > 0 else APPROACH
         self._t = 0
         self._offset = np.zeros(6)
         self._filtered = None

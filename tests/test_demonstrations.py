@@ -214,13 +214,16 @@ def test_callback_demonstrates_a_force_reflex_without_the_search() -> None:
 
     env = make_vec_env("rd2_envs/PegInHole-L2-v0", n_envs=1, seed=0, env_kwargs={"max_episode_steps": 80})
     model = rd2(env)
-    reflex = {"search": False, "lateral_gain": 0.0, "torque_gain": 0.0, "yaw_gain": 0.0}
+    reflex = {"search": False, "lateral_gain": 0.0, "torque_gain": 0.0, "yaw_gain": 0.0, "tare_steps": 0}
     callback = DemonstrationCallback(episodes=1, seed=0, controller_kwargs=reflex)
     model.learn(10, callback=callback)
     obs, _next, actions = (np.concatenate([step[k] for step in model.demonstration_steps]) for k in range(3))
     assert callback.summary is not None and callback.summary.steps == 80
     assert not callback.summary.successes[0]  # 6-8 mm off: pressing alone does not assemble it
-    # only the z speed moves (the force loop), and from the middle of the episode on it holds press_force
-    assert np.all(actions[:, [0, 1, 3, 4, 5]] == 0.0) and np.any(actions[:, 2] != 0.0)
+    # only the z speed moves: the force loop from the first step (no tare lifting off), and from the middle of
+    # the episode on it holds press_force
+    assert np.all(actions[:, [0, 1, 3, 4, 5]] == 0.0) and actions[0, 2] < 0
+    with pytest.raises(ValueError, match="tare_steps"):
+        env.env_method("scripted_controller", tare_steps=-1)
     assert abs(np.mean(obs[40:, 2]) * FORCE_SCALE - 15.0) < 3.0
     env.close()

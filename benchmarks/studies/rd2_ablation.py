@@ -64,17 +64,21 @@ ARMS: dict[str, dict] = {
     # a penalty on the actor's squared actions (the Q term divided by its mean magnitude): the actor stays near
     # zero twist where the critic's action gradient is weak instead of climbing into a corner of the box
     "action-l2": {"action_l2_weight": 0.01},
-    # 20 demonstrations of a force reflex without the search (guarded approach, a force loop holding 15 N, no
-    # compliance, no slide or spiral), with white noise 0.3 on their actions, and a cloning term: what the actor
-    # clones is the force loop; where the hole is has to come from its own exploration (reported as a run with
-    # demonstrations: the reflex assembles only where pressing does)
+    # 20 demonstrations of a force reflex without the search (no tare, a force loop holding 15 N, no compliance,
+    # no slide or spiral), with white noise 0.3 on their actions, and a cloning term: what the actor clones is
+    # the force loop; where the hole is has to come from its own exploration (reported as a run with
+    # demonstrations: the reflex assembles only where pressing does). The tare is left out because its lift-off
+    # depends on the step count alone: a clone of it lifted the peg off and never came back down
     "force-reflex-demos": {
         "callback": [
             {
                 "sb3_rd2.demonstrations.DemonstrationCallback": {
                     "episodes": 20,
                     "action_noise": 0.3,
-                    "controller_kwargs": {"search": False, "lateral_gain": 0.0, "torque_gain": 0.0, "yaw_gain": 0.0},
+                    "verbose": 1,
+                    "controller_kwargs": {
+                        "search": False, "lateral_gain": 0.0, "torque_gain": 0.0, "yaw_gain": 0.0, "tare_steps": 0,
+                    },  # fmt: skip
                 }
             }
         ],
