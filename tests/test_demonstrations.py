@@ -227,3 +227,17 @@ def test_callback_demonstrates_a_force_reflex_without_the_search() -> None:
         env.env_method("scripted_controller", tare_steps=-1)
     assert abs(np.mean(obs[40:, 2]) * FORCE_SCALE - 15.0) < 3.0
     env.close()
+
+
+def test_callback_takes_the_models_seed_when_it_has_none() -> None:
+    from sb3_rd2.demonstrations import DemonstrationCallback
+
+    stored = []
+    for _ in range(2):
+        env = make_vec_env("Pendulum-v1", n_envs=1)
+        model = rd2(env, seed=3)
+        callback = DemonstrationCallback(episodes=1, action_noise=0.5)
+        callback.demonstrators = lambda: [Swing()]  # type: ignore[method-assign]
+        model.learn(10, callback=callback)
+        stored.append(np.concatenate([step[2] for step in model.demonstration_steps]))
+    np.testing.assert_array_equal(stored[0], stored[1])  # same seed: the same noisy demonstrated actions

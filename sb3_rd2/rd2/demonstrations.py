@@ -169,7 +169,7 @@ class DemonstrationCallback(BaseCallback):
 
     :param episodes: complete episodes to demonstrate
     :param action_noise: Gaussian noise on the demonstrated actions (normalised units)
-    :param seed: seeds the demonstrations' resets and noise
+    :param seed: seeds the demonstrations' resets and noise (default: the model's ``seed``)
     :param verbose: 1 prints what was stored
     :param controller_kwargs: keywords of each env's ``scripted_controller(**controller_kwargs)``
         (:class:`rd2_envs.scripted.ScriptedController`), e.g. ``{"search": False, "lateral_gain": 0,
@@ -201,7 +201,9 @@ class DemonstrationCallback(BaseCallback):
             return
         if not isinstance(model, OffPolicyAlgorithm):
             raise TypeError(f"DemonstrationCallback needs an off-policy algorithm, got {type(model).__name__}")
-        self.summary = add_demonstrations(model, self.demonstrators(), self.episodes, self.action_noise, self.seed)
+        # the model's seed when none is given: a seeded run demonstrates the same episodes with the same noise
+        seed = self.seed if self.seed is not None else model.seed
+        self.summary = add_demonstrations(model, self.demonstrators(), self.episodes, self.action_noise, seed)
         self.logger.record("demonstrations/episodes", len(self.summary.returns))
         self.logger.record("demonstrations/success_rate", self.summary.success_rate)
         if self.verbose:
