@@ -47,6 +47,11 @@ from rd2_envs.units import CONTROL_HZ, FORCE_SCALE, MAX_ANGULAR_SPEED, MAX_LINEA
 
 TARE, APPROACH, SEARCH, INSERT = "tare", "approach", "search", "insert"
 
+#: the keywords that reduce the controller to a force reflex: no search, no compliance, no tare; a guarded approach
+#: and a force loop that holds ``press_force``, what an integrator writes before any search
+#: (``ScriptedController(**FORCE_REFLEX)``, ``env.scripted_controller(**FORCE_REFLEX)``)
+FORCE_REFLEX: dict[str, Any] = {"search": False, "lateral_gain": 0.0, "torque_gain": 0.0, "yaw_gain": 0.0, "tare_steps": 0}
+
 
 @dataclass
 class ScriptedController:
@@ -260,4 +265,4 @@ def run_episode(
             return {**info, "steps": steps, "return": total}
 
 
-__all__ = ["ScriptedController", "run_episode"]
+__all__ = ["FORCE_REFLEX", "ScriptedController", "run_episode"]

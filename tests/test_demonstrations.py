@@ -209,13 +209,13 @@ def test_callback_demonstrates_once_per_model_and_rd2_train_takes_it_from_the_co
 
 def test_callback_demonstrates_a_force_reflex_without_the_search() -> None:
     import rd2_envs  # noqa: F401
+    from rd2_envs.scripted import FORCE_REFLEX
     from rd2_envs.units import FORCE_SCALE
     from sb3_rd2.demonstrations import DemonstrationCallback
 
     env = make_vec_env("rd2_envs/PegInHole-L2-v0", n_envs=1, seed=0, env_kwargs={"max_episode_steps": 80})
     model = rd2(env)
-    reflex = {"search": False, "lateral_gain": 0.0, "torque_gain": 0.0, "yaw_gain": 0.0, "tare_steps": 0}
-    callback = DemonstrationCallback(episodes=1, seed=0, controller_kwargs=reflex)
+    callback = DemonstrationCallback(episodes=1, seed=0, controller_kwargs=FORCE_REFLEX)
     model.learn(10, callback=callback)
     obs, _next, actions = (np.concatenate([step[k] for step in model.demonstration_steps]) for k in range(3))
     assert callback.summary is not None and callback.summary.steps == 80

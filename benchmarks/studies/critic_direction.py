@@ -15,16 +15,34 @@ idea, -1: away) and the mean gradient magnitude, per band of the peg's distance 
 from __future__ import annotations
 
 import argparse
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
 import torch as th
 
 import rd2_envs  # noqa: F401  (registers the ids)
-from rd2_envs.scripted import run_episode
+from rd2_envs.scripted import FORCE_REFLEX, run_episode
 from sb3_rd2 import RD2
 from sb3_rd2.evaluation import PolicyController, load_policy
 from sb3_rd2.rd2.policies import RecurrentCritics
+
+
+def trace_to_hole(env: gym.Env, controller: Any, seed: int) -> tuple[list, list, list]:
+    """One episode of ``controller``: per step, the observation it acted on, its action, and the vector (m) from
+    the piece to the goal's axis in the task frame before the action."""
+    observations, actions, towards = [], [], []
+    first, _ = env.reset(seed=seed)
+    unwrapped = env.unwrapped
+    towards.append(unwrapped.task.goal_position[:2] - unwrapped.piece_pose_task()[0][:2])
+
+    def record(step: int, action: np.ndarray, obs: np.ndarray, info: dict) -> None:
+        actions.append(np.asarray(action))
+        observations.append(obs)
+        towards.append(unwrapped.task.goal_position[:2] - unwrapped.piece_pose_task()[0][:2])
+
+    run_episode(env, controller, seed=seed, on_step=record)
+    return [first, *observations[:-1]], actions, towards[:-1]
 
 
 def main() -> None:
@@ -46,24 +64,13 @@ def main() -> None:
     if args.driver == "policy":
         controller = PolicyController(load_policy(args.model, env))
     else:
-        reflex = {"search": False, "lateral_gain": 0.0, "torque_gain": 0.0, "yaw_gain": 0.0, "tare_steps": 0}
-        controller = env.unwrapped.scripted_controller(**reflex)
+        controller = env.unwrapped.scripted_controller(**FORCE_REFLEX)
     bands = {"0-4 mm": (0.0, 4e-3), "4-6 mm": (4e-3, 6e-3), "6-8 mm": (6e-3, 8e-3), "8+ mm": (8e-3, 1.0)}
     cosines: dict[str, list[float]] = {name: [] for name in bands}
     magnitudes: dict[str, list[float]] = {name: [] for name in bands}
     for seed in range(args.starts):
-        observations, actions, towards = [], [], []
-        first_obs, _ = env.reset(seed=seed)
-        unwrapped = env.unwrapped
-
-        def record(step: int, action: np.ndarray, obs: np.ndarray, info: dict) -> None:
-            actions.append(model.policy.scale_action(np.asarray(action)))
-            observations.append(obs)
-            offset = unwrapped.task.goal_position[:2] - unwrapped.piece_pose_task()[0][:2]
-            towards.append(offset)
-
-        run_episode(env, controller, seed=seed, on_step=record)
-        observations = [first_obs, *observations[:-1]]  # the observation each action answered
+        observations, actions, towards = trace_to_hole(env, controller, seed)
+        actions = [model.policy.scale_action(a) for a in actions]
         for t in range(max(args.from_step, m - 1), len(actions), args.every):
             window = slice(t - m + 1, t + 1)
             obs = th.as_tensor(np.array(observations[window]), dtype=th.float32)[None]
@@ -72,7 +79,7 @@ def main() -> None:
             q, _ = critic(obs, act, previous_actions=previous)
             q[0, -1, 0].backward()
             gradient = act.grad[0, -1, :2].numpy()
-            direction = towards[t - 1] if t > 0 else towards[0]
+            direction = towards[t]
             distance = float(np.linalg.norm(direction))
             band = next(name for name, (lo, hi) in bands.items() if lo <= distance < hi)
             norm = float(np.linalg.norm(gradient))

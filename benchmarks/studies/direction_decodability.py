@@ -19,28 +19,18 @@ import argparse
 import gymnasium as gym
 import numpy as np
 import torch as th
+from critic_direction import trace_to_hole  # this folder: the script's own (run it as a script)
 
 import rd2_envs  # noqa: F401  (registers the ids)
-from rd2_envs.scripted import run_episode
-
-REFLEX = {"search": False, "lateral_gain": 0.0, "torque_gain": 0.0, "yaw_gain": 0.0, "tare_steps": 0}
+from rd2_envs.scripted import FORCE_REFLEX
 
 
 def collect(env_id: str, starts: int, steps: int, window: int, from_step: int, tared: bool) -> tuple:
     env = gym.make(env_id, max_episode_steps=steps, **({"sensor_bias": (0.0, 0.0)} if tared else {}))
-    controller = env.unwrapped.scripted_controller(**REFLEX)
+    controller = env.unwrapped.scripted_controller(**FORCE_REFLEX)
     windows, labels, groups = [], [], []
     for seed in range(starts):
-        observations, towards = [], []
-        first, _ = env.reset(seed=seed)
-        unwrapped = env.unwrapped
-
-        def record(step: int, action: np.ndarray, obs: np.ndarray, info: dict) -> None:
-            observations.append(obs)
-            towards.append(unwrapped.task.goal_position[:2] - unwrapped.piece_pose_task()[0][:2])
-
-        run_episode(env, controller, seed=seed, on_step=record)
-        observations = [first, *observations]
+        observations, _actions, towards = trace_to_hole(env, controller, seed)
         for t in range(max(from_step, window - 1), len(towards)):
             direction = towards[t]
             windows.append(np.array(observations[t - window + 1 : t + 1]))

@@ -20,6 +20,8 @@ import json
 import pathlib
 import sys
 
+from rd2_envs.scripted import FORCE_REFLEX
+
 #: the values every arm starts from: no demonstrations, the level-1 learner's actor rate
 REFERENCE = {"callback": None, "demonstration_bc_weight": 0.0, "actor_learning_rate": 1e-4}
 
@@ -76,9 +78,7 @@ ARMS: dict[str, dict] = {
                     "episodes": 20,
                     "action_noise": 0.3,
                     "verbose": 1,
-                    "controller_kwargs": {
-                        "search": False, "lateral_gain": 0.0, "torque_gain": 0.0, "yaw_gain": 0.0, "tare_steps": 0,
-                    },  # fmt: skip
+                    "controller_kwargs": FORCE_REFLEX,
                 }
             }
         ],
