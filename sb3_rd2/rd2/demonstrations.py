@@ -172,8 +172,8 @@ class DemonstrationCallback(BaseCallback):
     :param seed: seeds the demonstrations' resets and noise (default: the model's ``seed``)
     :param verbose: 1 prints what was stored
     :param controller_kwargs: keywords of each env's ``scripted_controller(**controller_kwargs)``
-        (:class:`rd2_envs.scripted.ScriptedController`), e.g. ``{"search": False, "lateral_gain": 0,
-        "torque_gain": 0, "yaw_gain": 0}`` for a force reflex without the search
+        (:class:`rd2_envs.scripted.ScriptedController`), e.g. ``rd2_envs.scripted.FORCE_REFLEX`` for a force
+        reflex without the search
     """
 
     def __init__(

@@ -110,15 +110,15 @@ class RD2(AsyncActorsMixin, ApeXExplorationMixin, LearnerOptionsMixin, OffPolicy
         loss becomes ``-Q / mean|Q| + w * mean ||pi(h) - a_demo||^2`` (TD3+BC's normalisation; its alpha = 2.5 is
         w = 0.4). 0 (the paper): demonstrations reach the critic through the replay only
     :param demonstration_batch_size: demonstrated windows per actor update for that term
+    :param demonstration_q_filter: clone a demonstrated action only where the critic rates it above the actor's
+        own action (Nair et al.'s Q-filter, which lets the actor outgrow an imperfect demonstrator). Off by
+        default: on LapJoint-L1 the critic, early on, rates the drifting actor above the demonstrations, the filter
+        then switches the cloning off and the actor drifts away (benchmarks/RESULTS.md, "Learnability")
     :param action_l2_weight: weight c of a penalty on the actor's squared actions (normalised space): the actor
         loss becomes ``-Q / mean|Q| + c * mean ||pi(h)||^2`` (with the cloning term if there is one). A
         deterministic actor climbs along whatever action gradient the critic has; where that gradient is weak
         (the sideways and angular twists on a surface away from the entry) the penalty holds the action near
         zero, and only a gradient of the critic larger than ``2 c |a|`` moves it. 0 (the paper): no penalty
-    :param demonstration_q_filter: clone a demonstrated action only where the critic rates it above the actor's
-        own action (Nair et al.'s Q-filter, which lets the actor outgrow an imperfect demonstrator). Off by
-        default: on LapJoint-L1 the critic, early on, rates the drifting actor above the demonstrations, the filter
-        then switches the cloning off and the actor drifts away (benchmarks/RESULTS.md, "Learnability")
     :param parallel_critics: with several critics (``n_critics``), unroll each critic and its target on its own
         thread, and the actor's forward pass beside them: the same update bit for bit on up to two cores (in the
         lock-step loop the envs wait while the learner trains, so the second core is otherwise idle). ``False``:
