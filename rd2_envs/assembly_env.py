@@ -2,15 +2,17 @@
 
 Observation: ``Box(-10, 10, (6,), float32)``, the gravity-compensated wrench ``(fx, fy, fz, tx, ty, tz)`` on the
 held tool, in the robotless sensor frame (see :mod:`rd2_envs.mounts.base`), as a real wrist sensor reads it
-(additive noise and a per-episode bias, :data:`SENSOR_NOISE`, :data:`SENSOR_BIAS`), divided by ``FORCE_SCALE`` /
-``TORQUE_SCALE``; ``info["wrench"]`` has the true wrench in N / Nm.
+(additive noise and a per-episode offset, :data:`SENSOR_NOISE`, :data:`SENSOR_BIAS`, the offset tared at reset
+as a cell tares before each insertion: ``sensor_tare``), divided by ``FORCE_SCALE`` / ``TORQUE_SCALE``;
+``info["wrench"]`` has the true wrench in N / Nm.
 
 Action: ``Box(-1, 1, (6,))``, the twist ``(vx, vy, vz, wx, wy, wz)`` of the piece centre in the task (target)
 frame, times ``MAX_LINEAR_SPEED`` / ``MAX_ANGULAR_SPEED``; the same policy therefore works wherever the assembly
 is placed (``target_position`` / ``target_orientation``).
 
-Start: the level's offset is drawn (:class:`rd2_envs.tasks.base.Level`), then a guarded approach (outside the
-learning problem) lowers the piece until it touches the fixture; the first observation is in contact.
+Start: the level's offset is drawn (:class:`rd2_envs.tasks.base.Level`), the sensor is tared with the piece held
+still in free space, then a guarded approach (outside the learning problem) lowers the piece until it touches the
+fixture; the first observation is in contact.
 
 Reward (the paper's): ``r = -d``, plus ``SUCCESS_REWARD`` and termination when the piece is seated
 (:meth:`rd2_envs.tasks.base.Task.is_seated`; the paper's ``d <= task.eps`` implies it), with
@@ -73,9 +75,14 @@ APPROACH_FORCE = 2.0
 #: additive F/T noise, standard deviation per reading (N, Nm): the authors' earlier environment code (an ATI
 #: Mini45-class wrist sensor read at tens of Hz)
 SENSOR_NOISE = (0.5, 0.05)
-#: per-episode F/T offset, standard deviation (N, Nm), the authors' earlier code: what is left of a tare after
-#: thermal drift and gravity-compensation error
+#: per-episode F/T offset of the raw sensor, standard deviation (N, Nm), the authors' earlier code: thermal drift
+#: and gravity-compensation error since the last tare
 SENSOR_BIAS = (2.0, 0.2)
+#: control steps the env holds the piece still in free space at reset to tare the sensor (``sensor_tare``): the
+#: mean of their readings is subtracted from every later one, so what is left of the offset is the mean of this
+#: many readings' noise (0.22 N, 0.022 Nm with :data:`SENSOR_NOISE`), below the centre-of-pressure torque of a
+#: 15 N press (0.05-0.08 Nm) that the raw offset swamps (RESULTS.md, "Why exploration never slides")
+TARE_READINGS = 5
 #: a wrench above this (N or Nm) means the solver exploded
 WRENCH_LIMIT = 1e4
 #: contact force (N) at the sensor that stops the attempt: the rated force of a wrist F/T sensor of the class the
@@ -133,8 +140,11 @@ class AssemblyEnv(gym.Env):
     :param max_episode_steps: truncation limit in control steps.
     :param sensor_noise: additive Gaussian F/T noise per reading, standard deviation ``(force N, torque Nm)``
         (default :data:`SENSOR_NOISE`); ``(0, 0)`` is an ideal sensor.
-    :param sensor_bias: per-episode F/T offset, standard deviation ``(force N, torque Nm)`` of each component
-        (default :data:`SENSOR_BIAS`).
+    :param sensor_bias: per-episode F/T offset of the raw sensor, standard deviation ``(force N, torque Nm)`` of
+        each component (default :data:`SENSOR_BIAS`).
+    :param sensor_tare: tare the sensor at reset, as a robot cell does before each insertion: hold the piece still
+        in free space for :data:`TARE_READINGS` control steps and subtract the mean reading from every later one.
+        ``False`` leaves the raw offset in every reading (the ``ft-bias`` evaluation condition).
     :param ft_noise: the paper's multiplicative F/T noise on top: standard deviation as a fraction of each
         reading's magnitude (its "0 mean and 20 % variance" condition read as a standard deviation of 0.2).
     :param friction_noise: per-episode friction coefficient ``mu * (1 + N(0, friction_noise))`` (the paper: 0.2).
@@ -168,6 +178,7 @@ class AssemblyEnv(gym.Env):
         max_episode_steps: int = DEFAULT_MAX_EPISODE_STEPS,
         sensor_noise: tuple[float, float] = SENSOR_NOISE,
         sensor_bias: tuple[float, float] = SENSOR_BIAS,
+        sensor_tare: bool = True,
         ft_noise: float = 0.0,
         friction_noise: float = 0.0,
         target_position: tuple[float, float, float] = (0.0, 0.0, 0.0),
@@ -202,6 +213,9 @@ class AssemblyEnv(gym.Env):
         self.ft_noise = _non_negative(ft_noise, "ft_noise")
         self.sensor_noise = _force_torque(sensor_noise, "sensor_noise")
         self.sensor_bias = _force_torque(sensor_bias, "sensor_bias")
+        if not isinstance(sensor_tare, (bool, np.bool_)):
+            raise ValueError(f"sensor_tare must be True or False, got {sensor_tare!r}")
+        self.sensor_tare = bool(sensor_tare)
         self.friction_noise = _non_negative(friction_noise, "friction_noise")
         self.workspace: tuple[float, float] | None = None
         if workspace is not None:
@@ -248,6 +262,8 @@ class AssemblyEnv(gym.Env):
             (self.tool.body, link) for link in range(1, self.client.getNumJoints(self.tool.body))
         ]
         self._bias = np.zeros(6)
+        #: the reading subtracted from every later one (N, Nm): this episode's tare
+        self.tare = np.zeros(6)
         #: the friction coefficient of this episode (randomised at reset when ``friction_noise > 0``)
         self.friction = self.task.friction
         self._steps = 0
@@ -328,11 +344,28 @@ class AssemblyEnv(gym.Env):
         if "angular_offset" in options:
             ang = _vector(options["angular_offset"], 3, "angular_offset")
         self.mount.reset(self._world_pose(*self.task.start_pose(lin, ang)))
+        self.tare = np.zeros(6)
+        if self.sensor_tare:
+            self.tare = self._tare_reading(rng)
         wrench, approach_steps = self._guarded_approach() if self.guarded_approach else (np.zeros(6), 0)
         self._steps = 0
         self._needs_reset = False
         obs = self._observe(wrench, rng)
         return obs, {**self._info(wrench), "approach_steps": approach_steps}
+
+    def _tare_reading(self, rng: np.random.Generator) -> FloatArray:
+        """The mean of :data:`TARE_READINGS` readings (N, Nm) with the piece held still at the start pose.
+
+        The start pose lies ``task.approach_height`` above the goal, clear of the fixture, so the readings hold the
+        sensor's offset and noise (and on an arm the gravity-compensation error at this pose), not contact.
+        """
+        zero = np.zeros(3)
+        readings = []
+        for _ in range(TARE_READINGS):
+            self.mount.command(zero, zero)
+            self.mount.advance(SUBSTEPS, PHYSICS_DT, self._step_physics)
+            readings.append(self._read(self.mount.wrench(), rng))
+        return np.mean(readings, axis=0)
 
     def _guarded_approach(self) -> tuple[FloatArray, int]:
         """Lower the piece along task -z until it touches the fixture or reaches the entry; return the wrench.
@@ -350,7 +383,9 @@ class AssemblyEnv(gym.Env):
             p, _ = self.piece_pose_task()
             if float(p[2]) - self.task.goal_position[2] <= self.task.entry_height:
                 break
-            if math.sqrt(float(wrench[:3] @ wrench[:3])) > APPROACH_FORCE or steps == limit:
+            # the first reading holds the step from rest to approach speed (1.7-2.2 N of inertia on the arms, where
+            # it ended the UR10 lap joint's approach 3 mm above the fixture); the start is clear of contact then
+            if (steps > 1 and math.sqrt(float(wrench[:3] @ wrench[:3])) > APPROACH_FORCE) or steps == limit:
                 break
             self.mount.command(down, zero)
             self.mount.advance(SUBSTEPS, PHYSICS_DT, self._step_physics)
@@ -404,13 +439,18 @@ class AssemblyEnv(gym.Env):
         self._needs_reset = terminated or truncated
         return self._observe(wrench, self.np_random), float(reward), terminated, truncated, info
 
-    def _observe(self, wrench: FloatArray, rng: np.random.Generator) -> np.ndarray:
-        """The sensor's reading of ``wrench``: multiplicative (paper) and additive noise, the episode's bias."""
+    def _read(self, wrench: FloatArray, rng: np.random.Generator) -> FloatArray:
+        """The raw sensor's reading of ``wrench`` (N, Nm): multiplicative (paper) and additive noise, the offset."""
         measured = wrench + self._bias
         if self.ft_noise > 0:
             measured = measured + rng.normal(0.0, 1.0, 6) * self.ft_noise * np.abs(wrench)
         if self.sensor_noise != (0.0, 0.0):
             measured = measured + rng.normal(0.0, 1.0, 6) * np.repeat(self.sensor_noise, 3)
+        return measured
+
+    def _observe(self, wrench: FloatArray, rng: np.random.Generator) -> np.ndarray:
+        """The observation of ``wrench``: the tared reading, scaled and clipped."""
+        measured = self._read(wrench, rng) - self.tare
         return np.clip(measured / self._obs_scale, -OBS_LIMIT, OBS_LIMIT).astype(np.float32)
 
     def _info(self, wrench: FloatArray) -> dict[str, Any]:

@@ -5,8 +5,9 @@ a classical baseline for the same problem and shows that each level is solvable 
 horizon. It is what a robot integrator would write:
 
 0. **Tare**: lift off the contact for a few steps and average the free-space readings: the sensor's offset for
-   this episode (the env's sensor has a per-episode bias). Every later reading is tared and low-pass filtered
-   (the additive sensor noise is the size of a light contact force).
+   this episode (the env tares its sensor at reset, but not under ``sensor_tare=False``, the ``ft-bias``
+   condition). Every later reading is tared and low-pass filtered (the additive sensor noise is the size of a
+   light contact force).
 1. **Approach**: move down at full speed until the contact force exceeds ``contact_force``.
 2. **Search** (on the surface): hold ``press_force`` along -z with a force loop and comply with sideways
    forces and with torques about the piece: in tilt (within ``tilt_limit`` of the start, so that a piece half

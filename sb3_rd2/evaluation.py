@@ -8,7 +8,7 @@ tables have robots as rows and conditions as columns, like the paper's.
 Conditions (:data:`CONDITIONS`) map onto the environment's randomisation keyword arguments and reset options:
 
 - ``nominal``: the level's own randomised start (the training distribution), the default wrist sensor (additive
-  noise and a per-episode bias, :data:`rd2_envs.assembly_env.SENSOR_NOISE` / ``SENSOR_BIAS``).
+  noise and a per-episode offset, :data:`rd2_envs.assembly_env.SENSOR_NOISE` / ``SENSOR_BIAS``, tared at reset).
 - ``ideal-sensor``: the level's start with a noise-free, unbiased F/T reading.
 - ``offset-3mm`` / ``offset-5mm``: the start offset is fixed in size: 3 (5) mm along each of x, y and z of the
   task frame (z up, away from the fixture; x and y signs drawn per episode), the paper's "3 mm offset along XYZ".
@@ -19,8 +19,8 @@ Conditions (:data:`CONDITIONS`) map onto the environment's randomisation keyword
 - ``ft-noise-20-variance``: the literal reading of the paper's condition, a variance of 0.2 (a standard deviation
   of ``sqrt(0.2)``, about 0.45, of each reading).
 - ``friction-noise-20``: friction coefficients perturbed by Gaussian noise of 20 % per episode (the paper's).
-- ``ft-bias``: twice the default per-episode F/T bias (standard deviation 4 N, 0.4 Nm): a sensor that was tared
-  badly.
+- ``ft-bias``: the paper's constant F/T bias: the sensor's per-episode offset (standard deviation 2 N, 0.2 Nm) is
+  not tared, so it stays in every reading of the episode.
 - ``moved-assembly``: the whole assembly placed at another pose than in training (the paper's figure 7), up to
   10 cm along each axis and up to 15 degrees about each axis; actions are in the task frame, so a policy should
   not notice, and the arms must reach the moved start by IK.
@@ -134,7 +134,7 @@ CONDITIONS: dict[str, Condition] = {
         Condition("ft-noise-40", "40 % F/T noise", {"ft_noise": 0.4}),
         Condition("ft-noise-20-variance", "F/T noise, variance 0.2", {"ft_noise": math.sqrt(0.2)}),
         Condition("friction-noise-20", "20 % friction noise", {"friction_noise": 0.2}),
-        Condition("ft-bias", "2x F/T bias", {"sensor_bias": (4.0, 0.4)}),
+        Condition("ft-bias", "F/T bias (untared)", {"sensor_tare": False}),
         Condition(
             "moved-assembly",
             "assembly moved (fig. 7)",

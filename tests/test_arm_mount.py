@@ -28,8 +28,10 @@ HOLD = np.zeros(6, dtype=np.float32)
 
 def make(robot: str, task: str = "LapJoint", **kwargs):
     """An env whose episodes start at rest at the start pose: these tests probe the mount from a known state (the
-    guarded approach that lowers the piece onto the fixture is tested in tests/test_envs.py)."""
+    guarded approach that lowers the piece onto the fixture is tested in tests/test_envs.py). No tare either: its
+    hold at the start moves the arms' pieces by up to 4 um and fills the interface's latency pipeline."""
     kwargs.setdefault("guarded_approach", False)
+    kwargs.setdefault("sensor_tare", False)
     kwargs.setdefault("workspace", None)  # some start tens of millimetres up in free space
     return gym.make(f"rd2_envs/{task}-v0", robot=robot, **kwargs).unwrapped
 
@@ -166,7 +168,8 @@ def test_a_limp_arm_fails_every_episode(robot):
     at about 1 800 N; the seating test alone would count that as seated, the sensor's force rating ends it as a
     protective stop (``CONTACT_FORCE_LIMIT``).
     """
-    e = gym.make("rd2_envs/PegInHole-L1-v0", robot=robot, arm_torque_scale=0.0, guarded_approach=False)
+    # no tare hold: a limp arm would drop the tool during it, before the start height is read
+    e = gym.make("rd2_envs/PegInHole-L1-v0", robot=robot, arm_torque_scale=0.0, guarded_approach=False, sensor_tare=False)
     controller = e.unwrapped.scripted_controller()
     try:
         for seed in range(3):
@@ -373,3 +376,24 @@ def test_a_payload_mass_error_biases_the_reading_by_the_weight_error(robot):
         assert info["wrench"][2] == pytest.approx(0.2 * e.tool.total_mass * 9.81, rel=0.05)
     finally:
         e.close()
+
+
+@pytest.mark.parametrize("robot", ARMS)
+def test_the_guarded_approach_ends_on_the_fixture_on_every_arm(robot):
+    """The arm's reading of the step from rest to approach speed is inertia, not contact: the approach goes on to
+    the fixture, where the robotless mount's ends (it used to stop the UR10's lap joint 3 mm up in free space)."""
+    from rd2_envs.assembly_env import APPROACH_FORCE
+
+    arm = make(robot, task="LapJoint-L2", guarded_approach=True, workspace=(0.04, 0.07))
+    robotless = make("robotless", task="LapJoint-L2", guarded_approach=True, workspace=(0.04, 0.07))
+    try:
+        for seed in range(2):
+            _, on_arm = arm.reset(seed=seed)
+            _, alone = robotless.reset(seed=seed)
+            assert abs(on_arm["approach_steps"] - alone["approach_steps"]) <= 1, (seed, on_arm["approach_steps"])
+            assert np.linalg.norm(on_arm["wrench"][:3]) > APPROACH_FORCE
+            assert bool(arm.client.getClosestPoints(arm.tool.body, arm.fixture, 5e-4)), "in contact"
+            np.testing.assert_allclose(arm.piece_pose_task()[0], robotless.piece_pose_task()[0], atol=5e-4)
+    finally:
+        arm.close()
+        robotless.close()

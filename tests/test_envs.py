@@ -146,6 +146,7 @@ def test_bad_actions_raise(env, action, error):
         ({"ft_noise": -0.1}, "ft_noise"),
         ({"sensor_noise": (0.5,)}, "sensor_noise"),
         ({"sensor_bias": (-1.0, 0.1)}, "sensor_bias"),
+        ({"sensor_tare": "yes"}, "sensor_tare must be True or False"),
         ({"target_orientation": (0, 0, 0, 0)}, "target_orientation"),
         ({"workspace": (0.04, 0.0)}, r"workspace must be None or \(lateral, height\) > 0"),
         ({"workspace": (0.04,)}, "workspace"),
@@ -339,31 +340,65 @@ def test_info_has_the_raw_wrench_behind_the_observation():
     env.close()
 
 
-def test_the_default_sensor_is_noisy_and_biased_in_free_space():
-    """A real wrist sensor reads additive noise and a per-episode offset even when nothing touches the piece."""
-    from rd2_envs.assembly_env import SENSOR_BIAS, SENSOR_NOISE
+def test_the_default_sensor_is_noisy_and_tared_in_free_space():
+    """A real wrist sensor reads additive noise and a per-episode offset even when nothing touches the piece; the
+    env tares it at reset as a cell does, and ``sensor_tare=False`` leaves the offset in."""
+    from rd2_envs.assembly_env import SENSOR_BIAS, SENSOR_NOISE, TARE_READINGS
 
-    env = AssemblyEnv(task="peg_in_hole", level=1)
+    tared = AssemblyEnv(task="peg_in_hole", level=1)
+    raw = AssemblyEnv(task="peg_in_hole", level=1, sensor_tare=False)
     ideal = AssemblyEnv(task="peg_in_hole", level=1, sensor_noise=(0.0, 0.0), sensor_bias=(0.0, 0.0))
     scale = np.array([FORCE_SCALE] * 3 + [TORQUE_SCALE] * 3)
     up = np.array([0.0, 0.0, 0.3, 0.0, 0.0, 0.0])  # away from the fixture: free space
     try:
-        means = []
+        means = {"tared": [], "raw": []}
         for seed in range(12):
-            env.reset(seed=seed)
-            readings = [env.step(up)[0] for _ in range(35)][5:]  # clear of the chamfer after a few steps
+            for name, env in (("tared", tared), ("raw", raw)):
+                env.reset(seed=seed)
+                readings = [env.step(up)[0] for _ in range(35)][5:]  # clear of the chamfer after a few steps
+                forces = np.array(readings) * scale
+                np.testing.assert_allclose(forces[:, :3].std(axis=0), SENSOR_NOISE[0], rtol=0.5)
+                np.testing.assert_allclose(forces[:, 3:].std(axis=0), SENSOR_NOISE[1], rtol=0.5)
+                means[name].append(forces.mean(axis=0))
             obs, info = ideal.reset(seed=seed)
-            np.testing.assert_allclose(obs, info["wrench"] / scale, rtol=1e-5, atol=1e-7)
-            forces = np.array(readings) * scale
-            np.testing.assert_allclose(forces[:, :3].std(axis=0), SENSOR_NOISE[0], rtol=0.5)
-            np.testing.assert_allclose(forces[:, 3:].std(axis=0), SENSOR_NOISE[1], rtol=0.5)
-            means.append(forces.mean(axis=0))
-        # the offset differs between episodes by about the bias's standard deviation
-        np.testing.assert_allclose(np.std(means, axis=0)[:3], SENSOR_BIAS[0], rtol=0.6)
-        np.testing.assert_allclose(np.std(means, axis=0)[3:], SENSOR_BIAS[1], rtol=0.6)
+            np.testing.assert_allclose(obs, info["wrench"] / scale, rtol=1e-5, atol=1e-6)
+        # untared, the offset differs between episodes by about the bias's standard deviation ...
+        spread = np.std(means["raw"], axis=0)
+        np.testing.assert_allclose(spread[:3], SENSOR_BIAS[0], rtol=0.6)
+        np.testing.assert_allclose(spread[3:], SENSOR_BIAS[1], rtol=0.6)
+        # ... tared, by the noise of the tare's readings and of the 30 averaged here
+        expected = np.sqrt(1 / TARE_READINGS + 1 / 30) * np.repeat(SENSOR_NOISE, 3)
+        assert (np.std(means["tared"], axis=0) < 2 * expected).all()
     finally:
-        env.close()
+        tared.close()
+        raw.close()
         ideal.close()
+
+
+def test_the_tare_holds_the_piece_still_and_changes_no_start():
+    """The tare's hold is in free space and leaves the piece where it was: the same seed gives the same start and
+    the same true wrench with and without it; only the reading's offset differs."""
+    from rd2_envs.assembly_env import SENSOR_NOISE, TARE_READINGS
+
+    tared = AssemblyEnv(task="lap_joint", level=3)
+    raw = AssemblyEnv(task="lap_joint", level=3, sensor_tare=False)
+    scale = np.array([FORCE_SCALE] * 3 + [TORQUE_SCALE] * 3)
+    try:
+        for seed in range(3):
+            obs_t, info_t = tared.reset(seed=seed)
+            obs_r, info_r = raw.reset(seed=seed)
+            np.testing.assert_allclose(tared.piece_pose_task()[0], raw.piece_pose_task()[0], atol=1e-6)
+            np.testing.assert_allclose(info_t["wrench"], info_r["wrench"], atol=1e-3)
+            assert info_t["approach_steps"] == info_r["approach_steps"]
+            assert np.abs(tared.tare).max() > 0 and not np.abs(raw.tare).any()
+            # the tare measured the episode's offset, and the untared reading carries it: the two observations
+            # differ by the tare, up to two readings' noise
+            noise = np.repeat(SENSOR_NOISE, 3)
+            assert (np.abs(tared.tare - tared._bias) < 4 * noise / np.sqrt(TARE_READINGS)).all()
+            assert (np.abs((obs_r - obs_t) * scale - tared.tare) < 6 * noise).all()
+    finally:
+        tared.close()
+        raw.close()
 
 
 def test_randomisation_options_change_what_they_should():

@@ -31,9 +31,11 @@ NETWORKS = "dict(net_arch=[64], lstm_hidden_size=64, head_net_arch=[64], n_criti
 #: one change each (over REFERENCE and the zoo entry)
 ARMS: dict[str, dict] = {
     "reference": {},
-    # the sensor tared at the start (no per-episode offset; the additive noise stays): how much of the problem
-    # is the offset, which a policy can only remove by lifting off and comparing
+    # no per-episode offset at all (the additive noise stays); before env 0.4 the env did not tare, and this arm
+    # measured how much of the problem the offset is, which a policy can only remove by lifting off and comparing
     "tared": {"env_kwargs": {"sensor_bias": [0.0, 0.0]}},
+    # env 0.4 and later: the raw offset left in every reading, as the env read before it tared at reset
+    "untared": {"env_kwargs": {"sensor_tare": False}},
     # LayerNorm in the critics' hidden layers
     "critic-ln": {"policy_kwargs": NETWORKS.format(n_critics=2, extra=", critic_layer_norm=True")},
     # the previous action into the critic's LSTM, the current one after it (R2D2, Ni et al. 2022)
