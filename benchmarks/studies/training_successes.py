@@ -1,0 +1,59 @@
+"""Training successes per chunk of env steps, read from a run's monitor files (the counts RESULTS.md quotes).
+
+Each actor writes its own ``monitor/<i>.monitor.csv``; the episodes of all actors are merged in the order they
+ended (the monitor's wall-clock column) and counted in chunks of ``--chunk`` env steps:
+
+    python benchmarks/studies/training_successes.py runs/ablation/PegInHole-L2-v04-ln-edge/rd2-curriculum-edge/seed_0
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import pathlib
+
+
+def episodes(run: pathlib.Path) -> list[tuple[float, int, bool]]:
+    """``(end time, length, success)`` of every training episode of ``run``, in the order they ended."""
+    rows = []
+    for path in sorted((run / "monitor").glob("*.monitor.csv")):
+        with path.open() as f:
+            next(f)  # the monitor's JSON header line
+            for row in csv.DictReader(f):
+                rows.append((float(row["t"]), int(row["l"]), row.get("is_success", "False") in ("True", "1", "1.0")))
+    if not rows:
+        raise SystemExit(f"no monitor episodes under {run / 'monitor'}")
+    return sorted(rows)
+
+
+def chunks(rows: list[tuple[float, int, bool]], chunk: int) -> list[tuple[int, int, int, float]]:
+    """``(chunk end step, successes, episodes, mean length)`` per ``chunk`` env steps."""
+    out, steps, successes, count, length = [], 0, 0, 0, 0
+    for _, n, success in rows:
+        steps += n
+        successes += success
+        count += 1
+        length += n
+        if steps >= (len(out) + 1) * chunk:
+            out.append((steps, successes, count, length / count))
+            successes = count = length = 0
+    if count:
+        out.append((steps, successes, count, length / count))
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("runs", nargs="+", type=pathlib.Path, help="run folders (each with a monitor/ folder)")
+    parser.add_argument("--chunk", type=int, default=100_000, help="env steps per line")
+    args = parser.parse_args()
+    for run in args.runs:
+        rows = episodes(run)
+        total = sum(success for *_, success in rows)
+        print(f"{run}: {total} successes in {len(rows)} episodes, {sum(n for _, n, _ in rows)} steps")
+        for end, successes, count, length in chunks(rows, args.chunk):
+            print(f"  to {end:>8} steps: {successes:>4} / {count:<5} episodes, mean length {length:.0f}")
+
+
+if __name__ == "__main__":
+    main()
