@@ -1,0 +1,77 @@
+"""Does a trained RD2 actor fail because it runs its LSTM longer than it was trained to?
+
+RD2 trains on windows of ``sequence_length`` (m) transitions unrolled from a zero state (the paper's choice), so
+the actor only ever learned from contexts of 1..m readings; deployed, its state runs on over the whole episode
+(400 steps). This study rolls the same actor out on the same episodes both ways:
+
+- ``episode``: the deployed policy, one LSTM state from the reset on (``PolicyController``);
+- ``window``: at every step the actor is unrolled from a zero state over the last m readings only, the contexts
+  it was trained on.
+
+Command: ``OMP_NUM_THREADS=1 python benchmarks/studies/window_inference.py MODEL.zip --episodes 40``
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+
+import gymnasium as gym
+import numpy as np
+import torch as th
+
+import rd2_envs  # noqa: F401  (registers the ids)
+from rd2_envs.scripted import run_episode
+from sb3_rd2 import RD2
+from sb3_rd2.common.stats import wilson_interval
+from sb3_rd2.evaluation import PolicyController
+
+
+class WindowController:
+    """The actor unrolled from a zero state over the last ``window`` observations at every step."""
+
+    def __init__(self, model: RD2, window: int) -> None:
+        self.model, self.window = model, window
+        self.reset()
+
+    def reset(self) -> None:
+        self.history: collections.deque[np.ndarray] = collections.deque(maxlen=self.window)
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        self.history.append(obs)
+        with th.no_grad():
+            x = th.as_tensor(np.asarray(self.history)[None], dtype=th.float32)
+            actions, _ = self.model.actor(x)
+        return actions[0, -1].numpy()
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("model")
+    parser.add_argument("--env", default="rd2_envs/PegInHole-L2-v0")
+    parser.add_argument("--episodes", type=int, default=40)
+    parser.add_argument("--seed", type=int, default=0, help="first episode seed")
+    parser.add_argument("--window", type=int, default=None, help="default: the model's sequence_length")
+    args = parser.parse_args()
+    model = RD2.load(args.model, device="cpu")
+    window = args.window or model.sequence_length
+    env = gym.make(args.env)
+    controllers = {"episode": PolicyController(model.policy), f"window {window}": WindowController(model, window)}
+    print(f"{args.model} on {args.env}, episode seeds {args.seed}-{args.seed + args.episodes - 1}")
+    print("| actor state | success [Wilson 95 %] | mean return | search-region exits | mean length |")
+    print("|---|---|---|---|---|")
+    for name, controller in controllers.items():
+        ends = [run_episode(env, controller, args.seed + i) for i in range(args.episodes)]
+        k = sum(bool(end.get("is_success")) for end in ends)
+        low, high = wilson_interval(k, len(ends))
+        exits = sum("workspace_exit" in end for end in ends)
+        print(
+            f"| {name} | {k / len(ends):.2f} [{low:.2f}, {high:.2f}] | {np.mean([e['return'] for e in ends]):.1f} "
+            f"| {exits} | {np.mean([e['steps'] for e in ends]):.0f} |",
+            flush=True,
+        )
+    env.close()
+
+
+if __name__ == "__main__":
+    main()
