@@ -1,7 +1,9 @@
 """Training successes per chunk of env steps, read from a run's monitor files (the counts RESULTS.md quotes).
 
 Each actor writes its own ``monitor/<i>.monitor.csv``; the episodes of all actors are merged in the order they
-ended (the monitor's wall-clock column) and counted in chunks of ``--chunk`` env steps:
+ended (the monitor's wall-clock column) and counted in chunks of ``--chunk`` env steps. A resumed run appends to
+the same files with its clock restarted, so the clock is read per session: a row whose time is below the one
+before it starts the next session.
 
     python benchmarks/studies/training_successes.py runs/ablation/PegInHole-L2-v04-ln-edge/rd2-curriculum-edge/seed_0
 """
@@ -13,23 +15,27 @@ import csv
 import pathlib
 
 
-def episodes(run: pathlib.Path) -> list[tuple[float, int, bool]]:
-    """``(end time, length, success)`` of every training episode of ``run``, in the order they ended."""
+def episodes(run: pathlib.Path) -> list[tuple[int, float, int, bool]]:
+    """``(session, end time, length, success)`` of every training episode of ``run``, in the order they ended."""
     rows = []
     for path in sorted((run / "monitor").glob("*.monitor.csv")):
         with path.open() as f:
             next(f)  # the monitor's JSON header line
+            session, last = 0, -1.0
             for row in csv.DictReader(f):
-                rows.append((float(row["t"]), int(row["l"]), row.get("is_success", "False") in ("True", "1", "1.0")))
+                t = float(row["t"])
+                session += t < last  # the clock restarted: a resumed session
+                last = t
+                rows.append((session, t, int(row["l"]), row.get("is_success", "False") in ("True", "1", "1.0")))
     if not rows:
         raise SystemExit(f"no monitor episodes under {run / 'monitor'}")
     return sorted(rows)
 
 
-def chunks(rows: list[tuple[float, int, bool]], chunk: int) -> list[tuple[int, int, int, float]]:
+def chunks(rows: list[tuple[int, float, int, bool]], chunk: int) -> list[tuple[int, int, int, float]]:
     """``(chunk end step, successes, episodes, mean length)`` per ``chunk`` env steps."""
     out, steps, successes, count, length = [], 0, 0, 0, 0
-    for _, n, success in rows:
+    for *_, n, success in rows:
         steps += n
         successes += success
         count += 1
@@ -50,7 +56,7 @@ def main() -> None:
     for run in args.runs:
         rows = episodes(run)
         total = sum(success for *_, success in rows)
-        print(f"{run}: {total} successes in {len(rows)} episodes, {sum(n for _, n, _ in rows)} steps")
+        print(f"{run}: {total} successes in {len(rows)} episodes, {sum(row[2] for row in rows)} steps")
         for end, successes, count, length in chunks(rows, args.chunk):
             print(f"  to {end:>8} steps: {successes:>4} / {count:<5} episodes, mean length {length:.0f}")
 
