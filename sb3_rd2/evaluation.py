@@ -346,7 +346,11 @@ def run_episodes(policy: Any, env: Any, condition: Condition, episodes: int, see
 
     rng = np.random.default_rng(seed)
     controller = PolicyController(policy)
-    ends = [run_episode(env, controller, seed + i, condition.reset_options(rng)) for i in range(episodes)]
+    return summarize_episodes([run_episode(env, controller, seed + i, condition.reset_options(rng)) for i in range(episodes)])
+
+
+def summarize_episodes(ends: list[dict[str, Any]]) -> dict[str, Any]:
+    """Counts and means of the last ``info`` of each episode, as :func:`rd2_envs.scripted.run_episode` returns it."""
     lengths, returns = [end["steps"] for end in ends], [end["return"] for end in ends]
     return {
         "successes": sum(bool(end.get("is_success", False)) for end in ends),

@@ -11,8 +11,8 @@ import argparse
 import gymnasium as gym
 
 import rd2_envs  # noqa: F401  (registers the ids)
-from rd2_envs.scripted import run_episode
 from sb3_rd2.common.stats import wilson_interval
+from sb3_rd2.evaluation import CONDITIONS, load_policy, run_episodes
 
 
 def main() -> None:
@@ -26,13 +26,14 @@ def main() -> None:
     for robot in args.robots:
         for tare in (True, False):
             env = gym.make(args.env, robot=robot, sensor_tare=tare)
-            controller = env.unwrapped.scripted_controller()
-            ends = [run_episode(env, controller, 10_000 + i) for i in range(args.episodes)]
+            result = run_episodes(load_policy("scripted", env), env, CONDITIONS["nominal"], args.episodes, 10_000)
             env.close()
-            k = sum(bool(end.get("is_success")) for end in ends)
-            low, high = wilson_interval(k, len(ends))
-            exits = sum("workspace_exit" in end for end in ends)
-            print(f"| {robot} | {tare} | {k / len(ends):.2f} [{low:.2f}, {high:.2f}] | {exits} |", flush=True)
+            k = result["successes"]
+            low, high = wilson_interval(k, args.episodes)
+            print(
+                f"| {robot} | {tare} | {k / args.episodes:.2f} [{low:.2f}, {high:.2f}] | {result['workspace_exits']} |",
+                flush=True,
+            )
 
 
 if __name__ == "__main__":

@@ -2,7 +2,8 @@
 
 RD2 trains on windows of ``sequence_length`` (m) transitions unrolled from a zero state (the paper's choice), so
 the actor only ever learned from contexts of 1..m readings; deployed, its state runs on over the whole episode
-(400 steps). This study rolls the same actor out on the same episodes both ways:
+(400 steps). This study rolls the same actor out on the same episodes both ways, beside the open-loop plan and
+the scripted controller:
 
 - ``episode``: the deployed policy, one LSTM state from the reset on (``PolicyController``);
 - ``window``: at every step the actor is unrolled from a zero state over the last m readings only, the contexts
@@ -24,7 +25,7 @@ import rd2_envs  # noqa: F401  (registers the ids)
 from rd2_envs.scripted import run_episode
 from sb3_rd2 import RD2
 from sb3_rd2.common.stats import wilson_interval
-from sb3_rd2.evaluation import PolicyController
+from sb3_rd2.evaluation import PolicyController, load_policy, summarize_episodes
 
 
 class WindowController:
@@ -56,18 +57,21 @@ def main() -> None:
     model = RD2.load(args.model, device="cpu")
     window = args.window or model.sequence_length
     env = gym.make(args.env)
-    controllers = {"episode": PolicyController(model.policy), f"window {window}": WindowController(model, window)}
+    controllers = {
+        "episode": PolicyController(model.policy),
+        f"window {window}": WindowController(model, window),
+        "open-loop": PolicyController(load_policy("open-loop", env)),
+        "scripted": PolicyController(load_policy("scripted", env)),
+    }
     print(f"{args.model} on {args.env}, episode seeds {args.seed}-{args.seed + args.episodes - 1}")
     print("| actor state | success [Wilson 95 %] | mean return | search-region exits | mean length |")
     print("|---|---|---|---|---|")
     for name, controller in controllers.items():
-        ends = [run_episode(env, controller, args.seed + i) for i in range(args.episodes)]
-        k = sum(bool(end.get("is_success")) for end in ends)
-        low, high = wilson_interval(k, len(ends))
-        exits = sum("workspace_exit" in end for end in ends)
+        r = summarize_episodes([run_episode(env, controller, args.seed + i) for i in range(args.episodes)])
+        low, high = wilson_interval(r["successes"], args.episodes)
         print(
-            f"| {name} | {k / len(ends):.2f} [{low:.2f}, {high:.2f}] | {np.mean([e['return'] for e in ends]):.1f} "
-            f"| {exits} | {np.mean([e['steps'] for e in ends]):.0f} |",
+            f"| {name} | {r['successes'] / args.episodes:.2f} [{low:.2f}, {high:.2f}] | {r['mean_return']:.1f} "
+            f"| {r['workspace_exits']} | {r['mean_length']:.0f} |",
             flush=True,
         )
     env.close()
