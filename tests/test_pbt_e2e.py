@@ -36,11 +36,16 @@ def pbt_command(url: str, study: str, checkpoint_dir: pathlib.Path) -> list[str]
     ]  # fmt: skip
 
 
-def kill_a_worker_mid_segment(study: optuna.Study, coordinator: subprocess.Popen, timeout: float = 120) -> int:
+def kill_a_worker_mid_segment(
+    study: optuna.Study, coordinator: subprocess.Popen, recheck: optuna.Study, timeout: float = 120
+) -> int:
     """Wait until two segments completed and another is training, then SIGKILL its worker; return the trial.
 
     The worker is stopped (SIGSTOP) first and the trial read again: a segment that finished between the first read
-    and the signal would otherwise be counted as killed mid-segment. A stopped worker cannot finish it.
+    and the signal would otherwise be counted as killed mid-segment. A stopped worker cannot finish it. That read
+    goes through ``recheck``, which gives up on a lock within half a second: a worker stopped inside an SQLite write
+    holds the lock until it runs again (the storage's own 60 s wait then failed the test, and outlasted the grace
+    period of the stopped worker's heartbeat).
     """
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline and coordinator.poll() is None:
@@ -51,10 +56,14 @@ def kill_a_worker_mid_segment(study: optuna.Study, coordinator: subprocess.Popen
             victim = running[0]
             pid = int(victim.user_attrs["worker"].rsplit(":", 1)[1])
             os.kill(pid, signal.SIGSTOP)
-            if study.get_trials()[victim.number].state == TrialState.RUNNING:
+            try:
+                still_running = recheck.get_trials()[victim.number].state == TrialState.RUNNING
+            except optuna.exceptions.StorageInternalError:  # stopped inside a write: let it go on, try again
+                still_running = False
+            if still_running:
                 os.kill(pid, signal.SIGKILL)
                 return victim.number
-            os.kill(pid, signal.SIGCONT)  # it finished in between: let it go on and pick another
+            os.kill(pid, signal.SIGCONT)  # it finished in between (or held the lock): let it go on and pick another
         time.sleep(0.05)
     raise AssertionError("no segment was running to kill")
 
@@ -149,7 +158,11 @@ def test_pbt_survives_a_killed_worker(backend: str, tmp_path: pathlib.Path) -> N
         assert study is not None, (
             f"the study was never created: {coordinator.communicate()[0] if coordinator.poll() is not None else ''}"
         )
-        killed = kill_a_worker_mid_segment(study, coordinator)
+        recheck = study
+        if backend == "sqlite":
+            short_wait = optuna.storages.RDBStorage(url, engine_kwargs={"connect_args": {"timeout": 0.5}})
+            recheck = optuna.load_study(study_name=name, storage=short_wait)
+        killed = kill_a_worker_mid_segment(study, coordinator, recheck)
         output, _ = coordinator.communicate(timeout=240)
     finally:
         if coordinator.poll() is None:
