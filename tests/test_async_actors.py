@@ -131,6 +131,16 @@ def test_replay_ratio_cap_bounds_the_updates():
     assert 0 < model._n_updates <= int(0.01 * transitions)
 
 
+def test_async_actors_feed_the_previous_action_to_an_actor_that_reads_it():
+    # the actor processes act through ActingNetwork, which raises without the previous actions
+    kwargs = dict(net_arch=[16], lstm_hidden_size=16, actor_previous_action=True)
+    model = async_rd2(n_actors=2, policy_kwargs=kwargs)
+    model.learn(600)
+    assert model.num_timesteps >= 600 and model._n_updates > 0
+    batch = model.replay_buffer.sample(4)
+    assert batch.previous_actions[:, 1:].abs().sum() > 0  # the actors' executed actions, read by the learner
+
+
 def test_rows_interleave_actors_whatever_their_chunks():
     def chunk(actor, start, steps, n_envs=2):
         writer = ChunkWriter(actor, steps, n_envs, (1,), 1)
@@ -313,3 +323,31 @@ def test_numpy_acting_matches_the_torch_network(algorithm):
         obs = rng.normal(size=(3, 3)).astype(np.float32)
         starts = np.array([step == 0, step == 3, False])
         np.testing.assert_allclose(fast.act(obs, starts), reference.act(obs, starts), atol=1e-5)
+
+
+def test_acting_network_feeds_the_previous_action_on_both_paths():
+    from sb3_rd2.common.actors.protocol import ActingNetwork, cpu_copy
+
+    kwargs = dict(net_arch=[16], lstm_hidden_size=16, head_net_arch=[8], actor_previous_action=True)
+    model = RD2("LSTMPolicy", "Pendulum-v1", policy_kwargs=kwargs)
+    fast = ActingNetwork(cpu_copy(model.actor), True)
+    reference = ActingNetwork(cpu_copy(model.actor), True, use_numpy=False)
+    assert fast._layers is not None and reference._layers is None
+    rng = np.random.default_rng(0)
+    flat = rng.normal(scale=0.5, size=sum(p.numel() for p in model.actor.parameters())).astype(np.float32)
+    fast.load_flat(flat)
+    reference.load_flat(flat)
+    model.actor.load_state_dict(reference.module.state_dict())
+    state = model.policy.initial_state(3)
+    for step in range(6):
+        obs = rng.normal(size=(3, 3)).astype(np.float32)
+        previous = rng.uniform(-1, 1, size=(3, 1)).astype(np.float32)
+        starts = np.array([step == 0, step == 3, False])
+        actions = fast.act(obs, starts, previous)
+        np.testing.assert_allclose(actions, reference.act(obs, starts, previous), atol=1e-5)
+        # the learner's policy, given the same previous actions through its state, acts the same
+        state = (state[0], state[1], previous.reshape(1, 3, 1))
+        predicted, state = model.policy.predict(obs, state=state, episode_start=starts)
+        np.testing.assert_allclose(model.policy.scale_action(predicted), actions, atol=1e-5)
+    with pytest.raises(ValueError, match="previous_actions"):
+        fast.act(obs, starts)

@@ -167,6 +167,43 @@ def test_critic_layer_norm_normalises_the_critics_hidden_layers_only(tmp_path, c
     th.testing.assert_close(q_before, loaded.critic(obs, th.zeros(2, 8, 1), previous_actions=previous)[0])
 
 
+def test_actor_previous_action_reads_the_action_executed_and_reloads(tmp_path):
+    policy_kwargs = {**SMALL, "actor_previous_action": True}
+    model = small_rd2(make_vec_env("Pendulum-v1", n_envs=2, seed=0), policy_kwargs=policy_kwargs)
+    assert model.actor.encoder[0].in_features == 3 + 1  # observation and previous action
+    model.learn(200)
+    # the state the actor reads next holds the action executed (exploration noise included), as the replay stores it
+    h, c, previous = model._last_lstm_states
+    assert previous.shape == (1, 2, 1)
+    last_row = (model.replay_buffer.pos - 1) % model.replay_buffer.buffer_size
+    np.testing.assert_array_equal(previous[0], model.replay_buffer.actions[last_row])
+    with th.no_grad():  # a larger output layer, so that the previous action visibly moves the action
+        model.actor.head[-2].weight.normal_(0.0, 1.0)
+    obs = np.array([[1.0, 0.0, 0.5]] * 2, dtype=np.float32)
+    action, state = model.predict(obs, state=model.policy.initial_state(2), episode_start=np.array([True, True]))
+    assert len(state) == 3 and np.allclose(state[2][0], model.policy.scale_action(action))
+    pushed = (state[0], state[1], state[2] + 0.5)
+    moved, _ = model.predict(obs, state=pushed, episode_start=np.array([False, False]))
+    kept, _ = model.predict(obs, state=state, episode_start=np.array([False, False]))
+    assert not np.allclose(moved, kept)  # the previous action reaches the actor
+    restart, _ = model.predict(obs, state=pushed, episode_start=np.array([True, True]))
+    np.testing.assert_allclose(restart, action, rtol=1e-6)  # an episode start zeroes it with the LSTM state
+    with pytest.raises(ValueError, match="previous_action"):
+        model.predict(obs, state=state[:2])
+    with pytest.raises(ValueError, match="previous_actions"):
+        model.actor(th.zeros(2, 4, 3))
+    model.save(tmp_path / "rd2.zip")
+    loaded = RD2.load(tmp_path / "rd2.zip", env=make_vec_env("Pendulum-v1", n_envs=2, seed=1))
+    assert loaded.policy.actor_previous_action
+    again, _ = loaded.predict(obs, state=pushed, episode_start=np.array([False, False]))
+    np.testing.assert_allclose(again, moved, rtol=1e-6)
+    mean, _ = evaluate_policy(loaded, loaded.get_env(), n_eval_episodes=1)  # the evaluation threads the state
+    assert np.isfinite(mean)
+    updates = loaded._n_updates
+    loaded.learn(100, reset_num_timesteps=False)
+    assert loaded._n_updates > updates
+
+
 def test_actor_learning_rate_is_its_own_and_the_first_actions_are_small(tmp_path):
     model = small_rd2("Pendulum-v1", learning_rate=1e-3, actor_learning_rate=lambda progress: 1e-4 * (1 + progress) / 2)
     action, _ = model.predict(np.ones(3, dtype=np.float32))

@@ -87,6 +87,12 @@ ARMS: dict[str, dict] = {
         "demonstration_bc_weight": 0.4,
         "actor_learning_rate": 1e-3,
     },
+    # the 0.4 env's reference run (3-8 mm curriculum, LayerNorm critics) with the previous action executed into the
+    # actor's LSTM beside each F/T reading: on a flat surface only the commanded twists say where the search is
+    "edge-ln-prev-action": {
+        "callback": [{"sb3_rd2.common.curriculum.StartRangeCallback": {"lateral_mm": [3.0, 8.0]}}],
+        "policy_kwargs": NETWORKS.format(n_critics=2, extra=", critic_layer_norm=True, actor_previous_action=True"),
+    },
     # more exploration on the second actor (scales 0.3 and 0.09 instead of 0.3 and 7e-5)
     "explore-wide": {"exploration_alpha": 1.0},
 }

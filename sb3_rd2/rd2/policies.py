@@ -1,6 +1,7 @@
 """RD2's networks (Table I of the paper) and the policy that holds them with their targets.
 
-Actor: FC(obs -> 256, ReLU) -> LSTM(256) -> ReLU -> FC(256 -> actions, tanh).
+Actor: FC(obs -> 256, ReLU) -> LSTM(256) -> ReLU -> FC(256 -> actions, tanh); with
+``actor_previous_action=True`` the FC layer reads ``concat(observation, previous action)`` (see RecurrentActor).
 Critic: the same trunk on ``concat(observation, action)`` -> FC(256 -> 1); ``critic_action_input="head"`` joins
 the action after the LSTM instead, and ``"history"`` also feeds the previous action to the LSTM (see
 RecurrentCritic).
@@ -95,17 +96,58 @@ ACTOR_OUTPUT_INIT = 3e-3
 
 
 class RecurrentActor(RecurrentNetwork):
-    """The deterministic policy mu(h_t): observations -> actions in [-1, 1].
+    """The deterministic policy mu(h_t): observations (and, optionally, the previous actions) -> actions in [-1, 1].
 
     The output layer starts near zero (:data:`ACTOR_OUTPUT_INIT`), as in DDPG, so that the first policy commands
     almost no motion rather than a random twist the critic knows nothing about.
+
+    With ``previous_action_input`` every step reads ``concat(o_t, a_{t-1})``, the action taken before it (with its
+    exploration noise; zero at an episode start), as R2D2's agent does. On a flat surface the F/T reading is the
+    same wherever the piece is; what tells the policy where its search has taken it is the sum of the twists it
+    commanded, which it can only integrate if it sees them (Ni et al. 2022, "Recurrent model-free RL can be a
+    strong baseline for many POMDPs").
+
+    :param obs_dim: observation features
+    :param action_dim: action features
+    :param net_arch: fully-connected layers before the LSTM
+    :param lstm_hidden_size: LSTM units
+    :param previous_action_input: read the previous action beside the observation
+    :param kwargs: the remaining arguments of :class:`RecurrentNetwork`
     """
 
-    def __init__(self, obs_dim: int, action_dim: int, net_arch: list[int], lstm_hidden_size: int, **kwargs: Any) -> None:
-        super().__init__(obs_dim, action_dim, net_arch, lstm_hidden_size, squash_output=True, **kwargs)
+    def __init__(
+        self,
+        obs_dim: int,
+        action_dim: int,
+        net_arch: list[int],
+        lstm_hidden_size: int,
+        previous_action_input: bool = False,
+        **kwargs: Any,
+    ) -> None:
+        input_dim = obs_dim + action_dim if previous_action_input else obs_dim
+        super().__init__(input_dim, action_dim, net_arch, lstm_hidden_size, squash_output=True, **kwargs)
+        self.previous_action_input = bool(previous_action_input)
+        self.action_dim = action_dim
         output_layer = [module for module in self.head if isinstance(module, nn.Linear)][-1]
         nn.init.uniform_(output_layer.weight, -ACTOR_OUTPUT_INIT, ACTOR_OUTPUT_INIT)
         nn.init.uniform_(output_layer.bias, -ACTOR_OUTPUT_INIT, ACTOR_OUTPUT_INIT)
+
+    def forward(  # type: ignore[override]
+        self,
+        inputs: th.Tensor,
+        state: LSTMState | None = None,
+        previous_actions: th.Tensor | None = None,
+    ) -> tuple[th.Tensor, LSTMState]:
+        """Unroll over observations of shape (batch, time, obs_dim) from ``state`` (zeros when ``None``).
+
+        :param previous_actions: (batch, time, action_dim), the normalised action taken before each step (zero at
+            an episode start); required with ``previous_action_input``, ignored otherwise
+        """
+        if self.previous_action_input:
+            if previous_actions is None:
+                raise ValueError("actor_previous_action=True: the actor needs the previous actions (previous_actions=...)")
+            inputs = th.cat([inputs, previous_actions], dim=-1)
+        return super().forward(inputs, state)
 
 
 #: where the critic reads the action: with the observation at the LSTM's input (Table I), after the LSTM, or after
@@ -248,6 +290,8 @@ class LSTMPolicy(BasePolicy):
         first (TD3's clipped double Q; the paper's DDPG has one)
     :param critic_layer_norm: LayerNorm in the critics' fully-connected hidden layers (not in the paper; see
         :func:`mlp`); the actor is unchanged
+    :param actor_previous_action: the actor reads the previous action taken beside each observation (not in the
+        paper; see :class:`RecurrentActor`). Its recurrent state in :meth:`predict` is then ``(h, c, a_prev)``
     :param activation_fn: activation function
     :param optimizer_class: optimiser (Adam)
     :param optimizer_kwargs: extra optimiser arguments
@@ -264,6 +308,7 @@ class LSTMPolicy(BasePolicy):
         critic_action_input: str = "lstm",
         n_critics: int = 1,
         critic_layer_norm: bool = False,
+        actor_previous_action: bool = False,
         activation_fn: type[nn.Module] = nn.ReLU,
         optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
         optimizer_kwargs: dict[str, Any] | None = None,
@@ -286,8 +331,12 @@ class LSTMPolicy(BasePolicy):
         action_dim = int(np.prod(action_space.shape or ()))
         sizes = (obs_dim, action_dim, self.net_arch, lstm_hidden_size)
         head = self.head_net_arch
-        self.actor = RecurrentActor(*sizes, activation_fn=activation_fn, head_net_arch=head)
-        self.actor_target = RecurrentActor(*sizes, activation_fn=activation_fn, head_net_arch=head)
+        self.actor_previous_action = bool(actor_previous_action)
+        actor_kwargs: dict[str, Any] = dict(
+            activation_fn=activation_fn, head_net_arch=head, previous_action_input=self.actor_previous_action
+        )
+        self.actor = RecurrentActor(*sizes, **actor_kwargs)
+        self.actor_target = RecurrentActor(*sizes, **actor_kwargs)
         if critic_action_input not in CRITIC_ACTION_INPUTS:
             raise ValueError(f"critic_action_input must be one of {CRITIC_ACTION_INPUTS}, got {critic_action_input!r}")
         self.critic_action_input = critic_action_input
@@ -316,6 +365,7 @@ class LSTMPolicy(BasePolicy):
             critic_action_input=self.critic_action_input,
             n_critics=self.n_critics,
             critic_layer_norm=self.critic_layer_norm,
+            actor_previous_action=self.actor_previous_action,
             activation_fn=self.activation_fn,
             optimizer_class=self.optimizer_class,
             optimizer_kwargs=self.optimizer_kwargs,
@@ -331,14 +381,19 @@ class LSTMPolicy(BasePolicy):
         self.critic.train(mode)
         self.training = mode
 
-    def initial_state(self, n_envs: int) -> tuple[np.ndarray, np.ndarray]:
-        """Zero LSTM state (h, c) for ``n_envs`` actors, each (1, n_envs, lstm_hidden_size)."""
+    def initial_state(self, n_envs: int) -> tuple[np.ndarray, ...]:
+        """Zero recurrent state for ``n_envs`` actors: LSTM (h, c), each (1, n_envs, lstm_hidden_size), and with
+        ``actor_previous_action`` the previous normalised action, (1, n_envs, action_dim)."""
         zeros = np.zeros((1, n_envs, self.lstm_hidden_size), dtype=np.float32)
-        return zeros, zeros.copy()
+        if not self.actor_previous_action:
+            return zeros, zeros.copy()
+        return zeros, zeros.copy(), np.zeros((1, n_envs, self.actor.action_dim), dtype=np.float32)
 
     def _predict(self, observation: PyTorchObs, deterministic: bool = False) -> th.Tensor:
-        # One step from a zero state: what a memoryless caller of BasePolicy.predict gets.
-        actions, _ = self.actor(observation.float().reshape(observation.shape[0], 1, -1))  # type: ignore[union-attr]
+        # One step from a zero state (and no previous action): what a memoryless caller of BasePolicy.predict gets.
+        inputs = observation.float().reshape(observation.shape[0], 1, -1)  # type: ignore[union-attr]
+        previous = th.zeros(inputs.shape[0], 1, self.actor.action_dim, device=inputs.device)
+        actions, _ = self.actor(inputs, previous_actions=previous)
         return actions[:, 0]
 
     def predict(  # type: ignore[override]
@@ -348,19 +403,23 @@ class LSTMPolicy(BasePolicy):
         episode_start: np.ndarray | None = None,
         deterministic: bool = False,
     ) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
-        """Action for the observation(s) and the LSTM state after it (sb3-contrib's recurrent convention).
+        """Action for the observation(s) and the recurrent state after it (sb3-contrib's recurrent convention).
 
         :param observation: one observation or a batch (one per env)
-        :param state: (h, c) returned by the previous call; zeros when ``None``
+        :param state: the state returned by the previous call, ``(h, c)`` or with ``actor_previous_action``
+            ``(h, c, a_prev)``; zeros when ``None``. The returned ``a_prev`` is the action just predicted
+            (normalised); a caller that then executes another action (exploration noise) writes that one there
         :param episode_start: per env, True where a new episode starts (its state is reset to zero first)
         :param deterministic: ignored: the policy is deterministic; exploration noise is added by the algorithm
-        :return: actions in the env's action space, and the new state (h, c)
+        :return: actions in the env's action space, and the new state
         """
         self.set_training_mode(False)
         obs_tensor, vectorized_env = self.obs_to_tensor(observation)
         n_envs = obs_tensor.shape[0]  # type: ignore[union-attr]
         if state is None:
             state = self.initial_state(n_envs)
+        if self.actor_previous_action and len(state) != 3:
+            raise ValueError(f"actor_previous_action=True: state must be (h, c, previous_action), got {len(state)} arrays")
         if episode_start is None:
             episode_start = np.zeros(n_envs, dtype=bool)
         keep = th.as_tensor(1.0 - np.asarray(episode_start, dtype=np.float32), device=self.device).view(1, -1, 1)
@@ -369,8 +428,16 @@ class LSTMPolicy(BasePolicy):
                 th.as_tensor(state[0], dtype=th.float32, device=self.device) * keep,
                 th.as_tensor(state[1], dtype=th.float32, device=self.device) * keep,
             )
-            actions, new_state = self.actor(obs_tensor.float().reshape(n_envs, 1, -1), hidden)  # type: ignore[union-attr]
-        actions_np = self.unscale_action(actions[:, 0].cpu().numpy().reshape((-1, *(self.action_space.shape or ()))))
+            previous = None
+            if self.actor_previous_action:
+                previous = (th.as_tensor(state[2], dtype=th.float32, device=self.device) * keep).transpose(0, 1)
+            inputs = obs_tensor.float().reshape(n_envs, 1, -1)  # type: ignore[union-attr]
+            actions, new_state = self.actor(inputs, hidden, previous_actions=previous)
+        scaled = actions[:, 0].cpu().numpy()
+        actions_np = self.unscale_action(scaled.reshape((-1, *(self.action_space.shape or ()))))
         if not vectorized_env:
             actions_np = actions_np.squeeze(axis=0)
-        return actions_np, (new_state[0].cpu().numpy(), new_state[1].cpu().numpy())
+        new_numpy_state: tuple[np.ndarray, ...] = (new_state[0].cpu().numpy(), new_state[1].cpu().numpy())
+        if self.actor_previous_action:
+            new_numpy_state += (scaled.reshape(1, n_envs, -1).astype(np.float32),)
+        return actions_np, new_numpy_state

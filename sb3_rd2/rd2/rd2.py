@@ -138,7 +138,7 @@ class RD2(AsyncActorsMixin, ApeXExplorationMixin, LearnerOptionsMixin, OffPolicy
         it stops reading the actors' steps until it has caught up (0: the actors never wait)
     :param policy_kwargs: ``net_arch`` (FC sizes before the LSTM, default ``[256]``), ``lstm_hidden_size`` (256),
         ``head_net_arch``, ``critic_action_input``, ``n_critics`` (2 with the two settings above: TD3's learner),
-        ``critic_layer_norm``,
+        ``critic_layer_norm``, ``actor_previous_action`` (the actor reads the action executed before each step),
         ``activation_fn``, ``optimizer_class``, ``optimizer_kwargs``
     :param stats_window_size: episodes averaged in the rollout logs
     :param tensorboard_log: TensorBoard log directory
@@ -338,6 +338,10 @@ class RD2(AsyncActorsMixin, ApeXExplorationMixin, LearnerOptionsMixin, OffPolicy
             scaled_action = self.policy.scale_action(policy_action)
             if action_noise is not None:
                 scaled_action = add_exploration_noise(scaled_action, action_noise())
+        if self.policy.actor_previous_action:
+            # the actor's next step reads the action executed (noise or warm-up included), as the replay stores it
+            h, c, _ = self._last_lstm_states
+            self._last_lstm_states = (h, c, scaled_action.reshape(1, n_envs, -1).astype(np.float32))
         return self.policy.unscale_action(scaled_action), scaled_action
 
     def _store_transition(
@@ -411,7 +415,7 @@ class RD2(AsyncActorsMixin, ApeXExplorationMixin, LearnerOptionsMixin, OffPolicy
         actor_loss = None
         if actor_turn:
             if actions_pi is None:
-                actions_pi, _ = self.actor(observations)
+                actions_pi, _ = self.actor(observations, previous_actions=previous_actions)
             first_critic = self.critic.critics[0] if isinstance(self.critic, RecurrentCritics) else self.critic
             q_pi, _ = first_critic(observations, actions_pi, previous_actions=previous_actions)
             actor_loss = -(q_pi[..., 0] * batch.mask).sum() / n_valid
@@ -458,7 +462,7 @@ class RD2(AsyncActorsMixin, ApeXExplorationMixin, LearnerOptionsMixin, OffPolicy
         ``None`` (the actor's actions are left to the caller)."""
         # n-step targets: the target nets unroll the window and its look-ahead from a zero state
         with th.no_grad():
-            next_actions, _ = self.actor_target(batch.observations)
+            next_actions, _ = self.actor_target(batch.observations, previous_actions=batch.previous_actions)
             next_actions = smoothed_target_actions(next_actions, self.target_policy_noise, self.target_noise_clip)
             next_q, _ = self.critic_target(batch.observations, next_actions, previous_actions=batch.previous_actions)
             target_q = self._target_q(batch, next_q)
@@ -512,11 +516,11 @@ class RD2(AsyncActorsMixin, ApeXExplorationMixin, LearnerOptionsMixin, OffPolicy
 
         def actor_actions() -> th.Tensor:
             with th.enable_grad():
-                return self.actor(observations)[0]
+                return self.actor(observations, previous_actions=previous_actions)[0]
 
         q_jobs = [pool.submit(online_q, critic) for critic in online[1:]]
         with th.no_grad():
-            next_actions, _ = self.actor_target(batch.observations)
+            next_actions, _ = self.actor_target(batch.observations, previous_actions=batch.previous_actions)
             next_actions = smoothed_target_actions(next_actions, self.target_policy_noise, self.target_noise_clip)
         next_q_jobs = [pool.submit(next_q_of, critic, next_actions) for critic in targets[1:]]
         actor_job = pool.submit(actor_actions) if actor_turn else None
@@ -572,7 +576,7 @@ class RD2(AsyncActorsMixin, ApeXExplorationMixin, LearnerOptionsMixin, OffPolicy
         demo = self.demonstration_buffer.sample(self.demonstration_batch_size, env=self._vec_normalize_env)
         m = demo.mask.shape[1]
         observations, previous_actions = demo.observations[:, :m], demo.previous_actions[:, :m]
-        actions_pi, _ = self.actor(observations)
+        actions_pi, _ = self.actor(observations, previous_actions=previous_actions)
         keep = demo.mask
         if self.demonstration_q_filter:
             with th.no_grad():

@@ -176,10 +176,31 @@ class ActingNetwork:
         self._compile()
 
     @th.no_grad()
-    def act(self, observations: np.ndarray, episode_starts: np.ndarray) -> np.ndarray:
-        """Normalised actions for one observation per env; a recurrent state restarts where an episode starts."""
+    def act(
+        self, observations: np.ndarray, episode_starts: np.ndarray, previous_actions: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Normalised actions for one observation per env; a recurrent state restarts where an episode starts.
+
+        :param previous_actions: (n_envs, action_dim), the normalised actions executed on the step before (zeroed
+            here where an episode starts); read by an actor with ``previous_action_input``, ignored otherwise
+        """
+        observations = np.asarray(observations, dtype=np.float32)
+        if getattr(self.module, "previous_action_input", False):
+            if previous_actions is None:
+                raise ValueError("this actor reads the previous actions: pass previous_actions=...")
+            keep = (1.0 - np.asarray(episode_starts, dtype=np.float32))[:, None]
+            previous = np.asarray(previous_actions, dtype=np.float32).reshape(observations.shape[0], -1) * keep
+            if self._layers is not None:
+                observations = np.concatenate([observations.reshape(observations.shape[0], -1), previous], axis=1)
+                return self._act_numpy(observations, episode_starts)
+            return self._act_torch(observations, episode_starts, th.as_tensor(previous)[:, None])
         if self._layers is not None:
-            return self._act_numpy(np.asarray(observations, dtype=np.float32), episode_starts)
+            return self._act_numpy(observations, episode_starts)
+        return self._act_torch(observations, episode_starts, None)
+
+    def _act_torch(
+        self, observations: np.ndarray, episode_starts: np.ndarray, previous_actions: th.Tensor | None
+    ) -> np.ndarray:
         obs = th.as_tensor(observations, dtype=th.float32)
         if not self.recurrent:
             return self.module(obs).numpy()
@@ -189,7 +210,10 @@ class ActingNetwork:
             self._state = (th.zeros(1, n_envs, hidden), th.zeros(1, n_envs, hidden))
         keep = th.as_tensor(1.0 - np.asarray(episode_starts, dtype=np.float32)).view(1, -1, 1)
         state = (self._state[0] * keep, self._state[1] * keep)
-        actions, self._state = self.module(obs.reshape(n_envs, 1, -1), state)
+        if previous_actions is None:
+            actions, self._state = self.module(obs.reshape(n_envs, 1, -1), state)
+        else:
+            actions, self._state = self.module(obs.reshape(n_envs, 1, -1), state, previous_actions=previous_actions)
         return actions[:, 0].numpy()
 
     def _act_numpy(self, obs: np.ndarray, episode_starts: np.ndarray) -> np.ndarray:
@@ -361,6 +385,7 @@ def _actor_loop(spec: ActorSpec, channel: ActorChannel) -> None:
     network, version = spec.network, spec.version
     obs = np.asarray(envs.reset())
     episode_starts = np.ones(n_envs, dtype=bool)
+    previous_actions = np.zeros((n_envs, action_dim), dtype=np.float32)  # executed on the step before
     steps = 0
     colored = None
     if spec.noise_color > 0 and spec.noise_scale > 0:
@@ -369,7 +394,7 @@ def _actor_loop(spec: ActorSpec, channel: ActorChannel) -> None:
         )
     try:
         while not channel.stopped():
-            scaled = network.act(obs, episode_starts)
+            scaled = network.act(obs, episode_starts, previous_actions)
             if steps < spec.random_steps:
                 scaled = rng.uniform(-1.0, 1.0, size=(n_envs, action_dim)).astype(np.float32)
             elif spec.noise_scale > 0:
@@ -388,7 +413,7 @@ def _actor_loop(spec: ActorSpec, channel: ActorChannel) -> None:
                     success = info.get("is_success")
                     writer.episodes.append((episode["r"], episode["l"], np.nan if success is None else float(success)))
             full = writer.add(obs, next_obs, scaled, rewards, dones, timeouts, version)
-            obs, episode_starts = new_obs, dones
+            obs, episode_starts, previous_actions = new_obs, dones, scaled
             steps += 1
             if full:
                 channel.put(writer.message())
