@@ -27,12 +27,13 @@ def action_gradient(model: RD2, batch_size: int = 64) -> tuple[float, np.ndarray
     m = batch.mask.shape[1]
     observations = batch.observations[:, :m]
     actions = batch.actions.clone().requires_grad_(True)
-    q, _ = model.critic(observations, actions)
+    previous = batch.previous_actions[:, :m]
+    q, _ = model.critic(observations, actions, previous_actions=previous)
     q.sum().backward()
     mask = batch.mask[..., None]
     gradient = (actions.grad * mask).sum((0, 1)) / batch.mask.sum()
     with th.no_grad():
-        pi, _ = model.actor(observations)
+        pi, _ = model.actor(observations, previous_actions=previous)
     return q.mean().item(), gradient.numpy(), pi.mean((0, 1)).numpy()
 
 

@@ -37,13 +37,19 @@ class WindowController:
 
     def reset(self) -> None:
         self.history: collections.deque[np.ndarray] = collections.deque(maxlen=self.window)
+        # the action executed before each reading of the history (zero at the reset), as the replay's windows hold
+        self.previous: collections.deque[np.ndarray] = collections.deque(maxlen=self.window)
+        self.last_action = np.zeros(self.model.action_space.shape, dtype=np.float32)
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         self.history.append(obs)
+        self.previous.append(self.last_action)
         with th.no_grad():
             x = th.as_tensor(np.asarray(self.history)[None], dtype=th.float32)
-            actions, _ = self.model.actor(x)
-        return actions[0, -1].numpy()
+            previous = th.as_tensor(np.asarray(self.previous)[None], dtype=th.float32)
+            actions, _ = self.model.actor(x, previous_actions=previous)
+        self.last_action = actions[0, -1].numpy()
+        return self.last_action
 
 
 def main() -> None:
