@@ -154,6 +154,22 @@ def test_behaviour_cloning_pulls_the_actor_to_the_demonstrated_action(tmp_path) 
     assert longer.demonstration_buffer.sample(4).mask.shape[1] == 12
 
 
+def test_behaviour_cloning_reaches_an_actor_that_reads_the_previous_action() -> None:
+    # the cloning term unrolls the actor over demonstrated windows with their own previous actions
+    env = make_vec_env("Pendulum-v1", n_envs=1, seed=0)
+    model = RD2(
+        "LSTMPolicy", env, sequence_length=8, n_step=2, buffer_size=2000, learning_starts=10, seed=0,
+        policy_kwargs={**TINY, "actor_previous_action": True}, demonstration_bc_weight=50.0, learning_rate=3e-3,
+    )  # fmt: skip
+    add_demonstrations(model, [Constant(1.5)], episodes=2, seed=0)
+    model.learn(800)
+    observations = model.demonstration_buffer.observations[:200, 0]
+    state = model.policy.initial_state(200)
+    state = (state[0], state[1], np.full((1, 200, 1), 0.75, dtype=np.float32))  # the demonstrations' own previous action
+    actions, _ = model.predict(observations, state=state, episode_start=np.zeros(200, dtype=bool))
+    assert float(np.abs(actions / 2.0 - 0.75).mean()) < 0.25
+
+
 def test_demonstrations_accumulate_over_calls() -> None:
     model = rd2(make_vec_env("Pendulum-v1", n_envs=1, seed=0))
     add_demonstrations(model, [Constant(1.0)], episodes=1)
