@@ -9,6 +9,10 @@ failures by kind per mount:
 - **inserted, not seated**: the drop was detected but the piece did not seat (a jam, or a false drop);
 - **exit / stop**: the episode ended early.
 
+It also measures the search's compass on each mount: at every search step where the controller slides by the
+centre of pressure (the contact's torques over its normal force), the cosine between that slide direction and the
+true direction from the piece to the hole (from the simulator), and how often the compass fires.
+
 Command: ``OMP_NUM_THREADS=1 python benchmarks/studies/scripted_arm_gap.py --robots robotless panda --episodes 20``
 (episode seeds 10 000 on, as ``scripted_tare_arms.py``).
 """
@@ -23,16 +27,40 @@ import gymnasium as gym
 import numpy as np
 
 import rd2_envs  # noqa: F401  (registers the ids)
-from rd2_envs.scripted import INSERT, ScriptedController, run_episode
+from rd2_envs.scripted import INSERT, SEARCH, ScriptedController, run_episode
+
+
+def compass(env: Any, controller: ScriptedController) -> float | None:
+    """Cosine of the controller's centre-of-pressure slide with the true direction to the hole; None where the
+    controller would not slide by it (the same test as ``ScriptedController._search_step``)."""
+    reading = controller._filtered
+    if controller.phase != SEARCH or reading is None or reading[2] <= controller.contact_force:
+        return None
+    tau = reading[3:] - np.cross(np.asarray(controller.sensor_to_piece), reading[:3])
+    cop = np.array([-tau[1], tau[0]]) / reading[2]
+    if np.linalg.norm(cop) <= controller.cop_min:
+        return None
+    slide = np.asarray(controller.cop_sign) * cop / np.linalg.norm(cop)
+    position, _ = env.unwrapped.piece_pose_task()
+    to_hole = np.asarray(env.unwrapped.task.goal_position[:2]) - position[:2]
+    distance = float(np.linalg.norm(to_hole))
+    return None if distance < 1e-4 else float(slide @ to_hole / distance)
 
 
 def episode_record(env: Any, controller: ScriptedController, seed: int) -> dict[str, Any]:
     """One episode's end, with the phase trace of the controller."""
     first_insert: list[int] = []
+    cosines: list[float] = []
+    search_steps = [0]
 
     def on_step(step: int, action: np.ndarray, obs: np.ndarray, info: dict) -> None:
         if controller.phase == INSERT and not first_insert:
             first_insert.append(step)
+        if controller.phase == SEARCH:
+            search_steps[0] += 1
+            cosine = compass(env, controller)
+            if cosine is not None:
+                cosines.append(cosine)
 
     end = run_episode(env, controller, seed, on_step=on_step)
     if end.get("is_success"):
@@ -53,6 +81,8 @@ def episode_record(env: Any, controller: ScriptedController, seed: int) -> dict[
         "steps": end["steps"],
         "lateral_mm": float(np.hypot(*lateral)),
         "height_mm": float(end.get("seating_depth_mm", np.nan)),
+        "cosines": cosines,
+        "search_steps": search_steps[0],
     }
 
 
@@ -67,8 +97,8 @@ def main() -> None:
     kinds = ["seated", "never inserted", "inserted, not seated", "exit", "stop"]
     print(f"scripted controller on {args.env}, episode seeds {args.seed}-{args.seed + args.episodes - 1}")
     print(f"| mount | {' | '.join(kinds)} | mean first-insert step | final lateral error of failures (mm) | "
-          "final height above seat of failures (mm) |")  # fmt: skip
-    print("|---|" + "---|" * (len(kinds) + 3))
+          "final height above seat of failures (mm) | compass: mean cosine to the hole | compass fires |")  # fmt: skip
+    print("|---|" + "---|" * (len(kinds) + 5))
     for robot in args.robots:
         env = gym.make(args.env, robot=robot)
         controller = ScriptedController.for_env(env)
@@ -76,15 +106,19 @@ def main() -> None:
         env.close()
         if args.verbose:
             for i, r in enumerate(records):
-                print(f"  {robot} seed {args.seed + i}: {r}")
+                brief = {k: v for k, v in r.items() if k != "cosines"}
+                print(f"  {robot} seed {args.seed + i}: {brief}, compass {np.mean(r['cosines']) if r['cosines'] else 0:.2f}")
         counts = collections.Counter(r["kind"] for r in records)
         inserts = [r["first_insert"] for r in records if r["first_insert"] is not None]
         failures = [r for r in records if r["kind"] != "seated"]
         lateral = np.median([r["lateral_mm"] for r in failures]) if failures else np.nan
         height = np.median([r["height_mm"] for r in failures]) if failures else np.nan
+        cosines = [c for r in records for c in r["cosines"]]
+        searching = sum(r["search_steps"] for r in records)
         print(
             f"| {robot} | {' | '.join(str(counts[k]) for k in kinds)} | "
-            f"{np.mean(inserts) if inserts else float('nan'):.0f} | {lateral:.2f} (median) | {height:.2f} (median) |",
+            f"{np.mean(inserts) if inserts else float('nan'):.0f} | {lateral:.2f} (median) | {height:.2f} (median) | "
+            f"{np.mean(cosines) if cosines else float('nan'):.2f} | {len(cosines)} of {searching} search steps |",
             flush=True,
         )
 
