@@ -11,7 +11,8 @@ failures by kind per mount:
 
 It also measures the search's compass on each mount: at every search step where the controller slides by the
 centre of pressure (the contact's torques over its normal force), the cosine between that slide direction and the
-true direction from the piece to the hole (from the simulator), and how often the compass fires.
+true direction from the piece to the hole (from the simulator), and how often the compass fires; over all its
+firings, and over each episode's first 20 (the slide from the start, which decides most episodes).
 
 Command: ``OMP_NUM_THREADS=1 python benchmarks/studies/scripted_arm_gap.py --robots robotless panda --episodes 20``
 (episode seeds 10 000 on, as ``scripted_tare_arms.py``).
@@ -97,8 +98,9 @@ def main() -> None:
     kinds = ["seated", "never inserted", "inserted, not seated", "exit", "stop"]
     print(f"scripted controller on {args.env}, episode seeds {args.seed}-{args.seed + args.episodes - 1}")
     print(f"| mount | {' | '.join(kinds)} | mean first-insert step | final lateral error of failures (mm) | "
-          "final height above seat of failures (mm) | compass: mean cosine to the hole | compass fires |")  # fmt: skip
-    print("|---|" + "---|" * (len(kinds) + 5))
+          "final height above seat of failures (mm) | compass: mean cosine to the hole | the same, first 20 firings | "
+          "compass fires |")  # fmt: skip
+    print("|---|" + "---|" * (len(kinds) + 6))
     for robot in args.robots:
         env = gym.make(args.env, robot=robot)
         controller = ScriptedController.for_env(env)
@@ -114,11 +116,13 @@ def main() -> None:
         lateral = np.median([r["lateral_mm"] for r in failures]) if failures else np.nan
         height = np.median([r["height_mm"] for r in failures]) if failures else np.nan
         cosines = [c for r in records for c in r["cosines"]]
+        first = [c for r in records for c in r["cosines"][:20]]
         searching = sum(r["search_steps"] for r in records)
         print(
             f"| {robot} | {' | '.join(str(counts[k]) for k in kinds)} | "
             f"{np.mean(inserts) if inserts else float('nan'):.0f} | {lateral:.2f} (median) | {height:.2f} (median) | "
-            f"{np.mean(cosines) if cosines else float('nan'):.2f} | {len(cosines)} of {searching} search steps |",
+            f"{np.mean(cosines) if cosines else float('nan'):.2f} | {np.mean(first) if first else float('nan'):.2f} | "
+            f"{len(cosines)} of {searching} search steps |",
             flush=True,
         )
 
