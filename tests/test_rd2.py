@@ -173,7 +173,7 @@ def test_actor_previous_action_reads_the_action_executed_and_reloads(tmp_path):
     assert model.actor.encoder[0].in_features == 3 + 1  # observation and previous action
     model.learn(200)
     # the state the actor reads next holds the action executed (exploration noise included), as the replay stores it
-    h, c, previous = model._last_lstm_states
+    previous = model._last_lstm_states[2]
     assert previous.shape == (1, 2, 1)
     last_row = (model.replay_buffer.pos - 1) % model.replay_buffer.buffer_size
     np.testing.assert_array_equal(previous[0], model.replay_buffer.actions[last_row])
