@@ -32,8 +32,10 @@ def pbt_command(url: str, study: str, checkpoint_dir: pathlib.Path) -> list[str]
         "--population", str(POPULATION), "--workers", "2", "--storage", url, "--study", study,
         "--checkpoint-dir", str(checkpoint_dir), "--ready-every", "2", "--iteration-steps", str(SEGMENT // 2),
         "--budget", str(GENERATIONS * SEGMENT), "--eval-episodes", "1", "--heartbeat-interval", "1",
-        "--grace-period", "3", "--algo-kwargs", json.dumps(TINY_DDPG),
+        "--grace-period", "8", "--algo-kwargs", json.dumps(TINY_DDPG),
     ]  # fmt: skip
+    # grace 8 s: a loaded machine (the suite's two workers beside a training run) once held a healthy worker's
+    # heartbeat thread past 3 s, and its retried segment was failed as lost
 
 
 def kill_a_worker_mid_segment(
