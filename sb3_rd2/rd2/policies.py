@@ -392,7 +392,9 @@ class LSTMPolicy(BasePolicy):
     def _predict(self, observation: PyTorchObs, deterministic: bool = False) -> th.Tensor:
         # One step from a zero state (and no previous action): what a memoryless caller of BasePolicy.predict gets.
         inputs = observation.float().reshape(observation.shape[0], 1, -1)  # type: ignore[union-attr]
-        previous = th.zeros(inputs.shape[0], 1, self.actor.action_dim, device=inputs.device)
+        previous = None
+        if self.actor_previous_action:
+            previous = th.zeros(inputs.shape[0], 1, self.actor.action_dim, device=inputs.device)
         actions, _ = self.actor(inputs, previous_actions=previous)
         return actions[:, 0]
 
