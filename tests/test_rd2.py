@@ -204,6 +204,44 @@ def test_actor_previous_action_reads_the_action_executed_and_reloads(tmp_path):
     assert loaded._n_updates > updates
 
 
+def test_burn_in_starts_each_window_from_its_episode_past(tmp_path):
+    policy_kwargs = {**SMALL, "actor_previous_action": True, "critic_action_input": "history", "n_critics": 2}
+    model = small_rd2(make_vec_env("Pendulum-v1", n_envs=2, seed=0), policy_kwargs=policy_kwargs, burn_in=12)
+    model.learn(400)
+    live = np.flatnonzero(model.replay_buffer.windows.first >= 0)  # every window: some start their episode
+    batch = model.replay_buffer._get_windows(live, beta=0.4, vec_env=None)
+    prefix = batch.burn_in
+    lengths = prefix.lengths.tolist()
+    assert max(lengths) == 12 and min(lengths) == 0 and 8 in lengths  # deep in an episode, at and near its start
+    states = model._start_states(batch)
+    with th.no_grad():
+        for b, length in enumerate(lengths):
+            steps = slice(b, b + 1), slice(0, length)
+            obs, actions, previous = prefix.observations[steps], prefix.actions[steps], prefix.previous_actions[steps]
+            # each network's state is its own unroll over the steps before the window (zeros where there are none)
+            for network, state in ((model.actor, states.actor), (model.actor_target, states.actor_target)):
+                expected = network(obs, previous_actions=previous)[1] if length else (th.zeros(1, 1, 16),) * 2
+                th.testing.assert_close(state[0][:, b : b + 1], expected[0])
+                th.testing.assert_close(state[1][:, b : b + 1], expected[1])
+            for index, critic in enumerate(model.critic.critics):
+                expected = critic(obs, actions, previous_actions=previous)[1] if length else (th.zeros(1, 1, 16),) * 2
+                th.testing.assert_close(states.of_critic(index)[0][:, b : b + 1], expected[0])
+    # the update reads them: the same batch without its burn-in gives other TD errors
+    twin = RD2.load(_saved(model, tmp_path / "twin.zip"), env=model.get_env())
+    _, _, td_burned = model._update(batch)
+    _, _, td_zero = twin._update(batch._replace(burn_in=None))
+    assert not np.allclose(td_burned, td_zero)
+    assert twin.burn_in == 12 and twin.replay_buffer.burn_in == 12
+    twin.learn(100, reset_num_timesteps=False)  # resumes with it
+    with pytest.raises(ValueError, match="burn_in must be an integer >= 0"):
+        small_rd2("Pendulum-v1", burn_in=-4)
+
+
+def _saved(model, path):
+    model.save(path)
+    return path
+
+
 def test_actor_learning_rate_is_its_own_and_the_first_actions_are_small(tmp_path):
     model = small_rd2("Pendulum-v1", learning_rate=1e-3, actor_learning_rate=lambda progress: 1e-4 * (1 + progress) / 2)
     action, _ = model.predict(np.ones(3, dtype=np.float32))

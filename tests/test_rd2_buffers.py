@@ -130,6 +130,43 @@ def test_previous_actions_are_the_actions_taken_before_each_step(buffer_size):
     assert checked_first > 0
 
 
+@pytest.mark.parametrize("buffer_size,burn_in", [(4000, 12), (300, 12), (300, 40)])
+def test_burn_in_is_what_came_before_each_window_in_its_episode(buffer_size, burn_in):
+    m, n = 8, 3
+    buffer = make_buffer(buffer_size=buffer_size, m=m, n=n, burn_in=burn_in)
+    fill(buffer, 700, seed=7, p_end=0.03, labelled_actions=True)  # the small buffer wraps
+    batch = windows_of(buffer, live_windows(buffer))
+    prefix = batch.burn_in
+    obs, actions, previous = (a.numpy() for a in (prefix.observations, prefix.actions, prefix.previous_actions))
+    lengths = prefix.lengths.numpy()
+    assert obs.shape == (len(lengths), burn_in, 3) and actions.shape == previous.shape == (len(lengths), burn_in, 2)
+    stored = {tuple(row) for row in buffer.observations.reshape(-1, 3)[: buffer.stored_transitions()].tolist()}
+    cut_short = 0
+    for b, length in enumerate(lengths.tolist()):
+        episode, start, env = batch.observations[b, 0].tolist()
+        # as many of the episode's steps before the window as it had, up to K, unless older ones are overwritten
+        assert length <= min(burn_in, start)
+        if length < min(burn_in, start):
+            assert (episode, start - length - 1, env) not in stored
+            cut_short += 1
+        t = start - length + np.arange(length)
+        np.testing.assert_array_equal(obs[b, :length], np.stack([np.full(length, episode), t, np.full(length, env)], 1))
+        np.testing.assert_array_equal(actions[b, :length], np.stack([np.full(length, episode), t + 1], 1))
+        # a_{t-1}: (episode, t) where step t - 1 is of the episode and stored
+        before = [(episode, u) if u > 0 and (episode, u - 1, env) in stored else (0.0, 0.0) for u in t.tolist()]
+        np.testing.assert_array_equal(previous[b, :length], np.array(before, dtype=np.float32).reshape(-1, 2))
+        assert not obs[b, length:].any() and not actions[b, length:].any() and not previous[b, length:].any()
+    assert (lengths == burn_in).any() and (lengths < burn_in).any()
+    if buffer.full:
+        assert cut_short > 0  # the wrapped buffer has windows whose episode began in overwritten rows
+
+
+def test_no_burn_in_samples_without_the_option():
+    buffer = make_buffer()
+    fill(buffer, 200)
+    assert buffer.sample(4).burn_in is None
+
+
 def test_importance_weights_equal_the_formula():
     alpha, beta = 0.7, 0.4
     buffer = make_buffer(n_envs=1, priority_alpha=alpha)
@@ -297,6 +334,8 @@ def test_a_write_back_after_the_window_died_is_dropped():
         ({"priority_alpha": 1.5}, "priority_alpha"),
         ({"priority_eta": -0.1}, "priority_eta"),
         ({"buffer_size": 10}, "buffer_size"),
+        ({"burn_in": -1}, "burn_in"),
+        ({"burn_in": 2.5}, "burn_in"),
     ],
 )
 def test_bad_parameters(kwargs, match):

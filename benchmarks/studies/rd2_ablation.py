@@ -93,6 +93,13 @@ ARMS: dict[str, dict] = {
         "callback": [{"sb3_rd2.common.curriculum.StartRangeCallback": {"lateral_mm": [3.0, 8.0]}}],
         "policy_kwargs": NETWORKS.format(n_critics=2, extra=", critic_layer_norm=True, actor_previous_action=True"),
     },
+    # the same, with every window started from the state its networks reach over the 32 steps before it in its
+    # episode (R2D2's burn-in) instead of from zeros: trained on 48 steps of memory instead of 16
+    "edge-ln-prev-action-burn-in": {
+        "callback": [{"sb3_rd2.common.curriculum.StartRangeCallback": {"lateral_mm": [3.0, 8.0]}}],
+        "policy_kwargs": NETWORKS.format(n_critics=2, extra=", critic_layer_norm=True, actor_previous_action=True"),
+        "burn_in": 32,
+    },
     # more exploration on the second actor (scales 0.3 and 0.09 instead of 0.3 and 7e-5)
     "explore-wide": {"exploration_alpha": 1.0},
 }
@@ -113,6 +120,11 @@ def main() -> int:
         "--set", type=json.loads, default={}, metavar="JSON",
         help='values on top of every RD2 arm, e.g. \'{"buffer_size": 1000000}\' for budgets beyond the entry\'s buffer',
     )  # fmt: skip
+    parser.add_argument(
+        "--peer-set", type=json.loads, default={}, metavar="JSON",
+        help="values on top of every peer's entry, e.g. an arm's curriculum callback, so that the peers train on the "
+        "same starts as the RD2 arm they are compared with",
+    )  # fmt: skip
     parser.add_argument("--list", action="store_true", help="print the arms and exit")
     args = parser.parse_args()
     if args.list:
@@ -123,7 +135,8 @@ def main() -> int:
 
     out = args.out or pathlib.Path("runs") / "ablation" / args.env.split("/")[-1]
     variants = [(f"rd2-{name}", "rd2", {**REFERENCE, **ARMS[name], **args.set}) for name in dict.fromkeys(args.arms)]
-    variants += [(peer, peer, {"callback": None}) for peer in args.peers]  # their entries, no demonstrations
+    # their entries, no demonstrations
+    variants += [(peer, peer, {"callback": None, **args.peer_set}) for peer in args.peers]
     result = compare(
         args.env, [], seeds=args.seeds, timesteps=args.timesteps, out_dir=out, jobs=args.jobs,
         eval_freq=args.eval_freq, n_eval_episodes=args.eval_episodes, variants=variants,

@@ -46,8 +46,23 @@ from stable_baselines3.common.vec_env import VecNormalize
 from sb3_rd2.common.n_step import n_step_returns
 from sb3_rd2.common.segmentation import OnlineSegmenter, check_sequence_length
 from sb3_rd2.common.sum_tree import LogPrioritySum
-from sb3_rd2.common.validation import check_fraction
+from sb3_rd2.common.validation import check_fraction, check_int
 from sb3_rd2.rd2.window_table import WindowTable
+
+
+class BurnInSamples(NamedTuple):
+    """The up to ``K`` steps before each window in its episode, left-aligned: step j of window b is the
+    transition ``lengths[b] - j`` steps before the window's first one, for ``j < lengths[b]``; zeros after."""
+
+    #: (B, K, obs_dim)
+    observations: th.Tensor
+    #: (B, K, action_dim): the actions taken at those steps
+    actions: th.Tensor
+    #: (B, K, action_dim): the action taken before each of them (zero at an episode start)
+    previous_actions: th.Tensor
+    #: (B,) int64: steps of the episode stored before the window, at most K (0: the window starts its episode,
+    #: or what came before it has been overwritten)
+    lengths: th.Tensor
 
 
 class RecurrentReplaySamples(NamedTuple):
@@ -74,6 +89,9 @@ class RecurrentReplaySamples(NamedTuple):
     window_indices: np.ndarray
     #: (B, m): flat transition indices (only meaningful where ``mask`` is 1)
     transition_indices: np.ndarray
+    #: with ``burn_in`` K > 0, what came before each window in its episode, for the learner to unroll its LSTMs
+    #: over (without gradients) into the window's start state (R2D2's burn-in); ``None`` without burn-in
+    burn_in: BurnInSamples | None = None
 
 
 class RecurrentPrioritizedReplayBuffer(ReplayBuffer):
@@ -93,6 +111,9 @@ class RecurrentPrioritizedReplayBuffer(ReplayBuffer):
     :param priority_alpha: exponent of the priorities in the sampling probabilities, in [0, 1]
     :param priority_eta: the mix of max and mean TD error in a window's priority, in [0, 1]
     :param priority_epsilon: added to every |TD error| so that no stored transition gets probability zero
+    :param burn_in: K, steps of each window's episode before it that :meth:`sample` returns as well
+        (:class:`BurnInSamples`, for R2D2's burn-in; 0: none). They cost no memory: they are the stored rows
+        before the window
     """
 
     def __init__(
@@ -110,8 +131,10 @@ class RecurrentPrioritizedReplayBuffer(ReplayBuffer):
         priority_alpha: float = 0.9,
         priority_eta: float = 0.9,
         priority_epsilon: float = 1e-6,
+        burn_in: int = 0,
     ) -> None:
         check_replay_parameters(sequence_length, n_step, priority_alpha, priority_eta)
+        check_int("burn_in", burn_in, minimum=0, meaning="steps before each window")
         if not isinstance(observation_space, spaces.Box) or not isinstance(action_space, spaces.Box):
             raise TypeError(
                 "RecurrentPrioritizedReplayBuffer needs Box observation and action spaces, got "
@@ -143,6 +166,7 @@ class RecurrentPrioritizedReplayBuffer(ReplayBuffer):
         self.priority_alpha = priority_alpha
         self.priority_eta = priority_eta
         self.priority_epsilon = priority_epsilon
+        self.burn_in = int(burn_in)
 
         capacity = self.buffer_size * self.n_envs
         self.windows = WindowTable(self.buffer_size, self.n_envs, sequence_length + n_step, self._initial_window_slots())
@@ -374,6 +398,15 @@ class RecurrentPrioritizedReplayBuffer(ReplayBuffer):
             # shares the (fresh) array's memory where neither device nor dtype changes
             return th.from_numpy(array).to(device=self.device, dtype=dtype)
 
+        burn_in = None
+        if self.burn_in > 0:
+            arrays = self._burn_in_arrays(first, vec_env)
+            burn_in = BurnInSamples(
+                observations=to_tensor(arrays[0]),
+                actions=to_tensor(arrays[1]),
+                previous_actions=to_tensor(arrays[2]),
+                lengths=to_tensor(arrays[3], th.long),
+            )
         return RecurrentReplaySamples(
             observations=to_tensor(observations),
             actions=to_tensor(actions),
@@ -385,7 +418,45 @@ class RecurrentPrioritizedReplayBuffer(ReplayBuffer):
             weights=to_tensor(weights),
             window_indices=window_indices,
             transition_indices=transition_indices,
+            burn_in=burn_in,
         )
+
+    def _burn_in_arrays(
+        self, first: np.ndarray, vec_env: VecNormalize | None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The arrays of :class:`BurnInSamples` for the windows starting at the flat indices ``first``."""
+        k, n_envs, capacity = self.burn_in, self.n_envs, self.buffer_size * self.n_envs
+        batch_size = len(first)
+        rows = first // n_envs
+        # rows stored before each window's first (older ones): those not overwritten yet
+        older = (rows - self.pos) % self.buffer_size if self.full else rows
+        # walking back from the row before the window: a step is of the window's episode until a done (the end
+        # of the episode before) or the oldest stored row; one step more tells whether the first burn-in step
+        # has a previous action in the episode
+        back = first[:, None] - np.arange(1, k + 2) * n_envs
+        back %= capacity
+        in_episode = ~self.dones.reshape(-1).take(back)
+        in_episode &= np.arange(1, k + 2) <= older[:, None]
+        np.logical_and.accumulate(in_episode, axis=1, out=in_episode)
+        lengths = in_episode[:, :k].sum(axis=1)
+        # left-aligned: step j is lengths - j steps before the window; j - 1 of them for the previous action
+        j = np.arange(k)
+        flat = (first[:, None] + (j - lengths[:, None]) * n_envs) % capacity
+        valid = j < lengths[:, None]
+        observations = np.asarray(
+            self._normalize_obs(self.observations.reshape(-1, *self.obs_shape).take(flat, axis=0), vec_env),
+            dtype=np.float32,
+        )
+        observations[~valid] = 0.0
+        all_actions = self.actions.reshape(-1, self.action_dim)
+        actions = all_actions.take(flat, axis=0).astype(np.float32)
+        actions[~valid] = 0.0
+        previous_actions = all_actions.take((flat - n_envs) % capacity, axis=0).astype(np.float32)
+        previous_actions[~valid] = 0.0
+        # the first step's previous action is of the episode only when the walk went one step beyond it
+        starts_episode = ~in_episode[np.arange(batch_size), lengths]
+        previous_actions[starts_episode, 0] = 0.0
+        return observations, actions, previous_actions, lengths
 
     def _previous_in_episode(self, rows: np.ndarray, previous_flat: np.ndarray) -> np.ndarray:
         """Per window, whether the transition before its first one is stored and of the same episode.
@@ -411,6 +482,7 @@ class RecurrentPrioritizedReplayBuffer(ReplayBuffer):
             windows.tail, windows.used = state.pop("_slot_tail"), state.pop("_slots_used")
             windows.live = state.pop("n_windows")
             state["windows"] = windows
+        state.setdefault("burn_in", 0)  # pickled before the option
         self.__dict__.update(state)
 
     def stored_transitions(self) -> int:

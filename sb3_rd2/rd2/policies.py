@@ -52,6 +52,26 @@ def mlp(
     return modules
 
 
+def burned_in_state(encoder: nn.Module, lstm: nn.LSTM, inputs: th.Tensor, lengths: th.Tensor) -> LSTMState:
+    """The LSTM state after each sequence's first ``lengths[b]`` steps of ``inputs``, from a zero state.
+
+    R2D2's burn-in: the learner unrolls its networks over what came before a sampled window, so that the window
+    starts from a state that has seen its episode's past instead of from zeros. A packed sequence stops each row
+    at its own length; rows of length 0 keep the zero state.
+
+    :param encoder: the per-step layers before the LSTM
+    :param lstm: the LSTM (``batch_first``)
+    :param inputs: (batch, K, features), left-aligned: row b's steps are its first ``lengths[b]``
+    :param lengths: (batch,) int64 in [0, K]
+    """
+    packed = nn.utils.rnn.pack_padded_sequence(
+        encoder(inputs), lengths.clamp_min(1).cpu(), batch_first=True, enforce_sorted=False
+    )
+    _, (h, c) = lstm(packed)
+    started = (lengths > 0).to(h.dtype)[None, :, None]
+    return h * started, c * started
+
+
 class RecurrentNetwork(nn.Module):
     """FC layers -> LSTM -> ReLU -> linear head (optionally squashed), applied to sequences.
 
@@ -89,6 +109,10 @@ class RecurrentNetwork(nn.Module):
         """Unroll over ``inputs`` of shape (batch, time, input_dim) from ``state`` (zeros when ``None``)."""
         latent, state = self.lstm(self.encoder(inputs), state)
         return self.head(latent), state
+
+    def burned_in_state(self, inputs: th.Tensor, lengths: th.Tensor) -> LSTMState:
+        """The state after each row's first ``lengths[b]`` steps of ``inputs`` (see :func:`burned_in_state`)."""
+        return burned_in_state(self.encoder, self.lstm, inputs, lengths)
 
 
 #: half range of the uniform initial weights of the actor's output layer (DDPG, Lillicrap et al. 2016: 3e-3)
@@ -148,6 +172,19 @@ class RecurrentActor(RecurrentNetwork):
                 raise ValueError("actor_previous_action=True: the actor needs the previous actions (previous_actions=...)")
             inputs = th.cat([inputs, previous_actions], dim=-1)
         return super().forward(inputs, state)
+
+    def burned_in_state(  # type: ignore[override]
+        self, inputs: th.Tensor, lengths: th.Tensor, previous_actions: th.Tensor | None = None
+    ) -> LSTMState:
+        """The state after each row's first ``lengths[b]`` observations (see :func:`burned_in_state`).
+
+        :param previous_actions: as in :meth:`forward`
+        """
+        if self.previous_action_input:
+            if previous_actions is None:
+                raise ValueError("actor_previous_action=True: the actor needs the previous actions (previous_actions=...)")
+            inputs = th.cat([inputs, previous_actions], dim=-1)
+        return super().burned_in_state(inputs, lengths)
 
 
 #: where the critic reads the action: with the observation at the LSTM's input (Table I), after the LSTM, or after
@@ -227,13 +264,28 @@ class RecurrentCritic(nn.Module):
         """
         if self.action_input == "lstm":
             return self.trunk(th.cat([observations, actions], dim=-1), state)
-        inputs = observations
-        if self.action_input == "history":
-            if previous_actions is None:
-                raise ValueError('critic_action_input="history" needs the previous actions (previous_actions=...)')
-            inputs = th.cat([observations, previous_actions], dim=-1)
-        latent, state = self.lstm(self.encoder(inputs), state)
+        latent, state = self.lstm(self.encoder(self._lstm_inputs(observations, previous_actions)), state)
         return self.q_net(th.cat([latent, actions], dim=-1)), state
+
+    def _lstm_inputs(self, observations: th.Tensor, previous_actions: th.Tensor | None) -> th.Tensor:
+        if self.action_input != "history":
+            return observations
+        if previous_actions is None:
+            raise ValueError('critic_action_input="history" needs the previous actions (previous_actions=...)')
+        return th.cat([observations, previous_actions], dim=-1)
+
+    def burned_in_state(
+        self,
+        observations: th.Tensor,
+        actions: th.Tensor,
+        lengths: th.Tensor,
+        previous_actions: th.Tensor | None = None,
+    ) -> LSTMState:
+        """The state after each row's first ``lengths[b]`` steps (see :func:`burned_in_state`), over the
+        actions taken there (they reach the LSTM only with ``action_input="lstm"``)."""
+        if self.action_input == "lstm":
+            return self.trunk.burned_in_state(th.cat([observations, actions], dim=-1), lengths)
+        return burned_in_state(self.encoder, self.lstm, self._lstm_inputs(observations, previous_actions), lengths)
 
 
 class RecurrentCritics(nn.Module):
@@ -263,6 +315,17 @@ class RecurrentCritics(nn.Module):
             for critic, critic_state in zip(self.critics, states, strict=True)
         ]
         return th.cat([q for q, _ in outputs], dim=-1), [critic_state for _, critic_state in outputs]
+
+    def burned_in_state(
+        self,
+        observations: th.Tensor,
+        actions: th.Tensor,
+        lengths: th.Tensor,
+        previous_actions: th.Tensor | None = None,
+    ) -> list[LSTMState]:
+        """Each critic's :meth:`RecurrentCritic.burned_in_state`."""
+        critics: list[RecurrentCritic] = list(self.critics)  # type: ignore[arg-type]  # ModuleList is untyped
+        return [critic.burned_in_state(observations, actions, lengths, previous_actions) for critic in critics]
 
 
 def make_critic(n_critics: int, **kwargs: Any) -> RecurrentCritic | RecurrentCritics:

@@ -21,7 +21,7 @@ import os
 import pickle
 import zipfile
 from concurrent.futures import ThreadPoolExecutor
-from typing import Any, ClassVar, TypeVar
+from typing import Any, ClassVar, NamedTuple, TypeVar
 
 import numpy as np
 import torch as th
@@ -38,9 +38,23 @@ from sb3_rd2.common.exploration import ApeXExplorationMixin, add_exploration_noi
 from sb3_rd2.common.learner_options import LearnerOptionsMixin, check_learner_options, smoothed_target_actions
 from sb3_rd2.common.validation import check_fraction, check_int, check_non_negative
 from sb3_rd2.rd2.buffers import RecurrentPrioritizedReplayBuffer, RecurrentReplaySamples, check_replay_parameters
-from sb3_rd2.rd2.policies import LSTMPolicy, RecurrentActor, RecurrentCritic, RecurrentCritics
+from sb3_rd2.rd2.policies import LSTMPolicy, LSTMState, RecurrentActor, RecurrentCritic, RecurrentCritics
 
 SelfRD2 = TypeVar("SelfRD2", bound="RD2")
+
+
+class StartStates(NamedTuple):
+    """The LSTM states each network starts a batch's windows from (``None``: zeros; a list per critic)."""
+
+    actor: LSTMState | None = None
+    actor_target: LSTMState | None = None
+    critic: LSTMState | list[LSTMState] | None = None
+    critic_target: LSTMState | list[LSTMState] | None = None
+
+    def of_critic(self, index: int, target: bool = False) -> LSTMState | None:
+        """Critic ``index``'s state (a single critic is critic 0)."""
+        state = self.critic_target if target else self.critic
+        return state[index] if isinstance(state, list) else state
 
 
 def demonstration_buffer(model: Any, steps: list[tuple[Any, ...]]) -> Any:
@@ -91,6 +105,10 @@ class RD2(AsyncActorsMixin, ApeXExplorationMixin, LearnerOptionsMixin, OffPolicy
     :param replay_buffer_kwargs: extra keyword arguments for the buffer
     :param sequence_length: m, transitions per replayed window (even, >= 2; the paper tunes 16..128)
     :param n_step: n of the n-step targets, 1 <= n < m (the paper tunes 3..8)
+    :param burn_in: K, steps of each sampled window's episode before it over which the learner unrolls every
+        network (without gradients) to start the window from that state instead of from zeros (R2D2's burn-in
+        with a zero start state; Kapturowski et al. 2019). With 16-step windows and 400-step episodes, a zero
+        start state trains the policy on 16 steps of memory that it runs with 400. 0 (the paper): no burn-in
     :param priority_eta: eta in ``p = eta max|delta| + (1 - eta) mean|delta|``, in [0, 1] (the paper: 0.9)
     :param priority_alpha: exponent of the priorities in the sampling probabilities, in [0, 1]
         (not given by the paper; R2D2 uses 0.9)
@@ -174,6 +192,7 @@ class RD2(AsyncActorsMixin, ApeXExplorationMixin, LearnerOptionsMixin, OffPolicy
         replay_buffer_kwargs: dict[str, Any] | None = None,
         sequence_length: int = 16,
         n_step: int = 5,
+        burn_in: int = 0,
         priority_eta: float = 0.9,
         priority_alpha: float = 0.9,
         is_beta: float = 0.4,
@@ -212,6 +231,7 @@ class RD2(AsyncActorsMixin, ApeXExplorationMixin, LearnerOptionsMixin, OffPolicy
         check_non_negative("demonstration_bc_weight", demonstration_bc_weight)
         check_non_negative("action_l2_weight", action_l2_weight)
         check_int("demonstration_batch_size", demonstration_batch_size, meaning="windows per actor update")
+        check_int("burn_in", burn_in, minimum=0, meaning="steps before each window")
         super().__init__(
             policy,
             env,
@@ -238,6 +258,7 @@ class RD2(AsyncActorsMixin, ApeXExplorationMixin, LearnerOptionsMixin, OffPolicy
         self.actor_learning_rate = actor_learning_rate
         self.sequence_length = sequence_length
         self.n_step = n_step
+        self.burn_in = burn_in
         self.priority_eta = priority_eta
         self.priority_alpha = priority_alpha
         self.is_beta = is_beta
@@ -296,6 +317,7 @@ class RD2(AsyncActorsMixin, ApeXExplorationMixin, LearnerOptionsMixin, OffPolicy
         return dict(
             sequence_length=self.sequence_length,
             n_step=self.n_step,
+            burn_in=self.burn_in,
             gamma=self.gamma,
             priority_alpha=self.priority_alpha,
             priority_eta=self.priority_eta,
@@ -404,7 +426,8 @@ class RD2(AsyncActorsMixin, ApeXExplorationMixin, LearnerOptionsMixin, OffPolicy
         actor_turn = (self._n_updates + 1) % self.policy_delay == 0
         twin = self.parallel_critics and isinstance(self.critic, RecurrentCritics)
         fit = self._fit_critics_in_threads if twin else self._fit_critics
-        critic_loss, td_all, actions_pi = fit(batch, observations, previous_actions, n_valid, actor_turn)
+        states = self._start_states(batch)
+        critic_loss, td_all, actions_pi = fit(batch, observations, previous_actions, n_valid, actor_turn, states)
         td_errors = td_all[..., 0]  # the first critic's errors set the priorities
 
         # actor: deterministic policy gradient through the first critic, every policy_delay updates. Only that
@@ -415,9 +438,9 @@ class RD2(AsyncActorsMixin, ApeXExplorationMixin, LearnerOptionsMixin, OffPolicy
         actor_loss = None
         if actor_turn:
             if actions_pi is None:
-                actions_pi, _ = self.actor(observations, previous_actions=previous_actions)
+                actions_pi, _ = self.actor(observations, states.actor, previous_actions=previous_actions)
             first_critic = self.critic.critics[0] if isinstance(self.critic, RecurrentCritics) else self.critic
-            q_pi, _ = first_critic(observations, actions_pi, previous_actions=previous_actions)
+            q_pi, _ = first_critic(observations, actions_pi, states.of_critic(0), previous_actions=previous_actions)
             actor_loss = -(q_pi[..., 0] * batch.mask).sum() / n_valid
             cloning = self.demonstration_bc_weight > 0 and self.demonstration_buffer is not None
             action_l2_weight = getattr(self, "action_l2_weight", 0.0)  # models saved before the option: none
@@ -444,6 +467,21 @@ class RD2(AsyncActorsMixin, ApeXExplorationMixin, LearnerOptionsMixin, OffPolicy
             td_errors.detach().cpu().numpy(),
         )
 
+    @th.no_grad()
+    def _start_states(self, batch: RecurrentReplaySamples) -> StartStates:
+        """Each network's state at the start of the batch's windows: zeros, or with ``burn_in`` the state after
+        unrolling it over the steps of the episode before the window (no gradients flow into them)."""
+        prefix = batch.burn_in
+        if prefix is None:
+            return StartStates()
+        obs, actions, previous, lengths = prefix.observations, prefix.actions, prefix.previous_actions, prefix.lengths
+        return StartStates(
+            actor=self.actor.burned_in_state(obs, lengths, previous_actions=previous),
+            actor_target=self.actor_target.burned_in_state(obs, lengths, previous_actions=previous),
+            critic=self.critic.burned_in_state(obs, actions, lengths, previous_actions=previous),
+            critic_target=self.critic_target.burned_in_state(obs, actions, lengths, previous_actions=previous),
+        )
+
     def _target_q(self, batch: RecurrentReplaySamples, next_q: th.Tensor) -> th.Tensor:
         """n-step targets (B, m) from the target critics' Q-values (B, T, n_critics) along the whole window."""
         next_q = next_q.min(dim=-1).values  # one column per critic: clipped double Q when there are several
@@ -457,18 +495,23 @@ class RD2(AsyncActorsMixin, ApeXExplorationMixin, LearnerOptionsMixin, OffPolicy
         previous_actions: th.Tensor,
         n_valid: th.Tensor,
         actor_turn: bool,
+        states: StartStates,
     ) -> tuple[th.Tensor, th.Tensor, th.Tensor | None]:
         """The critic step, one network after the other; returns the loss, the TD errors (B, m, n_critics) and
         ``None`` (the actor's actions are left to the caller)."""
-        # n-step targets: the target nets unroll the window and its look-ahead from a zero state
+        # n-step targets: the target nets unroll the window and its look-ahead from the start state
         with th.no_grad():
-            next_actions, _ = self.actor_target(batch.observations, previous_actions=batch.previous_actions)
+            next_actions, _ = self.actor_target(
+                batch.observations, states.actor_target, previous_actions=batch.previous_actions
+            )
             next_actions = smoothed_target_actions(next_actions, self.target_policy_noise, self.target_noise_clip)
-            next_q, _ = self.critic_target(batch.observations, next_actions, previous_actions=batch.previous_actions)
+            next_q, _ = self.critic_target(
+                batch.observations, next_actions, states.critic_target, previous_actions=batch.previous_actions
+            )
             target_q = self._target_q(batch, next_q)
 
-        # critic(s): importance-weighted squared TD error over the window (BPTT from a zero state)
-        q, _ = self.critic(observations, batch.actions, previous_actions=previous_actions)
+        # critic(s): importance-weighted squared TD error over the window (BPTT from the start state)
+        q, _ = self.critic(observations, batch.actions, states.critic, previous_actions=previous_actions)
         td_all = target_q[..., None] - q
         critic_loss = (batch.weights[..., None] * td_all.pow(2)).sum() / n_valid
         self.critic.optimizer.zero_grad()
@@ -483,6 +526,7 @@ class RD2(AsyncActorsMixin, ApeXExplorationMixin, LearnerOptionsMixin, OffPolicy
         previous_actions: th.Tensor,
         n_valid: th.Tensor,
         actor_turn: bool,
+        states: StartStates,
     ) -> tuple[th.Tensor, th.Tensor, th.Tensor | None]:
         """:meth:`_fit_critics` with the critics' unrolls spread over threads, the same arithmetic bit for bit.
 
@@ -498,13 +542,15 @@ class RD2(AsyncActorsMixin, ApeXExplorationMixin, LearnerOptionsMixin, OffPolicy
         online, targets = list(self.critic.critics), list(self.critic_target.critics)
         pool = self._critic_pool(len(online) - 1)
 
-        def online_q(critic: th.nn.Module) -> th.Tensor:
+        def online_q(index: int) -> th.Tensor:
             with th.enable_grad():
-                return critic(observations, batch.actions, previous_actions=previous_actions)[0]
+                state = states.of_critic(index)
+                return online[index](observations, batch.actions, state, previous_actions=previous_actions)[0]
 
-        def next_q_of(critic: th.nn.Module, next_actions: th.Tensor) -> th.Tensor:
+        def next_q_of(index: int, next_actions: th.Tensor) -> th.Tensor:
             with th.no_grad():
-                return critic(batch.observations, next_actions, previous_actions=batch.previous_actions)[0]
+                state = states.of_critic(index, target=True)
+                return targets[index](batch.observations, next_actions, state, previous_actions=batch.previous_actions)[0]
 
         def fit(index: int, q: list[th.Tensor], target_q: th.Tensor) -> th.Tensor:
             # the joint loss with every other critic's column detached: this critic's gradient then arrives as
@@ -516,16 +562,18 @@ class RD2(AsyncActorsMixin, ApeXExplorationMixin, LearnerOptionsMixin, OffPolicy
 
         def actor_actions() -> th.Tensor:
             with th.enable_grad():
-                return self.actor(observations, previous_actions=previous_actions)[0]
+                return self.actor(observations, states.actor, previous_actions=previous_actions)[0]
 
-        q_jobs = [pool.submit(online_q, critic) for critic in online[1:]]
+        q_jobs = [pool.submit(online_q, index) for index in range(1, len(online))]
         with th.no_grad():
-            next_actions, _ = self.actor_target(batch.observations, previous_actions=batch.previous_actions)
+            next_actions, _ = self.actor_target(
+                batch.observations, states.actor_target, previous_actions=batch.previous_actions
+            )
             next_actions = smoothed_target_actions(next_actions, self.target_policy_noise, self.target_noise_clip)
-        next_q_jobs = [pool.submit(next_q_of, critic, next_actions) for critic in targets[1:]]
+        next_q_jobs = [pool.submit(next_q_of, index, next_actions) for index in range(1, len(targets))]
         actor_job = pool.submit(actor_actions) if actor_turn else None
-        next_q = [next_q_of(targets[0], next_actions)]
-        q = [online_q(online[0])]
+        next_q = [next_q_of(0, next_actions)]
+        q = [online_q(0)]
         next_q += [job.result() for job in next_q_jobs]
         with th.no_grad():
             target_q = self._target_q(batch, th.cat(next_q, dim=-1))
@@ -576,12 +624,13 @@ class RD2(AsyncActorsMixin, ApeXExplorationMixin, LearnerOptionsMixin, OffPolicy
         demo = self.demonstration_buffer.sample(self.demonstration_batch_size, env=self._vec_normalize_env)
         m = demo.mask.shape[1]
         observations, previous_actions = demo.observations[:, :m], demo.previous_actions[:, :m]
-        actions_pi, _ = self.actor(observations, previous_actions=previous_actions)
+        states = self._start_states(demo)
+        actions_pi, _ = self.actor(observations, states.actor, previous_actions=previous_actions)
         keep = demo.mask
         if self.demonstration_q_filter:
             with th.no_grad():
-                q_demo, _ = self.critic(observations, demo.actions, previous_actions=previous_actions)
-                q_pi, _ = self.critic(observations, actions_pi.detach(), previous_actions=previous_actions)
+                q_demo, _ = self.critic(observations, demo.actions, states.critic, previous_actions=previous_actions)
+                q_pi, _ = self.critic(observations, actions_pi.detach(), states.critic, previous_actions=previous_actions)
                 keep = keep * (q_demo[..., 0] > q_pi[..., 0]).float()
         squared = (actions_pi - demo.actions).pow(2).sum(dim=-1)
         loss = (squared * keep).sum() / demo.mask.sum()
