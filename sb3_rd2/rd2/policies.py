@@ -56,20 +56,29 @@ def burned_in_state(encoder: nn.Module, lstm: nn.LSTM, inputs: th.Tensor, length
     """The LSTM state after each sequence's first ``lengths[b]`` steps of ``inputs``, from a zero state.
 
     R2D2's burn-in: the learner unrolls its networks over what came before a sampled window, so that the window
-    starts from a state that has seen its episode's past instead of from zeros. A packed sequence stops each row
-    at its own length; rows of length 0 keep the zero state.
+    starts from a state that has seen its episode's past instead of from zeros. Rows of equal length are unrolled
+    together, one plain LSTM call per distinct length (windows deep in an episode all have the full K, the few
+    near its start a handful of shorter ones): a third of the cost of a packed sequence on one CPU core. Rows of
+    length 0 keep the zero state.
 
     :param encoder: the per-step layers before the LSTM
     :param lstm: the LSTM (``batch_first``)
     :param inputs: (batch, K, features), left-aligned: row b's steps are its first ``lengths[b]``
     :param lengths: (batch,) int64 in [0, K]
     """
-    packed = nn.utils.rnn.pack_padded_sequence(
-        encoder(inputs), lengths.clamp_min(1).cpu(), batch_first=True, enforce_sorted=False
-    )
-    _, (h, c) = lstm(packed)
-    started = (lengths > 0).to(h.dtype)[None, :, None]
-    return h * started, c * started
+    latent = encoder(inputs)
+    batch = latent.shape[0]
+    if bool((lengths == latent.shape[1]).all()):
+        return lstm(latent)[1]
+    h = latent.new_zeros(lstm.num_layers, batch, lstm.hidden_size)
+    c = th.zeros_like(h)
+    for length in th.unique(lengths).tolist():
+        if length == 0:
+            continue
+        rows = (lengths == length).nonzero().squeeze(1)
+        _, (h_rows, c_rows) = lstm(latent[rows, :length])
+        h[:, rows], c[:, rows] = h_rows, c_rows
+    return h, c
 
 
 class RecurrentNetwork(nn.Module):
