@@ -100,6 +100,13 @@ ARMS: dict[str, dict] = {
         "policy_kwargs": NETWORKS.format(n_critics=2, extra=", critic_layer_norm=True, actor_previous_action=True"),
         "burn_in": 32,
     },
+    # the lap joint's counterpart of edge-ln-prev-action: its level 2 draws x and y each 2-4 mm off, on random
+    # sides, beyond the 1 mm half clearance; training draws them 1-4 mm, so that every start needs a slide in both
+    # axes (none seats by pressing alone) and the shortest ones are under 1 mm
+    "lap-edge-ln-prev-action": {
+        "callback": [{"sb3_rd2.common.curriculum.StartRangeCallback": {"lateral_mm": [1.0, 4.0]}}],
+        "policy_kwargs": NETWORKS.format(n_critics=2, extra=", critic_layer_norm=True, actor_previous_action=True"),
+    },
     # more exploration on the second actor (scales 0.3 and 0.09 instead of 0.3 and 7e-5)
     "explore-wide": {"exploration_alpha": 1.0},
 }
