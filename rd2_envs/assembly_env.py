@@ -4,7 +4,10 @@ Observation: ``Box(-10, 10, (6,), float32)``, the gravity-compensated wrench ``(
 held tool, in the robotless sensor frame (see :mod:`rd2_envs.mounts.base`), as a real wrist sensor reads it
 (additive noise and a per-episode offset, :data:`SENSOR_NOISE`, :data:`SENSOR_BIAS`, the offset tared at reset
 as a cell tares before each insertion: ``sensor_tare``), divided by ``FORCE_SCALE`` / ``TORQUE_SCALE``;
-``info["wrench"]`` has the true wrench in N / Nm.
+``info["wrench"]`` has the true wrench in N / Nm. With ``critic_state=True`` the observation is ``(12,)``: the
+reading, then the piece's true pose error (:data:`CRITIC_STATE_SCALE`): privileged simulator state for a
+learner's critic during training (asymmetric actor-critic); a policy must not read it, and RD2's actor does not
+(``LSTMPolicy(actor_observation_dims=6)``).
 
 Action: ``Box(-1, 1, (6,))``, the twist ``(vx, vy, vz, wx, wy, wz)`` of the piece centre in the task (target)
 frame, times ``MAX_LINEAR_SPEED`` / ``MAX_ANGULAR_SPEED``; the same policy therefore works wherever the assembly
@@ -48,7 +51,14 @@ from gymnasium import spaces
 
 from rd2_envs.console import quiet_stdout
 from rd2_envs.mounts import Mount, make_mount
-from rd2_envs.spatial import FloatArray, matrix_to_quat, quat_multiply, quat_to_matrix, rotvec_to_matrix
+from rd2_envs.spatial import (
+    FloatArray,
+    matrix_to_quat,
+    matrix_to_rotvec,
+    quat_multiply,
+    quat_to_matrix,
+    rotvec_to_matrix,
+)
 from rd2_envs.tasks import Task, make_task
 from rd2_envs.tool import Tool, build_tool
 from rd2_envs.units import (
@@ -98,6 +108,12 @@ CONTACT_FORCE_LIMIT = 500.0
 WORKSPACE = (0.04, 0.07)
 #: reward given on a simulation error (the distance is meaningless then); a bad outcome, not an extreme one
 SIM_ERROR_REWARD = -10.0
+
+#: the F/T reading's components, the first of every observation
+SENSOR_DIMS = 6
+#: what ``critic_state=True`` appends: the pose error, per component (position m, rotation rad), divided by this
+CRITIC_STATE_SCALE = np.array([0.01] * 3 + [0.1] * 3)
+CRITIC_STATE_DIMS = len(CRITIC_STATE_SCALE)
 
 RESET_OPTIONS = ("linear_offset", "angular_offset", "target_position", "target_orientation")
 
@@ -165,6 +181,10 @@ class AssemblyEnv(gym.Env):
     :param arm_extra_latency: arm mounts: interface cycles of latency added to the robot's own.
     :param payload_mass_error: arm mounts: relative error of the tool mass the arm's controller and F/T gravity
         compensation use (see :class:`rd2_envs.mounts.arm.ArmMount`).
+    :param critic_state: append the piece's true pose error in the task frame to every observation: position
+        minus goal (cm) and the rotation vector of its orientation error (0.1 rad), clipped like the reading. Only
+        the simulator knows it; it is for a learner's critic during training (Pinto et al. 2018, "Asymmetric
+        actor critic"), and the policy that is deployed reads the first 6 components alone.
     """
 
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": CONTROL_HZ}
@@ -193,6 +213,7 @@ class AssemblyEnv(gym.Env):
         arm_gain_scale: float = 1.0,
         arm_extra_latency: int = 0,
         payload_mass_error: float = 0.0,
+        critic_state: bool = False,
     ) -> None:
         super().__init__()
         self.task: Task = make_task(task)
@@ -246,7 +267,11 @@ class AssemblyEnv(gym.Env):
             raise ValueError(f"{sorted(arm_options)} apply to arm mounts only; robot is {robot!r}")
         self.mount: Mount = make_mount(robot, **arm_options, **(mount_kwargs or {}))
 
-        self.observation_space = spaces.Box(-OBS_LIMIT, OBS_LIMIT, (6,), np.float32)
+        if not isinstance(critic_state, (bool, np.bool_)):
+            raise ValueError(f"critic_state must be True or False, got {critic_state!r}")
+        self.critic_state = bool(critic_state)
+        obs_dim = SENSOR_DIMS + (CRITIC_STATE_DIMS if self.critic_state else 0)
+        self.observation_space = spaces.Box(-OBS_LIMIT, OBS_LIMIT, (obs_dim,), np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, (6,), np.float32)
         self._obs_scale = np.array([FORCE_SCALE] * 3 + [TORQUE_SCALE] * 3)
         self._speed_scale = np.array([MAX_LINEAR_SPEED] * 3 + [MAX_ANGULAR_SPEED] * 3)
@@ -428,7 +453,7 @@ class AssemblyEnv(gym.Env):
         error = info.get("sim_error")
         if error is not None:
             self._needs_reset = True
-            return np.zeros(6, np.float32), SIM_ERROR_REWARD, False, True, info
+            return np.zeros(self.observation_space.shape or (), np.float32), SIM_ERROR_REWARD, False, True, info
         failed = "protective_stop" in info or "workspace_exit" in info
         terminated = bool(info["is_success"]) or failed
         if failed:  # this step and every one left to the time limit, held where it stopped (module docstring)
@@ -450,8 +475,16 @@ class AssemblyEnv(gym.Env):
 
     def _observe(self, wrench: FloatArray, rng: np.random.Generator) -> np.ndarray:
         """The observation of ``wrench``: the tared reading, scaled and clipped."""
-        measured = self._read(wrench, rng) - self.tare
-        return np.clip(measured / self._obs_scale, -OBS_LIMIT, OBS_LIMIT).astype(np.float32)
+        measured = (self._read(wrench, rng) - self.tare) / self._obs_scale
+        if self.critic_state:
+            measured = np.concatenate([measured, self.pose_error() / CRITIC_STATE_SCALE])
+        return np.clip(measured, -OBS_LIMIT, OBS_LIMIT).astype(np.float32)
+
+    def pose_error(self) -> FloatArray:
+        """The piece's pose error in the task frame: position minus goal (m) and orientation error (rotation
+        vector, rad); what ``critic_state`` appends to the observation, scaled."""
+        p, q = self.piece_pose_task()
+        return np.concatenate([p - np.asarray(self.task.goal_position), matrix_to_rotvec(quat_to_matrix(q))])
 
     def _info(self, wrench: FloatArray) -> dict[str, Any]:
         p, q = self.piece_pose_task()
@@ -564,11 +597,13 @@ class AssemblyEnv(gym.Env):
 
 __all__ = [
     "CONTROL_HZ",
+    "CRITIC_STATE_SCALE",
     "DEFAULT_MAX_EPISODE_STEPS",
     "FORCE_SCALE",
     "MAX_ANGULAR_SPEED",
     "MAX_LINEAR_SPEED",
     "PHYSICS_DT",
+    "SENSOR_DIMS",
     "SUBSTEPS",
     "SUCCESS_REWARD",
     "TORQUE_SCALE",

@@ -302,7 +302,10 @@ def load_policy(model: str, env: Any, algo: str | None = None) -> Any:
     loaded = get_algorithm(algo or detect_algorithm(model)).load(model, device="cpu")
     for kind in ("observation", "action"):
         expected, given = getattr(loaded, f"{kind}_space"), getattr(env, f"{kind}_space", None)
-        if given is not None and getattr(expected, "shape", None) != getattr(given, "shape", None):
+        accepted = {getattr(expected, "shape", None)}
+        if kind == "observation":  # an asymmetric actor-critic's actor runs on the F/T reading alone
+            accepted.add(getattr(loaded.policy, "actor_observation_shape", None))
+        if given is not None and getattr(given, "shape", None) not in accepted:
             raise ValueError(
                 f"MODEL {model!r} was trained on {kind}s of shape {expected.shape}, but this env's {kind}s have shape "
                 f"{given.shape}: evaluate it on the env it was trained on"

@@ -351,3 +351,30 @@ def test_acting_network_feeds_the_previous_action_on_both_paths():
         np.testing.assert_allclose(model.policy.scale_action(predicted), actions, atol=1e-5)
     with pytest.raises(ValueError, match="previous_actions"):
         fast.act(obs, starts)
+
+
+def test_acting_network_reads_only_the_actors_features_on_both_paths():
+    """An asymmetric actor-critic's actor processes get the env's whole observation and must act on its leading
+    features alone, as the learner's policy does."""
+    from sb3_rd2.common.actors.protocol import ActingNetwork, cpu_copy
+
+    kwargs = dict(net_arch=[16], lstm_hidden_size=16, head_net_arch=[8], actor_observation_dims=2)
+    model = RD2("LSTMPolicy", "Pendulum-v1", policy_kwargs=kwargs)
+    fast = ActingNetwork(cpu_copy(model.actor), True)
+    reference = ActingNetwork(cpu_copy(model.actor), True, use_numpy=False)
+    assert fast._layers is not None and reference._layers is None
+    rng = np.random.default_rng(1)
+    flat = rng.normal(scale=0.5, size=sum(p.numel() for p in model.actor.parameters())).astype(np.float32)
+    fast.load_flat(flat)
+    reference.load_flat(flat)
+    model.actor.load_state_dict(reference.module.state_dict())
+    state = model.policy.initial_state(3)
+    for step in range(5):
+        obs = rng.normal(size=(3, 3)).astype(np.float32)
+        starts = np.array([step == 0, False, step == 2])
+        hidden = obs.copy()
+        hidden[:, 2] = rng.normal(scale=10.0, size=3)  # what only the critics may read
+        actions = fast.act(obs, starts)
+        np.testing.assert_allclose(actions, reference.act(hidden, starts), atol=1e-5)
+        predicted, state = model.policy.predict(hidden, state=state, episode_start=starts)
+        np.testing.assert_allclose(model.policy.scale_action(predicted), actions, atol=1e-5)

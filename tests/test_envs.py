@@ -147,6 +147,7 @@ def test_bad_actions_raise(env, action, error):
         ({"sensor_noise": (0.5,)}, "sensor_noise"),
         ({"sensor_bias": (-1.0, 0.1)}, "sensor_bias"),
         ({"sensor_tare": "yes"}, "sensor_tare must be True or False"),
+        ({"critic_state": 1}, "critic_state must be True or False"),
         ({"target_orientation": (0, 0, 0, 0)}, "target_orientation"),
         ({"workspace": (0.04, 0.0)}, r"workspace must be None or \(lateral, height\) > 0"),
         ({"workspace": (0.04,)}, "workspace"),
@@ -399,6 +400,37 @@ def test_the_tare_holds_the_piece_still_and_changes_no_start():
     finally:
         tared.close()
         raw.close()
+
+
+def test_critic_state_appends_the_true_pose_error_and_changes_nothing_else():
+    """``critic_state=True``: the first 6 components are the reading the plain env gives on the same seed and
+    actions (the pose error draws no random numbers), the last 6 the piece's pose error in cm and 0.1 rad."""
+    from rd2_envs.assembly_env import CRITIC_STATE_SCALE
+
+    plain = AssemblyEnv(task="peg_in_hole", level=2)
+    privileged = AssemblyEnv(task="peg_in_hole", level=2, critic_state=True)
+    assert privileged.observation_space.shape == (12,) and plain.observation_space.shape == (6,)
+    rng = np.random.default_rng(0)
+    try:
+        obs_p, _ = plain.reset(seed=4)
+        obs_c, info_c = privileged.reset(seed=4)
+        for step in range(30):
+            np.testing.assert_array_equal(obs_c[:6], obs_p)
+            assert privileged.observation_space.contains(obs_c)
+            lateral = np.array(info_c["lateral_error_mm"]) / 1e3 / CRITIC_STATE_SCALE[:2]
+            np.testing.assert_allclose(obs_c[6:8], lateral, atol=1e-5)
+            np.testing.assert_allclose(obs_c[8], info_c["seating_depth_mm"] / 1e3 / CRITIC_STATE_SCALE[2], atol=1e-5)
+            rotation = np.linalg.norm(obs_c[9:] * CRITIC_STATE_SCALE[3:])
+            np.testing.assert_allclose(np.degrees(rotation), info_c["orientation_error_deg"], atol=1e-3)
+            if step == 0:  # a level-2 start: 6-8 mm off the axis, in contact 20 mm above the seat
+                assert 6.0 <= np.hypot(*info_c["lateral_error_mm"]) <= 8.5 and obs_c[8] > 1.5
+            action = rng.uniform(-0.3, 0.3, 6)
+            obs_p, r_p, *_ = plain.step(action)
+            obs_c, r_c, _, _, info_c = privileged.step(action)
+            assert r_c == r_p
+    finally:
+        plain.close()
+        privileged.close()
 
 
 def test_randomisation_options_change_what_they_should():

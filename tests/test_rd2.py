@@ -204,6 +204,58 @@ def test_actor_previous_action_reads_the_action_executed_and_reloads(tmp_path):
     assert loaded._n_updates > updates
 
 
+def test_actor_observation_dims_hides_the_critic_state_from_the_actor(tmp_path):
+    """An asymmetric actor-critic: the actor reads the leading features, the critics all of them; the deployed
+    policy takes just the actor's features; the setting is saved, and a bad value names itself."""
+    policy_kwargs = {**SMALL, "actor_observation_dims": 2, "n_critics": 2}
+    model = small_rd2(make_vec_env("Pendulum-v1", n_envs=2, seed=0), policy_kwargs=policy_kwargs)
+    assert model.actor.encoder[0].in_features == 2 and model.actor_target.encoder[0].in_features == 2
+    assert all(critic.trunk.encoder[0].in_features == 3 + 1 for critic in model.critic.critics)  # observation, action
+    model.learn(300)
+    with th.no_grad():  # larger layers, so that every input visibly moves the outputs
+        for parameter in [*model.actor.parameters(), *model.critic.parameters()]:
+            parameter.normal_(0.0, 1.0)
+    obs = np.array([[0.3, -0.7, 0.4], [0.9, 0.1, -0.5]], dtype=np.float32)
+    hidden = obs.copy()
+    hidden[:, 2] = [5.0, -5.0]
+    action, _ = model.predict(obs, episode_start=np.array([True, True]))
+    np.testing.assert_array_equal(model.predict(hidden, episode_start=np.array([True, True]))[0], action)
+    np.testing.assert_array_equal(model.predict(obs[:, :2], episode_start=np.array([True, True]))[0], action)
+    seen = th.as_tensor(obs)[:, None].repeat(1, 4, 1)
+    q_seen = model.critic(seen, th.zeros(2, 4, 1))[0]
+    q_hidden = model.critic(th.as_tensor(hidden)[:, None].repeat(1, 4, 1), th.zeros(2, 4, 1))[0]
+    assert not th.allclose(q_seen, q_hidden)  # the critics read the feature the actor does not
+    model.save(tmp_path / "rd2.zip")
+    loaded = RD2.load(tmp_path / "rd2.zip")
+    assert loaded.policy.actor_observation_dims == 2 and loaded.policy.actor_observation_shape == (2,)
+    np.testing.assert_allclose(loaded.predict(obs[:, :2], episode_start=np.array([True, True]))[0], action, rtol=1e-6)
+    for bad in (0, 3, 1.5, True):
+        with pytest.raises(ValueError, match=r"actor_observation_dims must be None or an int in \[1, 2\]"):
+            small_rd2(make_vec_env("Pendulum-v1", n_envs=1, seed=0), policy_kwargs={**SMALL, "actor_observation_dims": bad})
+
+
+def test_an_env_with_critic_state_needs_an_actor_that_does_not_read_it(tmp_path):
+    """The simulator's pose error reaches the critics only; the trained actor runs on the plain F/T env."""
+    from sb3_rd2.evaluation import load_policy
+
+    env = gym.make("rd2_envs/PegInHole-L1-v0", critic_state=True, max_episode_steps=30)
+    with pytest.raises(ValueError, match=r"critic_state=True.*actor_observation_dims=6"):
+        small_rd2(env)
+    model = small_rd2(env, policy_kwargs={**SMALL, "actor_observation_dims": 6})
+    model.learn(80)
+    model.save(tmp_path / "asymmetric.zip")
+    plain = gym.make("rd2_envs/PegInHole-L1-v0", max_episode_steps=30)
+    policy = load_policy(str(tmp_path / "asymmetric.zip"), plain)
+    obs, _ = plain.reset(seed=0)
+    full, _ = env.reset(seed=0)
+    np.testing.assert_array_equal(full[:6], obs)
+    np.testing.assert_allclose(policy.predict(obs[None])[0], model.predict(full[None])[0], rtol=1e-6)
+    with pytest.raises(ValueError, match="shape"):  # neither the actor's features nor the whole observation
+        load_policy(str(tmp_path / "asymmetric.zip"), gym.make("Pendulum-v1"))
+    env.close()
+    plain.close()
+
+
 def test_burn_in_starts_each_window_from_its_episode_past(tmp_path):
     policy_kwargs = {**SMALL, "actor_previous_action": True, "critic_action_input": "history", "n_critics": 2}
     model = small_rd2(make_vec_env("Pendulum-v1", n_envs=2, seed=0), policy_kwargs=policy_kwargs, burn_in=12)

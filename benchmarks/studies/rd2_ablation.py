@@ -107,6 +107,15 @@ ARMS: dict[str, dict] = {
         "callback": [{"sb3_rd2.common.curriculum.StartRangeCallback": {"lateral_mm": [1.0, 4.0]}}],
         "policy_kwargs": NETWORKS.format(n_critics=2, extra=", critic_layer_norm=True, actor_previous_action=True"),
     },
+    # the 0.4 env's reference run (3-8 mm curriculum, LayerNorm critics) with an asymmetric actor-critic: the critics
+    # also read the piece's true pose error (simulator state, AssemblyEnv(critic_state=True)), the actor the F/T
+    # reading alone, as deployed. The critic then need not infer from 16 readings where the hole is (the way to it
+    # is barely decodable from them, direction_decodability.py) before its action gradient can point the actor there
+    "edge-ln-critic-state": {
+        "callback": [{"sb3_rd2.common.curriculum.StartRangeCallback": {"lateral_mm": [3.0, 8.0]}}],
+        "env_kwargs": {"critic_state": True},
+        "policy_kwargs": NETWORKS.format(n_critics=2, extra=", critic_layer_norm=True, actor_observation_dims=6"),
+    },
     # more exploration on the second actor (scales 0.3 and 0.09 instead of 0.3 and 7e-5)
     "explore-wide": {"exploration_alpha": 1.0},
 }

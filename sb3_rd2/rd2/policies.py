@@ -144,7 +144,15 @@ class RecurrentActor(RecurrentNetwork):
     :param action_dim: action features
     :param net_arch: fully-connected layers before the LSTM
     :param lstm_hidden_size: LSTM units
+    With ``observation_dims`` the actor reads only the first ``observation_dims`` features of every observation
+    it is given; the rest are for the critics (asymmetric actor-critic, see :class:`LSTMPolicy`).
+
+    :param obs_dim: observation features
+    :param action_dim: action features
+    :param net_arch: fully-connected layers before the LSTM
+    :param lstm_hidden_size: LSTM units
     :param previous_action_input: read the previous action beside the observation
+    :param observation_dims: read only this many leading observation features (``None``: all ``obs_dim``)
     :param kwargs: the remaining arguments of :class:`RecurrentNetwork`
     """
 
@@ -155,10 +163,13 @@ class RecurrentActor(RecurrentNetwork):
         net_arch: list[int],
         lstm_hidden_size: int,
         previous_action_input: bool = False,
+        observation_dims: int | None = None,
         **kwargs: Any,
     ) -> None:
-        input_dim = obs_dim + action_dim if previous_action_input else obs_dim
+        read = obs_dim if observation_dims is None else int(observation_dims)
+        input_dim = read + action_dim if previous_action_input else read
         super().__init__(input_dim, action_dim, net_arch, lstm_hidden_size, squash_output=True, **kwargs)
+        self.observation_dims = read
         self.previous_action_input = bool(previous_action_input)
         self.action_dim = action_dim
         output_layer = [module for module in self.head if isinstance(module, nn.Linear)][-1]
@@ -176,11 +187,16 @@ class RecurrentActor(RecurrentNetwork):
         :param previous_actions: (batch, time, action_dim), the normalised action taken before each step (zero at
             an episode start); required with ``previous_action_input``, ignored otherwise
         """
-        if self.previous_action_input:
-            if previous_actions is None:
-                raise ValueError("actor_previous_action=True: the actor needs the previous actions (previous_actions=...)")
-            inputs = th.cat([inputs, previous_actions], dim=-1)
-        return super().forward(inputs, state)
+        return super().forward(self._inputs(inputs, previous_actions), state)
+
+    def _inputs(self, observations: th.Tensor, previous_actions: th.Tensor | None) -> th.Tensor:
+        """What the LSTM's encoder reads: the actor's observation features, and the previous actions."""
+        inputs = observations[..., : self.observation_dims]
+        if not self.previous_action_input:
+            return inputs
+        if previous_actions is None:
+            raise ValueError("actor_previous_action=True: the actor needs the previous actions (previous_actions=...)")
+        return th.cat([inputs, previous_actions], dim=-1)
 
     def burned_in_state(  # type: ignore[override]
         self, inputs: th.Tensor, lengths: th.Tensor, previous_actions: th.Tensor | None = None
@@ -189,11 +205,7 @@ class RecurrentActor(RecurrentNetwork):
 
         :param previous_actions: as in :meth:`forward`
         """
-        if self.previous_action_input:
-            if previous_actions is None:
-                raise ValueError("actor_previous_action=True: the actor needs the previous actions (previous_actions=...)")
-            inputs = th.cat([inputs, previous_actions], dim=-1)
-        return super().burned_in_state(inputs, lengths)
+        return super().burned_in_state(self._inputs(inputs, previous_actions), lengths)
 
 
 #: where the critic reads the action: with the observation at the LSTM's input (Table I), after the LSTM, or after
@@ -364,6 +376,11 @@ class LSTMPolicy(BasePolicy):
         :func:`mlp`); the actor is unchanged
     :param actor_previous_action: the actor reads the previous action taken beside each observation (not in the
         paper; see :class:`RecurrentActor`). Its recurrent state in :meth:`predict` is then ``(h, c, a_prev)``
+    :param actor_observation_dims: the actor reads only the first this many observation features, the critics
+        all of them: an asymmetric actor-critic (Pinto et al. 2018), where the rest is simulator state that only
+        training has (``AssemblyEnv(critic_state=True)`` appends the true pose error to the 6 F/T components).
+        ``None`` (default, the paper): both read everything. :meth:`predict` then also takes observations of just
+        these features, as the deployed policy gets them
     :param activation_fn: activation function
     :param optimizer_class: optimiser (Adam)
     :param optimizer_kwargs: extra optimiser arguments
@@ -381,6 +398,7 @@ class LSTMPolicy(BasePolicy):
         n_critics: int = 1,
         critic_layer_norm: bool = False,
         actor_previous_action: bool = False,
+        actor_observation_dims: int | None = None,
         activation_fn: type[nn.Module] = nn.ReLU,
         optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
         optimizer_kwargs: dict[str, Any] | None = None,
@@ -404,9 +422,20 @@ class LSTMPolicy(BasePolicy):
         sizes = (obs_dim, action_dim, self.net_arch, lstm_hidden_size)
         head = self.head_net_arch
         self.actor_previous_action = bool(actor_previous_action)
+        if actor_observation_dims is not None and (
+            isinstance(actor_observation_dims, bool)
+            or not isinstance(actor_observation_dims, (int, np.integer))
+            or not 1 <= actor_observation_dims < obs_dim
+        ):
+            raise ValueError(
+                f"actor_observation_dims must be None or an int in [1, {obs_dim - 1}] (the observation has {obs_dim} "
+                f"features), got {actor_observation_dims!r}"
+            )
+        self.actor_observation_dims = None if actor_observation_dims is None else int(actor_observation_dims)
         actor_kwargs: dict[str, Any] = dict(
-            activation_fn=activation_fn, head_net_arch=head, previous_action_input=self.actor_previous_action
-        )
+            activation_fn=activation_fn, head_net_arch=head, previous_action_input=self.actor_previous_action,
+            observation_dims=self.actor_observation_dims,
+        )  # fmt: skip
         self.actor = RecurrentActor(*sizes, **actor_kwargs)
         self.actor_target = RecurrentActor(*sizes, **actor_kwargs)
         if critic_action_input not in CRITIC_ACTION_INPUTS:
@@ -438,6 +467,7 @@ class LSTMPolicy(BasePolicy):
             n_critics=self.n_critics,
             critic_layer_norm=self.critic_layer_norm,
             actor_previous_action=self.actor_previous_action,
+            actor_observation_dims=self.actor_observation_dims,
             activation_fn=self.activation_fn,
             optimizer_class=self.optimizer_class,
             optimizer_kwargs=self.optimizer_kwargs,
@@ -461,6 +491,23 @@ class LSTMPolicy(BasePolicy):
             return zeros, zeros.copy()
         return zeros, zeros.copy(), np.zeros((1, n_envs, self.actor.action_dim), dtype=np.float32)
 
+    @property
+    def actor_observation_shape(self) -> tuple[int, ...]:
+        """The observation shape the actor needs: what a deployed policy must be given."""
+        if self.actor_observation_dims is None:
+            return tuple(self.observation_space.shape or ())
+        return (self.actor_observation_dims,)
+
+    def _full_observation(self, observation: np.ndarray) -> np.ndarray:
+        """``observation``, zero-padded to the observation space where it holds only the actor's features (the
+        padding is never read: the actor slices it off)."""
+        observation = np.asarray(observation)
+        full = int(np.prod(self.observation_space.shape or ()))
+        if self.actor_observation_dims is None or observation.shape[-1:] != (self.actor_observation_dims,):
+            return observation
+        padding = np.zeros((*observation.shape[:-1], full - self.actor_observation_dims), dtype=observation.dtype)
+        return np.concatenate([observation, padding], axis=-1)
+
     def _predict(self, observation: PyTorchObs, deterministic: bool = False) -> th.Tensor:
         # One step from a zero state (and no previous action): what a memoryless caller of BasePolicy.predict gets.
         inputs = observation.float().reshape(observation.shape[0], 1, -1)  # type: ignore[union-attr]
@@ -479,7 +526,8 @@ class LSTMPolicy(BasePolicy):
     ) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
         """Action for the observation(s) and the recurrent state after it (sb3-contrib's recurrent convention).
 
-        :param observation: one observation or a batch (one per env)
+        :param observation: one observation or a batch (one per env); with ``actor_observation_dims`` also just the
+            actor's leading features
         :param state: the state returned by the previous call, ``(h, c)`` or with ``actor_previous_action``
             ``(h, c, a_prev)``; zeros when ``None``. The returned ``a_prev`` is the action just predicted
             (normalised); a caller that then executes another action (exploration noise) writes that one there
@@ -488,6 +536,7 @@ class LSTMPolicy(BasePolicy):
         :return: actions in the env's action space, and the new state
         """
         self.set_training_mode(False)
+        observation = self._full_observation(observation)
         obs_tensor, vectorized_env = self.obs_to_tensor(observation)
         n_envs = obs_tensor.shape[0]  # type: ignore[union-attr]
         if state is None:

@@ -302,7 +302,25 @@ class RD2(AsyncActorsMixin, ApeXExplorationMixin, LearnerOptionsMixin, OffPolicy
             self.demonstration_buffer = demonstration_buffer(self, self.demonstration_steps)
         self.actor, self.actor_target = self.policy.actor, self.policy.actor_target
         self.critic, self.critic_target = self.policy.critic, self.policy.critic_target
+        self._check_critic_state()
         self._setup_exploration()
+
+    def _check_critic_state(self) -> None:
+        """Simulator state appended for the critics (``AssemblyEnv(critic_state=True)``) must not reach the actor: a
+        policy that read it could not be deployed."""
+        if self.env is None or self.policy.actor_observation_dims is not None:
+            return
+        try:
+            flags = self.env.get_attr("critic_state")
+        except AttributeError:  # not an assembly env
+            return
+        if any(flags):
+            from rd2_envs.assembly_env import SENSOR_DIMS
+
+            raise ValueError(
+                "the env appends simulator state for the critics to its observations (critic_state=True): set "
+                f"policy_kwargs=dict(actor_observation_dims={SENSOR_DIMS}) so that the actor reads the F/T reading alone"
+            )
 
     def set_demonstrations(self, steps: list[tuple[Any, ...]]) -> None:
         """Keep demonstrated steps for the cloning term (``demonstration_bc_weight``): they are saved with the model

@@ -185,6 +185,9 @@ class ActingNetwork:
             here where an episode starts); read by an actor with ``previous_action_input``, ignored otherwise
         """
         observations = np.asarray(observations, dtype=np.float32)
+        read = getattr(self.module, "observation_dims", None)  # an asymmetric actor-critic's actor: its features only
+        if read is not None:
+            observations = observations.reshape(observations.shape[0], -1)[:, :read]
         if getattr(self.module, "previous_action_input", False):
             if previous_actions is None:
                 raise ValueError("this actor reads the previous actions: pass previous_actions=...")
