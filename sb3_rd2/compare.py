@@ -22,7 +22,7 @@ import dataclasses
 import math
 import os
 from collections import defaultdict
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -245,26 +245,47 @@ def band(rows: Sequence[dict[str, Any]], metric: str) -> dict[str, list[tuple[fl
 
 def plot_curves(rows: Sequence[dict[str, Any]], path: Path, title: str) -> None:
     """Mean return and success rate against timesteps with 95 % bands; headless (Agg)."""
+    plot_panels([(title, rows)], path, "{} (mean over seeds, 95 % confidence band)".format)
+
+
+def plot_panels(
+    panels: Sequence[tuple[str, Sequence[dict[str, Any]]]],
+    path: Path,
+    suptitle: Callable[[str], str] | None = None,
+) -> None:
+    """One row per panel (its title and its evaluation rows): mean return and success rate against timesteps, mean
+    over seeds with a 95 % t band; the baselines dashed. Headless (Agg).
+
+    :param panels: ``(title, rows)`` per row of the figure, rows as :func:`collect` returns them
+    :param path: the image file
+    :param suptitle: the figure's title from the titles joined by ", " (default: the panels' own titles only)
+    """
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     metrics = [("mean_return", "mean evaluation return"), ("success_rate", "evaluation success rate")]
-    figure, axes = plt.subplots(1, 2, figsize=(12, 4.5), sharex=True)
-    for axis, (metric, label) in zip(axes, metrics, strict=True):
-        for algo, points in band(rows, metric).items():
-            steps, mean, low, high = (list(column) for column in zip(*points, strict=True))
-            (line,) = axis.plot(steps, mean, label=algo, linestyle="--" if algo in BASELINES else "-")
-            axis.fill_between(steps, low, high, color=line.get_color(), alpha=0.2)
-        if all(math.isnan(row[metric]) for row in rows):
-            axis.text(0.5, 0.5, f"the env reports no {metric.split('_')[0]}", ha="center", transform=axis.transAxes)
-        axis.set_xlabel("timesteps")
-        axis.set_ylabel(label)
-        axis.grid(alpha=0.3)
-    axes[1].set_ylim(-0.05, 1.05)
-    axes[0].legend()
-    figure.suptitle(f"{title} (mean over seeds, 95 % confidence band)")
+    figure, grid = plt.subplots(len(panels), 2, figsize=(12, 4.5 * len(panels)), squeeze=False)
+    for axes, (title, rows) in zip(grid, panels, strict=True):
+        for axis, (metric, label) in zip(axes, metrics, strict=True):
+            for algo, points in band(rows, metric).items():
+                steps, mean, low, high = (list(column) for column in zip(*points, strict=True))
+                if metric == "success_rate":  # a rate's t band of a few seeds can leave [0, 1]
+                    low, high = [max(0.0, value) for value in low], [min(1.0, value) for value in high]
+                (line,) = axis.plot(steps, mean, label=algo, linestyle="--" if algo in BASELINES else "-")
+                axis.fill_between(steps, low, high, color=line.get_color(), alpha=0.2)
+            if all(math.isnan(row[metric]) for row in rows):
+                axis.text(0.5, 0.5, f"the env reports no {metric.split('_')[0]}", ha="center", transform=axis.transAxes)
+            axis.set_xlabel("timesteps")
+            axis.set_ylabel(label)
+            axis.grid(alpha=0.3)
+            if len(panels) > 1:
+                axis.set_title(title)
+        axes[1].set_ylim(-0.05, 1.05)
+        axes[0].legend()
+    names = ", ".join(title for title, _rows in panels)
+    figure.suptitle(suptitle(names) if suptitle else names)
     figure.tight_layout()
     figure.savefig(path, dpi=120)
     plt.close(figure)

@@ -162,3 +162,33 @@ def test_variant_json_that_is_not_an_object_is_named(tmp_path, capsys):
     argv = ["compare", "--env", "Pendulum-v1", "--algos", "ddpg", "--timesteps", "100", "--out", str(tmp_path / "o")]
     assert main([*argv, "--variant", "x", "ddpg", "[1, 2]"]) == 2
     assert "--variant: must be a JSON object" in capsys.readouterr().err
+
+
+def test_plot_panels_draws_one_row_per_panel_with_rates_kept_in_range(tmp_path, monkeypatch):
+    import matplotlib.axes
+
+    from sb3_rd2.compare import plot_panels
+
+    def rows(algo, rates):
+        return [
+            {"algo": algo, "seed": seed, "timesteps": float(t), "mean_return": -t, "success_rate": rate}
+            for seed, rate in enumerate(rates)
+            for t in (10, 20)
+        ]
+
+    bands = []
+    fill = matplotlib.axes.Axes.fill_between
+
+    def recording_fill(self, x, low, high, **kwargs):
+        bands.append((low, high))
+        return fill(self, x, low, high, **kwargs)
+
+    monkeypatch.setattr(matplotlib.axes.Axes, "fill_between", recording_fill)
+    panels = [("A", rows("rd2", [0.0, 0.1, 0.9])), ("B", rows("rd2", [0.0, 0.0, 0.05]) + rows("scripted", [1.0, 1.0, 0.9]))]
+    plot_panels(panels, tmp_path / "lc.png")
+    assert (tmp_path / "lc.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert len(bands) == 2 * 1 + 2 * 2  # a band per curve and metric: one curve in A, two in B
+    # per panel the returns' bands, then the rates': A's rate is the second band, B's the last two
+    rate_bands = [bands[1], bands[4], bands[5]]
+    assert all(min(lo) >= 0.0 and max(hi) <= 1.0 for lo, hi in rate_bands)
+    assert any(min(lo) == 0.0 for lo, _hi in rate_bands)  # the clipped t band of 0.0 / 0.1 / 0.9

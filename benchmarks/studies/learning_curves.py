@@ -1,0 +1,78 @@
+"""The learning-curve figure of several comparisons: one row per panel (a task level), learners and baselines drawn
+from the ``curves.csv`` files that ``rd2 compare`` and ``rd2_ablation.py`` write, mean over seeds with 95 % bands
+(:func:`sb3_rd2.compare.plot_panels`, the plot of ``rd2 compare``).
+
+Each ``--panel TITLE CURVE [CURVE ...]`` names its curves as ``LABEL=ALGO@CSV``: the rows of ``CSV`` whose ``algo``
+column is ``ALGO``, drawn as ``LABEL`` (the labels ``open-loop`` and ``scripted`` are drawn dashed)::
+
+    python benchmarks/studies/learning_curves.py --out benchmarks/results/learning_curves_l2.png \\
+        --panel PegInHole-L2 "RD2=rd2-curriculum-edge@benchmarks/results/ablation_peginhole_l2_v04_ln_edge_400k/curves.csv" \\
+            "scripted=scripted@benchmarks/results/ablation_peginhole_l2_v04_ln_edge_400k/curves.csv"
+
+It also prints each curve's final success over its seeds (Wilson 95 %), the table beside the figure.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import pathlib
+import re
+
+from sb3_rd2.common.stats import wilson_interval
+from sb3_rd2.compare import final_rows, plot_panels
+
+CURVE = re.compile(r"^(?P<label>[^=]+)=(?P<algo>[^@]+)@(?P<path>.+)$")
+
+
+def read_curve(spec: str) -> list[dict]:
+    """The rows of one ``LABEL=ALGO@CSV`` curve, relabelled; raises ``ValueError`` on a bad spec or no rows."""
+    match = CURVE.match(spec)
+    if match is None:
+        raise ValueError(f"a curve must be LABEL=ALGO@CSV, got {spec!r}")
+    with open(match["path"], newline="") as file:
+        rows = [
+            {
+                "algo": match["label"],
+                "seed": int(row["seed"]),
+                "timesteps": float(row["timesteps"]),
+                "mean_return": float(row["mean_return"]),
+                "success_rate": float(row["success_rate"]),
+                "n_episodes": float(row["n_episodes"]),
+            }
+            for row in csv.DictReader(file)
+            if row["algo"] == match["algo"]
+        ]
+    if not rows:
+        raise ValueError(f"{match['path']} has no rows of algo {match['algo']!r}")
+    return rows
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--panel", nargs="+", action="append", required=True, metavar=("TITLE", "CURVE"))
+    parser.add_argument("--out", type=pathlib.Path, required=True)
+    args = parser.parse_args()
+    panels = []
+    for title, *specs in args.panel:
+        if not specs:
+            parser.error(f"--panel {title!r} needs at least one curve")
+        try:
+            rows = [row for spec in specs for row in read_curve(spec)]
+        except ValueError as error:
+            parser.error(str(error))
+        panels.append((title, rows))
+        print(f"{title}:")
+        for label, finals in final_rows(rows).items():
+            episodes = int(sum(row["n_episodes"] for row in finals))
+            successes = round(sum(row["success_rate"] * row["n_episodes"] for row in finals))
+            low, high = wilson_interval(successes, episodes)
+            steps = int(max(row["timesteps"] for row in finals))
+            print(f"  {label}: {successes / episodes:.2f} [{low:.2f}, {high:.2f}] over {episodes} episodes, "
+                  f"{len(finals)} seeds, at {steps} steps")  # fmt: skip
+    plot_panels(panels, args.out, "{}: mean over seeds, 95 % confidence band".format)
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
