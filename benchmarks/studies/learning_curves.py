@@ -3,7 +3,8 @@ from the ``curves.csv`` files that ``rd2 compare`` and ``rd2_ablation.py`` write
 (:func:`sb3_rd2.compare.plot_panels`, the plot of ``rd2 compare``).
 
 Each ``--panel TITLE CURVE [CURVE ...]`` names its curves as ``LABEL=ALGO@CSV``: the rows of ``CSV`` whose ``algo``
-column is ``ALGO``, drawn as ``LABEL`` (the labels ``open-loop`` and ``scripted`` are drawn dashed)::
+column is ``ALGO``, drawn as ``LABEL`` (the labels ``open-loop`` and ``scripted`` are drawn dashed); ``LABEL=run@CSV``
+takes a run's own ``evaluations.csv`` (no ``algo`` and ``seed`` columns) as one more seed of ``LABEL``::
 
     python benchmarks/studies/learning_curves.py --out benchmarks/results/learning_curves_l2.png \\
         --panel PegInHole-L2 "RD2=rd2-curriculum-edge@benchmarks/results/ablation_peginhole_l2_v04_ln_edge_400k/curves.csv" \\
@@ -25,24 +26,29 @@ from sb3_rd2.compare import final_rows, plot_panels
 CURVE = re.compile(r"^(?P<label>[^=]+)=(?P<algo>[^@]+)@(?P<path>.+)$")
 
 
-def read_curve(spec: str) -> list[dict]:
-    """The rows of one ``LABEL=ALGO@CSV`` curve, relabelled; raises ``ValueError`` on a bad spec or no rows."""
+def read_curve(spec: str, seeds_before: int = 0) -> list[dict]:
+    """The rows of one ``LABEL=ALGO@CSV`` curve, relabelled; raises ``ValueError`` on a bad spec or no rows.
+
+    :param seeds_before: seeds of the same label already read: a run's ``evaluations.csv`` is numbered after them
+    """
     match = CURVE.match(spec)
     if match is None:
         raise ValueError(f"a curve must be LABEL=ALGO@CSV, got {spec!r}")
     with open(match["path"], newline="") as file:
-        rows = [
-            {
-                "algo": match["label"],
-                "seed": int(row["seed"]),
-                "timesteps": float(row["timesteps"]),
-                "mean_return": float(row["mean_return"]),
-                "success_rate": float(row["success_rate"]),
-                "n_episodes": float(row["n_episodes"]),
-            }
-            for row in csv.DictReader(file)
-            if row["algo"] == match["algo"]
-        ]
+        table = list(csv.DictReader(file))
+    one_run = match["algo"] == "run"
+    rows = [
+        {
+            "algo": match["label"],
+            "seed": seeds_before if one_run else int(row["seed"]),
+            "timesteps": float(row["timesteps"]),
+            "mean_return": float(row["mean_return"]),
+            "success_rate": float(row["success_rate"]),
+            "n_episodes": float(row["n_episodes"]),
+        }
+        for row in table
+        if one_run or row.get("algo") == match["algo"]
+    ]
     if not rows:
         raise ValueError(f"{match['path']} has no rows of algo {match['algo']!r}")
     return rows
@@ -57,10 +63,14 @@ def main() -> None:
     for title, *specs in args.panel:
         if not specs:
             parser.error(f"--panel {title!r} needs at least one curve")
-        try:
-            rows = [row for spec in specs for row in read_curve(spec)]
-        except ValueError as error:
-            parser.error(str(error))
+        rows: list[dict] = []
+        for spec in specs:
+            label = spec.split("=", 1)[0]
+            seeds_before = len({row["seed"] for row in rows if row["algo"] == label})
+            try:
+                rows += read_curve(spec, seeds_before)
+            except ValueError as error:
+                parser.error(str(error))
         panels.append((title, rows))
         print(f"{title}:")
         for label, finals in final_rows(rows).items():
