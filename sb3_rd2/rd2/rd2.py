@@ -310,11 +310,11 @@ class RD2(AsyncActorsMixin, ApeXExplorationMixin, LearnerOptionsMixin, OffPolicy
         policy that read it could not be deployed."""
         if self.env is None or self.policy.actor_observation_dims is not None:
             return
-        try:
-            flags = self.env.get_attr("critic_state")
-        except AttributeError:  # not an assembly env
+        # has_attr first: a SubprocVecEnv worker asked for a missing attribute dies instead of raising
+        has_attr = getattr(self.env, "has_attr", None)
+        if has_attr is None or not has_attr("critic_state"):  # not an assembly env
             return
-        if any(flags):
+        if any(self.env.get_attr("critic_state")):
             from rd2_envs.assembly_env import SENSOR_DIMS
 
             raise ValueError(
