@@ -140,10 +140,6 @@ class RecurrentActor(RecurrentNetwork):
     commanded, which it can only integrate if it sees them (Ni et al. 2022, "Recurrent model-free RL can be a
     strong baseline for many POMDPs").
 
-    :param obs_dim: observation features
-    :param action_dim: action features
-    :param net_arch: fully-connected layers before the LSTM
-    :param lstm_hidden_size: LSTM units
     With ``observation_dims`` the actor reads only the first ``observation_dims`` features of every observation
     it is given; the rest are for the critics (asymmetric actor-critic, see :class:`LSTMPolicy`).
 
