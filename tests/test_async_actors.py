@@ -325,19 +325,26 @@ def test_numpy_acting_matches_the_torch_network(algorithm):
         np.testing.assert_allclose(fast.act(obs, starts), reference.act(obs, starts), atol=1e-5)
 
 
-def test_acting_network_feeds_the_previous_action_on_both_paths():
+def acting_pair(policy_kwargs, rng):
+    """An RD2 model and two acting copies of its actor, numpy and torch, all with the same random weights."""
     from sb3_rd2.common.actors.protocol import ActingNetwork, cpu_copy
 
-    kwargs = dict(net_arch=[16], lstm_hidden_size=16, head_net_arch=[8], actor_previous_action=True)
-    model = RD2("LSTMPolicy", "Pendulum-v1", policy_kwargs=kwargs)
+    model = RD2(
+        "LSTMPolicy", "Pendulum-v1", policy_kwargs=dict(net_arch=[16], lstm_hidden_size=16, head_net_arch=[8], **policy_kwargs)
+    )
     fast = ActingNetwork(cpu_copy(model.actor), True)
     reference = ActingNetwork(cpu_copy(model.actor), True, use_numpy=False)
     assert fast._layers is not None and reference._layers is None
-    rng = np.random.default_rng(0)
     flat = rng.normal(scale=0.5, size=sum(p.numel() for p in model.actor.parameters())).astype(np.float32)
     fast.load_flat(flat)
     reference.load_flat(flat)
     model.actor.load_state_dict(reference.module.state_dict())
+    return model, fast, reference
+
+
+def test_acting_network_feeds_the_previous_action_on_both_paths():
+    rng = np.random.default_rng(0)
+    model, fast, reference = acting_pair(dict(actor_previous_action=True), rng)
     state = model.policy.initial_state(3)
     for step in range(6):
         obs = rng.normal(size=(3, 3)).astype(np.float32)
@@ -356,18 +363,8 @@ def test_acting_network_feeds_the_previous_action_on_both_paths():
 def test_acting_network_reads_only_the_actors_features_on_both_paths():
     """An asymmetric actor-critic's actor processes get the env's whole observation and must act on its leading
     features alone, as the learner's policy does."""
-    from sb3_rd2.common.actors.protocol import ActingNetwork, cpu_copy
-
-    kwargs = dict(net_arch=[16], lstm_hidden_size=16, head_net_arch=[8], actor_observation_dims=2)
-    model = RD2("LSTMPolicy", "Pendulum-v1", policy_kwargs=kwargs)
-    fast = ActingNetwork(cpu_copy(model.actor), True)
-    reference = ActingNetwork(cpu_copy(model.actor), True, use_numpy=False)
-    assert fast._layers is not None and reference._layers is None
     rng = np.random.default_rng(1)
-    flat = rng.normal(scale=0.5, size=sum(p.numel() for p in model.actor.parameters())).astype(np.float32)
-    fast.load_flat(flat)
-    reference.load_flat(flat)
-    model.actor.load_state_dict(reference.module.state_dict())
+    model, fast, reference = acting_pair(dict(actor_observation_dims=2), rng)
     state = model.policy.initial_state(3)
     for step in range(5):
         obs = rng.normal(size=(3, 3)).astype(np.float32)
