@@ -186,7 +186,7 @@ class ActingNetwork:
         """
         observations = np.asarray(observations, dtype=np.float32)
         read = getattr(self.module, "observation_dims", None)  # an asymmetric actor-critic's actor: its features only
-        if read is not None:
+        if read is not None and observations.shape[-1] > read:
             observations = observations.reshape(observations.shape[0], -1)[:, :read]
         if getattr(self.module, "previous_action_input", False):
             if previous_actions is None:
