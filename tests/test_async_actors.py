@@ -136,9 +136,13 @@ def test_async_actors_feed_the_previous_action_to_an_actor_that_reads_it():
     kwargs = dict(net_arch=[16], lstm_hidden_size=16, actor_previous_action=True)
     model = async_rd2(n_actors=2, policy_kwargs=kwargs)
     model.learn(600)
-    assert model.num_timesteps >= 600 and model._n_updates > 0
+    assert model.num_timesteps >= 600
     batch = model.replay_buffer.sample(4)
     assert batch.previous_actions[:, 1:].abs().sum() > 0  # the actors' executed actions, read by the learner
+    # the actors' rows can all arrive before the learner's first update on a loaded machine: train explicitly
+    updates = model._n_updates
+    model.train(gradient_steps=2, batch_size=8)
+    assert model._n_updates == updates + 2
 
 
 def test_rows_interleave_actors_whatever_their_chunks():
