@@ -103,9 +103,12 @@ def test_train_writes_outputs_and_resumes(tmp_path, ddpg_config, capsys):
     assert "final evaluation" in capsys.readouterr().out
     # the documented layout
     assert {path.name for path in run_dir.iterdir()} == {
-        "hyperparams.yml", "evaluations.csv", "checkpoint", "model.zip", "monitor", "done.json"
+        "hyperparams.yml", "evaluations.csv", "checkpoint", "model.zip", "monitor", "done.json", "best"
     }  # fmt: skip
     first = read_evaluations(run.evaluations)
+    # Pendulum has no is_success: the best model is the evaluation with the highest return
+    best = max(first, key=lambda row: row["mean_return"])
+    assert run.best_row()["timesteps"] == best["timesteps"] and run.best_row()["mean_return"] == best["mean_return"]
     assert [row["timesteps"] for row in first] == [100, 200]
     assert json.loads(run.done.read_text())["timesteps"] == 200
     assert yaml.safe_load(run.hyperparams.read_text())["learning_starts"] == 50
@@ -126,11 +129,33 @@ def test_train_writes_outputs_and_resumes(tmp_path, ddpg_config, capsys):
     from stable_baselines3 import DDPG
 
     assert DDPG.load(run.model).num_timesteps == 400
+    best = max(rows, key=lambda row: row["mean_return"])
+    assert run.best_row()["mean_return"] == best["mean_return"]
+    assert DDPG.load(run.best_model).num_timesteps == run.best_row()["timesteps"] == best["timesteps"]
 
     # A finished run is not trained again.
     mtime = run.model.stat().st_mtime_ns
     assert main([*argv, "--timesteps", "400"]) == 0
     assert run.model.stat().st_mtime_ns == mtime
+
+
+def test_the_best_model_is_the_highest_success_rate_then_return(tmp_path):
+    from stable_baselines3 import DDPG
+
+    run = RunDir(tmp_path / "run")
+    model = DDPG("MlpPolicy", "Pendulum-v1", policy_kwargs=dict(net_arch=[8]))
+
+    def row(step, success, mean_return):
+        return {"timesteps": step, "mean_return": mean_return, "std_return": 0.0, "success_rate": success,
+                "n_episodes": 10}  # fmt: skip
+
+    kept = [run.save_if_best(model, row(*values)) for values in [
+        (1, 0.2, -50.0), (2, 0.1, -10.0), (3, 0.2, -40.0), (4, 0.2, -40.0), (5, 0.5, -90.0)
+    ]]  # fmt: skip
+    # a lower rate loses to any return; a tie in rate goes to the higher return; an equal row keeps the earlier
+    assert kept == [True, False, True, False, True]
+    assert run.best_row()["timesteps"] == 5 and run.best_model.exists()
+    assert not run.save_if_best(model, row(6, float("nan"), 0.0))  # no success information ranks lowest
 
 
 def test_recurrent_ppo_with_normalisation_resumes(tmp_path):

@@ -8,6 +8,8 @@ Run folder layout (:class:`RunDir`)::
         checkpoint/        the latest checkpoint (a checkpoint folder, below)
         <model file>       the final model (the name of a checkpoint's model file)
         vecnormalize.pkl   the final normalisation statistics (when ``normalize`` is set)
+        best/              the best evaluated model so far: its model file, its normalisation statistics and
+                           best.json (the evaluation row that selected it)
         monitor/           SB3's Monitor files, one per training env (appended to on resume)
         tb/                TensorBoard logs
         done.json          written last: the run is finished
@@ -80,6 +82,18 @@ class RunDir:
     def vec_normalize(self) -> Path:
         """The final VecNormalize statistics."""
         return self.path / VEC_NORMALIZE_FILE
+
+    @property
+    def best(self) -> Path:
+        """The best evaluated model's folder (its model file, normalisation statistics and evaluation row)."""
+        return self.path / "best"
+
+    @property
+    def best_model(self) -> Path:
+        """The best evaluated model: the highest success rate, then the highest mean return."""
+        from sb3_rd2.common.checkpoint import MODEL_FILE
+
+        return self.best / MODEL_FILE
 
     @property
     def hyperparams(self) -> Path:
@@ -157,12 +171,44 @@ class RunDir:
             load_replay_buffer_checkpoint(model, buffer)
         return model
 
+    def best_row(self) -> dict[str, float] | None:
+        """The evaluation row of the best model so far, or ``None`` before the first."""
+        record = self.best / "best.json"
+        return json.loads(record.read_text()) if record.exists() and self.best_model.exists() else None
+
+    def save_if_best(self, model: BaseAlgorithm, row: dict[str, float]) -> bool:
+        """Keep ``model`` as the best model when its evaluation ``row`` beats the best one so far.
+
+        Rows are ranked by success rate (an env without ``is_success`` by mean return alone), ties by mean
+        return; an equal row keeps the earlier model. A run selected this way is reported on fresh episodes: the
+        maximum over noisy evaluations overstates the selected model's rate.
+
+        :return: whether ``model`` was kept
+        """
+        from sb3_rd2.common.checkpoint import atomic_save, atomic_write
+
+        best = self.best_row()
+        if best is not None and not _rank(row) > _rank(best):
+            return False
+        self.best.mkdir(parents=True, exist_ok=True)
+        _save_vec_normalize(model, self.best / VEC_NORMALIZE_FILE)
+        atomic_save(model, self.best_model)
+        # the record last: a record names a model that is complete
+        atomic_write(self.best / "best.json", lambda file: file.write(json.dumps(row).encode()))
+        return True
+
     def save_final(self, model: BaseAlgorithm) -> Path:
         """Write the final model and its normalisation statistics; return the model's path."""
         from sb3_rd2.common.checkpoint import atomic_save
 
         _save_vec_normalize(model, self.vec_normalize)
         return atomic_save(model, self.model)
+
+
+def _rank(row: dict[str, float]) -> tuple[float, float]:
+    """An evaluation row's rank for :meth:`RunDir.save_if_best`: success rate (NaN lowest), then mean return."""
+    success = row["success_rate"]
+    return (float("-inf") if success != success else success, row["mean_return"])
 
 
 def read_evaluations(path: str | Path) -> list[dict[str, float]]:

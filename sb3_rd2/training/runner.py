@@ -64,7 +64,8 @@ def _evaluation_callback_class() -> type:
     from stable_baselines3.common.callbacks import BaseCallback
 
     class PeriodicEvaluation(BaseCallback):
-        """Every ``eval_freq`` timesteps: evaluate, append a row to the run's log, log ``eval/*``, checkpoint.
+        """Every ``eval_freq`` timesteps: evaluate, append a row to the run's log, log ``eval/*``, keep the best
+        model (:meth:`RunDir.save_if_best`), checkpoint.
 
         Unlike SB3's ``EvalCallback`` the log survives a resume, and the checkpoint is taken at the evaluated step,
         so a resumed run continues the same curve.
@@ -86,6 +87,7 @@ def _evaluation_callback_class() -> type:
                 self.next_eval += self.spec.eval_freq
                 row = evaluate(self.model, self.eval_env, self.spec.n_eval_episodes)
                 self.run.append_evaluation(row)
+                self.run.save_if_best(self.model, row)
                 self.logger.record("eval/mean_reward", row["mean_return"])
                 if row["success_rate"] == row["success_rate"]:  # not NaN
                     self.logger.record("eval/success_rate", row["success_rate"])
@@ -145,7 +147,9 @@ def train(spec: RunSpec) -> Path:
             )  # fmt: skip
         rows = run.read_evaluations()
         if not rows or rows[-1]["timesteps"] < model.num_timesteps:
-            run.append_evaluation(evaluate(model, eval_env, spec.n_eval_episodes))
+            row = evaluate(model, eval_env, spec.n_eval_episodes)
+            run.append_evaluation(row)
+            run.save_if_best(model, row)
         run.save_final(model)
     finally:
         env.close()
