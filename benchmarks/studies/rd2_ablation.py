@@ -116,6 +116,13 @@ ARMS: dict[str, dict] = {
         "env_kwargs": {"critic_state": True},
         "policy_kwargs": NETWORKS.format(n_critics=2, extra=", critic_layer_norm=True, actor_observation_dims=6"),
     },
+    # the lap joint's counterpart of edge-ln-critic-state (training starts 1-4 mm off in x and y, as
+    # lap-edge-ln-prev-action)
+    "lap-edge-ln-critic-state": {
+        "callback": [{"sb3_rd2.common.curriculum.StartRangeCallback": {"lateral_mm": [1.0, 4.0]}}],
+        "env_kwargs": {"critic_state": True},
+        "policy_kwargs": NETWORKS.format(n_critics=2, extra=", critic_layer_norm=True, actor_observation_dims=6"),
+    },
     # more exploration on the second actor (scales 0.3 and 0.09 instead of 0.3 and 7e-5)
     "explore-wide": {"exploration_alpha": 1.0},
 }
