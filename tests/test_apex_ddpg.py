@@ -10,6 +10,7 @@ from gymnasium import spaces
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.utils import set_random_seed
 
+import rd2_envs  # noqa: F401  (registers the env ids)
 from sb3_rd2.apex_ddpg import ApeXDDPG, PrioritizedNStepReplayBuffer
 from sb3_rd2.apex_ddpg.buffers import importance_weights
 from sb3_rd2.common.exploration import PerActorGaussianNoise
@@ -119,6 +120,49 @@ def test_hard_target_updates():
     assert not all(th.equal(a, b) for a, b in zip(model.actor.parameters(), model.actor_target.parameters(), strict=True))
     model.learn(1, reset_num_timesteps=False)  # the 5th step copies
     assert all(th.equal(a, b) for a, b in zip(model.actor.parameters(), model.actor_target.parameters(), strict=True))
+
+
+def test_actor_observation_dims_hides_the_critic_state_from_the_actor(tmp_path):
+    """Ape-X's asymmetric actor-critic, as RD2's: the actor and its acting copy read the leading features, the
+    critics all of them; the deployed policy takes the actor's features alone."""
+    from sb3_rd2.common.actors.protocol import ActingNetwork, cpu_copy
+
+    model = make_model(n_envs=2, policy_kwargs={"net_arch": [16, 16], "actor_observation_dims": 2, "n_critics": 2})
+    assert model.actor.mu[0].in_features == 2 and model.actor_target.mu[0].in_features == 2
+    assert all(critic[0].in_features == 3 + 1 for critic in model.critic.q_networks)  # observation, action
+    model.learn(120)
+    obs = np.array([[0.3, -0.7, 0.4], [0.9, 0.1, -0.5]], dtype=np.float32)
+    hidden = obs.copy()
+    hidden[:, 2] = [5.0, -5.0]
+    action, _ = model.predict(obs, deterministic=True)
+    np.testing.assert_array_equal(model.predict(hidden, deterministic=True)[0], action)
+    np.testing.assert_array_equal(model.predict(obs[:, :2], deterministic=True)[0], action)
+    with th.no_grad():
+        q_seen = model.critic(th.as_tensor(obs), th.zeros(2, 1))[0]
+        q_hidden = model.critic(th.as_tensor(hidden), th.zeros(2, 1))[0]
+    assert not th.allclose(q_seen, q_hidden)  # the critics read the feature the actor does not
+    for use_numpy in (True, False):  # the async actors' copy: same actions from the full observation
+        acting = ActingNetwork(cpu_copy(model.actor), False, use_numpy=use_numpy)
+        assert (acting._layers is not None) == use_numpy
+        np.testing.assert_allclose(acting.act(hidden, np.ones(2, bool)), model.policy.scale_action(action), rtol=1e-5)
+    model.save(tmp_path / "apex.zip")
+    loaded = ApeXDDPG.load(tmp_path / "apex.zip")
+    assert loaded.policy.actor_observation_shape == (2,)
+    np.testing.assert_allclose(loaded.predict(obs[:, :2], deterministic=True)[0], action, rtol=1e-6)
+    for bad in (0, 3, 1.5, True):
+        with pytest.raises(ValueError, match=r"actor_observation_dims must be None or an int in \[1, 2\]"):
+            make_model(policy_kwargs={"net_arch": [16], "actor_observation_dims": bad})
+
+
+def test_an_env_with_critic_state_needs_an_actor_that_does_not_read_it():
+    env = gym.make("rd2_envs/PegInHole-L1-v0", critic_state=True, max_episode_steps=30)
+    with pytest.raises(ValueError, match=r"critic_state=True.*actor_observation_dims=6"):
+        ApeXDDPG("MlpPolicy", env, **SMALL)
+    model = ApeXDDPG("MlpPolicy", env, **{**SMALL, "policy_kwargs": {"net_arch": [16], "actor_observation_dims": 6}})
+    model.learn(60)
+    plain, _ = gym.make("rd2_envs/PegInHole-L1-v0").reset(seed=0)
+    assert model.predict(plain, deterministic=True)[0].shape == env.action_space.shape
+    env.close()
 
 
 # --- the buffer -------------------------------------------------------------------------------------------------

@@ -2,5 +2,6 @@
 
 from sb3_rd2.apex_ddpg.apex_ddpg import ApeXDDPG
 from sb3_rd2.apex_ddpg.buffers import PrioritizedNStepReplayBuffer
+from sb3_rd2.apex_ddpg.policies import ApeXPolicy
 
-__all__ = ["ApeXDDPG", "PrioritizedNStepReplayBuffer"]
+__all__ = ["ApeXDDPG", "ApeXPolicy", "PrioritizedNStepReplayBuffer"]

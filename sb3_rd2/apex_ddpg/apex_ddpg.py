@@ -20,11 +20,13 @@ from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from stable_baselines3.common.utils import polyak_update
-from stable_baselines3.td3.policies import CnnPolicy, MlpPolicy, TD3Policy
+from stable_baselines3.td3.policies import CnnPolicy, TD3Policy
 from stable_baselines3.td3.td3 import TD3
 
 from sb3_rd2.apex_ddpg.buffers import PrioritizedNStepReplayBuffer
+from sb3_rd2.apex_ddpg.policies import ApeXPolicy
 from sb3_rd2.common.actors.learner import AsyncActorsMixin, check_actor_settings
+from sb3_rd2.common.asymmetric import check_critic_state
 from sb3_rd2.common.exploration import ApeXExplorationMixin
 from sb3_rd2.common.learner_options import LearnerOptionsMixin, check_learner_options, smoothed_target_actions
 from sb3_rd2.common.validation import check_fraction, check_int, check_non_negative
@@ -35,7 +37,9 @@ SelfApeXDDPG = TypeVar("SelfApeXDDPG", bound="ApeXDDPG")
 class ApeXDDPG(AsyncActorsMixin, ApeXExplorationMixin, LearnerOptionsMixin, TD3):
     """Ape-X DDPG: distributed-actor DDPG with transition-level prioritised replay and n-step returns.
 
-    :param policy: the policy model (``MlpPolicy``: an actor and one critic, SB3's TD3 policy)
+    :param policy: the policy model (``MlpPolicy``: :class:`~sb3_rd2.apex_ddpg.policies.ApeXPolicy`, SB3's TD3
+        policy, an actor and one critic by default, with ``policy_kwargs=dict(actor_observation_dims=6)`` an
+        asymmetric actor-critic for ``AssemblyEnv(critic_state=True)``)
     :param env: the environment (a VecEnv with several envs gives several actors)
     :param learning_rate: learning rate of the critic, and of the actor unless ``actor_learning_rate`` is given
         (Adam), or a schedule
@@ -79,7 +83,7 @@ class ApeXDDPG(AsyncActorsMixin, ApeXExplorationMixin, LearnerOptionsMixin, TD3)
     """
 
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
-        "MlpPolicy": MlpPolicy,
+        "MlpPolicy": ApeXPolicy,
         "CnnPolicy": CnnPolicy,
     }
     replay_buffer: PrioritizedNStepReplayBuffer  # type: ignore[assignment]
@@ -172,6 +176,7 @@ class ApeXDDPG(AsyncActorsMixin, ApeXExplorationMixin, LearnerOptionsMixin, TD3)
     def _setup_model(self) -> None:
         with self._n_envs_as_replay_columns():
             super()._setup_model()
+        check_critic_state(self.env, getattr(self.policy, "actor_observation_dims", None))
         self._setup_exploration()
 
     def train(self, gradient_steps: int, batch_size: int = 100) -> None:

@@ -21,6 +21,8 @@ from stable_baselines3.common.torch_layers import create_mlp
 from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from torch import nn
 
+from sb3_rd2.common.asymmetric import AsymmetricObservationMixin, check_actor_observation_dims
+
 #: (h, c), each of shape (num_layers = 1, batch, lstm_hidden_size)
 LSTMState = tuple[th.Tensor, th.Tensor]
 
@@ -352,7 +354,7 @@ def make_critic(n_critics: int, **kwargs: Any) -> RecurrentCritic | RecurrentCri
     return RecurrentCritic(**kwargs) if n_critics == 1 else RecurrentCritics(n_critics, **kwargs)
 
 
-class LSTMPolicy(BasePolicy):
+class LSTMPolicy(AsymmetricObservationMixin, BasePolicy):
     """Actor and critic of RD2 with their target networks and optimisers.
 
     :param observation_space: a flat ``Box``
@@ -418,16 +420,7 @@ class LSTMPolicy(BasePolicy):
         sizes = (obs_dim, action_dim, self.net_arch, lstm_hidden_size)
         head = self.head_net_arch
         self.actor_previous_action = bool(actor_previous_action)
-        if actor_observation_dims is not None and (
-            isinstance(actor_observation_dims, bool)
-            or not isinstance(actor_observation_dims, (int, np.integer))
-            or not 1 <= actor_observation_dims < obs_dim
-        ):
-            raise ValueError(
-                f"actor_observation_dims must be None or an int in [1, {obs_dim - 1}] (the observation has {obs_dim} "
-                f"features), got {actor_observation_dims!r}"
-            )
-        self.actor_observation_dims = None if actor_observation_dims is None else int(actor_observation_dims)
+        self.actor_observation_dims = check_actor_observation_dims(actor_observation_dims, observation_space)
         actor_kwargs: dict[str, Any] = dict(
             activation_fn=activation_fn, head_net_arch=head, previous_action_input=self.actor_previous_action,
             observation_dims=self.actor_observation_dims,
@@ -486,23 +479,6 @@ class LSTMPolicy(BasePolicy):
         if not self.actor_previous_action:
             return zeros, zeros.copy()
         return zeros, zeros.copy(), np.zeros((1, n_envs, self.actor.action_dim), dtype=np.float32)
-
-    @property
-    def actor_observation_shape(self) -> tuple[int, ...]:
-        """The observation shape the actor needs: what a deployed policy must be given."""
-        if self.actor_observation_dims is None:
-            return tuple(self.observation_space.shape or ())
-        return (self.actor_observation_dims,)
-
-    def _full_observation(self, observation: np.ndarray) -> np.ndarray:
-        """``observation``, zero-padded to the observation space where it holds only the actor's features (the
-        padding is never read: the actor slices it off)."""
-        observation = np.asarray(observation)
-        full = int(np.prod(self.observation_space.shape or ()))
-        if self.actor_observation_dims is None or observation.shape[-1:] != (self.actor_observation_dims,):
-            return observation
-        padding = np.zeros((*observation.shape[:-1], full - self.actor_observation_dims), dtype=observation.dtype)
-        return np.concatenate([observation, padding], axis=-1)
 
     def _predict(self, observation: PyTorchObs, deterministic: bool = False) -> th.Tensor:
         # One step from a zero state (and no previous action): what a memoryless caller of BasePolicy.predict gets.

@@ -34,6 +34,7 @@ from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 
 from sb3_rd2.common.actors.learner import AsyncActorsMixin, check_actor_settings
+from sb3_rd2.common.asymmetric import check_critic_state
 from sb3_rd2.common.exploration import ApeXExplorationMixin, add_exploration_noise
 from sb3_rd2.common.learner_options import LearnerOptionsMixin, check_learner_options, smoothed_target_actions
 from sb3_rd2.common.validation import check_fraction, check_int, check_non_negative
@@ -302,25 +303,8 @@ class RD2(AsyncActorsMixin, ApeXExplorationMixin, LearnerOptionsMixin, OffPolicy
             self.demonstration_buffer = demonstration_buffer(self, self.demonstration_steps)
         self.actor, self.actor_target = self.policy.actor, self.policy.actor_target
         self.critic, self.critic_target = self.policy.critic, self.policy.critic_target
-        self._check_critic_state()
+        check_critic_state(self.env, self.policy.actor_observation_dims)
         self._setup_exploration()
-
-    def _check_critic_state(self) -> None:
-        """Simulator state appended for the critics (``AssemblyEnv(critic_state=True)``) must not reach the actor: a
-        policy that read it could not be deployed."""
-        if self.env is None or self.policy.actor_observation_dims is not None:
-            return
-        # has_attr first: a SubprocVecEnv worker asked for a missing attribute dies instead of raising
-        has_attr = getattr(self.env, "has_attr", None)
-        if has_attr is None or not has_attr("critic_state"):  # not an assembly env
-            return
-        if any(self.env.get_attr("critic_state")):
-            from rd2_envs.assembly_env import SENSOR_DIMS
-
-            raise ValueError(
-                "the env appends simulator state for the critics to its observations (critic_state=True): set "
-                f"policy_kwargs=dict(actor_observation_dims={SENSOR_DIMS}) so that the actor reads the F/T reading alone"
-            )
 
     def set_demonstrations(self, steps: list[tuple[Any, ...]]) -> None:
         """Keep demonstrated steps for the cloning term (``demonstration_bc_weight``): they are saved with the model

@@ -167,7 +167,8 @@ class ActingNetwork:
         else:
             extractor = getattr(module, "features_extractor", None)
             mu = _numpy_layers(getattr(module, "mu", None))
-            if type(extractor).__name__ != "FlattenExtractor" or mu is None:
+            # an asymmetric actor's LeadingFeatures flattens what act() has already sliced
+            if type(extractor).__name__ not in ("FlattenExtractor", "LeadingFeatures") or mu is None:
                 return
             self._layers = ([], None, mu)
 
