@@ -81,6 +81,7 @@ def test_determinism():
         ({"policy_delay": 0}, "policy_delay"),
         ({"target_policy_noise": -0.1}, "target_policy_noise"),
         ({"actor_learning_rate": 0.0}, "actor_learning_rate"),
+        ({"action_l2_weight": -0.1}, "action_l2_weight"),
     ],
 )
 def test_bad_parameters(kwargs, message):
@@ -120,6 +121,28 @@ def test_hard_target_updates():
     assert not all(th.equal(a, b) for a, b in zip(model.actor.parameters(), model.actor_target.parameters(), strict=True))
     model.learn(1, reset_num_timesteps=False)  # the 5th step copies
     assert all(th.equal(a, b) for a, b in zip(model.actor.parameters(), model.actor_target.parameters(), strict=True))
+
+
+@pytest.mark.parametrize("weight", [0.0, 0.5])
+def test_action_l2_weight_pulls_the_actor_to_zero_where_the_critic_is_flat(tmp_path, weight):
+    model = make_model(learning_starts=10_000, action_l2_weight=weight)
+    model.learn(100)  # random actions into the replay, no update yet
+    with th.no_grad():
+        for q_network in model.critic.q_networks:  # a flat critic, kept flat: no action gradient in the Q term
+            q_network[-1].weight.zero_()
+            q_network[-1].bias.zero_()
+        model.lr_schedule, model.actor_learning_rate = (lambda _: 0.0), 1e-2  # train() sets the rates from these
+        model.actor.mu[-2].bias.fill_(1.0)  # an actor far from zero (its last layer before the tanh)
+    observations = th.as_tensor(model.replay_buffer.observations[:50, 0])
+    before = model.actor(observations).abs().mean().item()
+    model.train(gradient_steps=20, batch_size=16)
+    after = model.actor(observations).abs().mean().item()
+    if weight == 0:
+        assert after == pytest.approx(before, abs=1e-6)  # no action gradient, no penalty: the actor stays
+    else:
+        assert after < 0.8 * before  # the penalty alone moves it towards zero
+    model.save(tmp_path / "apex.zip")
+    assert ApeXDDPG.load(tmp_path / "apex.zip").action_l2_weight == weight
 
 
 def test_actor_observation_dims_hides_the_critic_state_from_the_actor(tmp_path):

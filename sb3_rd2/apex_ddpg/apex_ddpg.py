@@ -28,7 +28,12 @@ from sb3_rd2.apex_ddpg.policies import ApeXPolicy
 from sb3_rd2.common.actors.learner import AsyncActorsMixin, check_actor_settings
 from sb3_rd2.common.asymmetric import check_critic_state
 from sb3_rd2.common.exploration import ApeXExplorationMixin
-from sb3_rd2.common.learner_options import LearnerOptionsMixin, check_learner_options, smoothed_target_actions
+from sb3_rd2.common.learner_options import (
+    LearnerOptionsMixin,
+    check_learner_options,
+    policy_gradient_loss,
+    smoothed_target_actions,
+)
 from sb3_rd2.common.validation import check_fraction, check_int, check_non_negative
 
 SelfApeXDDPG = TypeVar("SelfApeXDDPG", bound="ApeXDDPG")
@@ -62,6 +67,9 @@ class ApeXDDPG(AsyncActorsMixin, ApeXExplorationMixin, LearnerOptionsMixin, TD3)
     :param exploration_sigma: noise scale of the most exploring actor, in the normalised action space
     :param exploration_alpha: how fast the scale falls across actors (Ape-X: 7; 0: all actors get sigma)
     :param exploration_noise_color: exponent beta of the noise's 1/f^beta spectrum (0 white, 1 pink), as in RD2
+    :param action_l2_weight: weight c of a penalty on the actor's squared actions, as RD2's: the actor loss
+        becomes ``-Q / mean|Q| + c * mean ||pi(s)||^2`` (:func:`~sb3_rd2.common.learner_options.policy_gradient_loss`);
+        0 (default): none
     :param action_noise: explicit action noise; replaces the per-actor schedule when given
     :param actors: ``"sync"`` (SB3's loop) or ``"async"`` (Ape-X actors that never wait for the learner), as in
         :class:`~sb3_rd2.rd2.RD2`
@@ -112,6 +120,7 @@ class ApeXDDPG(AsyncActorsMixin, ApeXExplorationMixin, LearnerOptionsMixin, TD3)
         exploration_sigma: float = 0.3,
         exploration_alpha: float = 7.0,
         exploration_noise_color: float = 0.0,
+        action_l2_weight: float = 0.0,
         action_noise: ActionNoise | None = None,
         actors: str = "sync",
         n_actors: int = 2,
@@ -129,6 +138,7 @@ class ApeXDDPG(AsyncActorsMixin, ApeXExplorationMixin, LearnerOptionsMixin, TD3)
     ) -> None:
         check_apex_parameters(n_step, priority_alpha, is_beta, batch_size, target_update_interval, exploration_sigma)
         check_non_negative("exploration_noise_color", exploration_noise_color)
+        check_non_negative("action_l2_weight", action_l2_weight)
         check_spaces(env)
         check_learner_options(actor_learning_rate, policy_delay, target_policy_noise, target_noise_clip)
         check_actor_settings(actors, n_actors, actor_backend, actor_update_interval, replay_ratio_cap, replay_ratio_floor)
@@ -168,6 +178,7 @@ class ApeXDDPG(AsyncActorsMixin, ApeXExplorationMixin, LearnerOptionsMixin, TD3)
         self.exploration_sigma = exploration_sigma
         self.exploration_alpha = exploration_alpha
         self.exploration_noise_color = exploration_noise_color
+        self.action_l2_weight = action_l2_weight
         self._noise_from_settings = action_noise is None
         self._init_actors(actors, n_actors, actor_backend, actor_update_interval, replay_ratio_cap, replay_ratio_floor)
         if _init_setup_model:
@@ -204,7 +215,9 @@ class ApeXDDPG(AsyncActorsMixin, ApeXExplorationMixin, LearnerOptionsMixin, TD3)
             td_errors = td_all[0]  # the first critic's errors set the priorities
 
             if self._n_updates % self.policy_delay == 0:
-                actor_loss = -self.critic.q1_forward(data.observations, self.actor(data.observations)).mean()
+                actions_pi = self.actor(data.observations)
+                q_pi = self.critic.q1_forward(data.observations, actions_pi)[:, 0]
+                actor_loss = policy_gradient_loss(q_pi, actions_pi, getattr(self, "action_l2_weight", 0.0))
                 self.actor.optimizer.zero_grad()
                 actor_loss.backward()
                 self.actor.optimizer.step()

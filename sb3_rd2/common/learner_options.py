@@ -9,6 +9,7 @@ gives the actor its own Adam rate.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 import torch as th
@@ -37,6 +38,33 @@ def smoothed_target_actions(actions: th.Tensor, noise_std: float, noise_clip: fl
         return actions
     noise = (th.randn_like(actions) * noise_std).clamp(-noise_clip, noise_clip)
     return (actions + noise).clamp(-1.0, 1.0)
+
+
+def policy_gradient_loss(
+    q: th.Tensor,
+    actions: th.Tensor,
+    action_l2_weight: float = 0.0,
+    mean: Callable[[th.Tensor], th.Tensor] = th.mean,
+    balance: bool = False,
+) -> th.Tensor:
+    """The deterministic policy gradient's loss ``-mean Q``, with the penalty of ``action_l2_weight``.
+
+    With the penalty (or ``balance``, for a term the caller adds, such as RD2's cloning) the Q term is divided by
+    its mean magnitude, TD3+BC's balance (Fujimoto & Gu, 2021), so that the weights mean the same whatever the
+    scale of the returns: ``-Q / mean|Q| + c * mean ||a||^2``.
+
+    :param q: the critic's values of the actor's actions, one per sample
+    :param actions: the actor's (normalised) actions, the last axis the action's components
+    :param action_l2_weight: c, the penalty's weight (0: none)
+    :param mean: the reduction over samples (RD2's masks padded steps out)
+    :param balance: divide the Q term by its mean magnitude even without the penalty
+    """
+    loss = -mean(q)
+    if balance or action_l2_weight > 0:
+        loss = loss / mean(q.abs()).detach().clamp_min(1e-6)
+    if action_l2_weight > 0:
+        loss = loss + action_l2_weight * mean(actions.pow(2).sum(dim=-1))
+    return loss
 
 
 class LearnerOptionsMixin:

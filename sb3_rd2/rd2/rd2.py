@@ -36,7 +36,12 @@ from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedul
 from sb3_rd2.common.actors.learner import AsyncActorsMixin, check_actor_settings
 from sb3_rd2.common.asymmetric import check_critic_state
 from sb3_rd2.common.exploration import ApeXExplorationMixin, add_exploration_noise
-from sb3_rd2.common.learner_options import LearnerOptionsMixin, check_learner_options, smoothed_target_actions
+from sb3_rd2.common.learner_options import (
+    LearnerOptionsMixin,
+    check_learner_options,
+    policy_gradient_loss,
+    smoothed_target_actions,
+)
 from sb3_rd2.common.validation import check_fraction, check_int, check_non_negative
 from sb3_rd2.rd2.buffers import RecurrentPrioritizedReplayBuffer, RecurrentReplaySamples, check_replay_parameters
 from sb3_rd2.rd2.policies import LSTMPolicy, LSTMState, RecurrentActor, RecurrentCritic, RecurrentCritics
@@ -443,19 +448,13 @@ class RD2(AsyncActorsMixin, ApeXExplorationMixin, LearnerOptionsMixin, OffPolicy
                 actions_pi, _ = self.actor(observations, states.actor, previous_actions=previous_actions)
             first_critic = self.critic.critics[0] if isinstance(self.critic, RecurrentCritics) else self.critic
             q_pi, _ = first_critic(observations, actions_pi, states.of_critic(0), previous_actions=previous_actions)
-            actor_loss = -(q_pi[..., 0] * batch.mask).sum() / n_valid
             cloning = self.demonstration_bc_weight > 0 and self.demonstration_buffer is not None
-            action_l2_weight = getattr(self, "action_l2_weight", 0.0)  # models saved before the option: none
-            if cloning or action_l2_weight > 0:
-                # TD3+BC's balance (Fujimoto & Gu, 2021): the Q term divided by its mean magnitude, so that the
-                # weights mean the same whatever the scale of the returns
-                q_scale = ((q_pi[..., 0].abs() * batch.mask).sum() / n_valid).detach().clamp_min(1e-6)
-                actor_loss = actor_loss / q_scale
-                if cloning:
-                    actor_loss = actor_loss + self.demonstration_bc_weight * self._behaviour_cloning_loss()
-                if action_l2_weight > 0:
-                    squared = actions_pi.pow(2).sum(dim=-1)
-                    actor_loss = actor_loss + action_l2_weight * (squared * batch.mask).sum() / n_valid
+            actor_loss = policy_gradient_loss(
+                q_pi[..., 0], actions_pi, getattr(self, "action_l2_weight", 0.0),  # saved before the option: none
+                mean=lambda values: (values * batch.mask).sum() / n_valid, balance=cloning,
+            )  # fmt: skip
+            if cloning:
+                actor_loss = actor_loss + self.demonstration_bc_weight * self._behaviour_cloning_loss()
             self.actor.optimizer.zero_grad()
             actor_loss.backward(inputs=self._actor_parameters())
             self.actor.optimizer.step()
