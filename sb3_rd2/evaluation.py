@@ -263,6 +263,30 @@ class ScriptedPolicy:
         return (actions[0] if obs.ndim == 1 else actions), state
 
 
+class NormalizedPolicy:
+    """A model trained under ``VecNormalize``, given raw observations: each is normalised with the training run's
+    frozen statistics (saved beside the model) before the model acts.
+
+    :param model: the loaded model
+    :param statistics: the run's ``VecNormalize`` (its ``obs_rms``, ``clip_obs`` and ``epsilon`` are used)
+    """
+
+    def __init__(self, model: Any, statistics: Any) -> None:
+        self.model, self.statistics = model, statistics
+
+    def predict(
+        self, observation: np.ndarray, state: Any = None, episode_start: np.ndarray | None = None, deterministic: bool = True
+    ) -> tuple[np.ndarray, Any]:
+        """The model's action for the normalised observation (an asymmetric actor's F/T-only observation is padded
+        to the statistics' shape first; the padding is never read)."""
+        observation = np.asarray(observation, dtype=np.float32)
+        pad = getattr(self.model.policy, "_full_observation", None)
+        if pad is not None:
+            observation = pad(observation)
+        normalized = self.statistics.normalize_obs(observation) if self.statistics.norm_obs else observation
+        return self.model.predict(normalized, state=state, episode_start=episode_start, deterministic=deterministic)
+
+
 def _single_env(env: Any) -> Any:
     """The env itself, or the first env of a DummyVecEnv (the scripted controller reads the env's tool)."""
     if hasattr(env, "num_envs"):
@@ -288,6 +312,8 @@ def load_policy(model: str, env: Any, algo: str | None = None) -> Any:
         (the best open-loop plan of the env's level) or the path of a saved model zip.
     :param env: an environment (or DummyVecEnv) of the evaluation: the scripted controller reads its tool.
     :param algo: the registered algorithm that saved the zip; ``None`` detects it.
+    :return: the loaded model; a model with VecNormalize statistics beside it (``vecnormalize.pkl``, as a run folder
+        keeps them) wrapped in :class:`NormalizedPolicy`, so that it sees observations as in training
     """
     if model == SCRIPTED:
         return ScriptedPolicy(_single_env(env))
@@ -310,6 +336,17 @@ def load_policy(model: str, env: Any, algo: str | None = None) -> Any:
                 f"MODEL {model!r} was trained on {kind}s of shape {expected.shape}, but this env's {kind}s have shape "
                 f"{given.shape}: evaluate it on the env it was trained on"
             )
+    from sb3_rd2.training.run_dir import VEC_NORMALIZE_FILE
+
+    statistics = Path(model).parent / VEC_NORMALIZE_FILE
+    if statistics.exists():  # trained under VecNormalize (a run folder's model, or its best/ model)
+        import pickle
+
+        try:
+            with statistics.open("rb") as file:
+                return NormalizedPolicy(loaded, pickle.load(file))
+        except Exception as error:
+            raise ValueError(f"{statistics} beside MODEL {model!r} cannot be read ({error})") from error
     return loaded
 
 

@@ -185,6 +185,29 @@ def test_recurrent_ppo_with_normalisation_resumes(tmp_path):
     # the resumed part is a TensorBoard run of its own, not a second series in the first run
     assert sorted(path.name for path in run.tensorboard.iterdir()) == ["resumed_at_128_0", "run_1"]
 
+    # evaluation gives the final and the best model the observations they were trained on
+    import pickle
+
+    import gymnasium as gym
+    import numpy as np
+    from sb3_contrib import RecurrentPPO
+
+    from sb3_rd2.evaluation import NormalizedPolicy, load_policy
+
+    raw = np.array([[0.6, -0.8, 3.0]], dtype=np.float32)
+    for model_file in (run.model, run.best_model):
+        policy = load_policy(str(model_file), gym.make("Pendulum-v1"))
+        assert isinstance(policy, NormalizedPolicy)
+        with (model_file.parent / run.vec_normalize.name).open("rb") as file:
+            statistics = pickle.load(file)
+        normalized = statistics.normalize_obs(raw)
+        assert not np.allclose(normalized, raw)
+        expected, _ = RecurrentPPO.load(model_file).predict(normalized, episode_start=np.ones(1, bool), deterministic=True)
+        np.testing.assert_allclose(policy.predict(raw, episode_start=np.ones(1, bool))[0], expected, rtol=1e-6)
+    (run.best / run.vec_normalize.name).write_bytes(b"not a pickle")
+    with pytest.raises(ValueError, match=r"vecnormalize\.pkl beside MODEL .* cannot be read"):
+        load_policy(str(run.best_model), gym.make("Pendulum-v1"))
+
 
 @pytest.mark.parametrize(
     "extra, message",
