@@ -168,10 +168,10 @@ def check_policy_kwargs(algo_class: Any, entry: dict[str, Any], source: str) -> 
     if not inspect.isclass(policy_class):
         aliases = ", ".join(sorted(getattr(algo_class, "policy_aliases", {})))
         raise ValueError(f"{source}: policy {policy!r} is not a policy of {algo_class.__name__}; known: {aliases}")
-    parameters = inspect.signature(policy_class).parameters
-    if any(parameter.kind == inspect.Parameter.VAR_KEYWORD for parameter in parameters.values()):
+    accepted = policy_parameters(policy_class)
+    if accepted is None:
         return
-    accepted = set(parameters) - {"observation_space", "action_space", "lr_schedule"}
+    accepted -= {"observation_space", "action_space", "lr_schedule"}
     unknown = sorted(set(policy_kwargs) - accepted)
     if unknown:
         hints = [f"{key!r} (did you mean {difflib.get_close_matches(key, accepted, n=1)}?)" for key in unknown]
@@ -179,6 +179,22 @@ def check_policy_kwargs(algo_class: Any, entry: dict[str, Any], source: str) -> 
             f"{source}: policy_kwargs has key(s) {policy_class.__name__} does not take: {', '.join(hints)}; "
             f"it takes {', '.join(sorted(accepted))}"
         )
+
+
+def policy_parameters(policy_class: type) -> set[str] | None:
+    """The keyword parameters a policy class takes, following ``**kwargs`` into its bases' constructors (a subclass
+    that adds a parameter and passes the rest on); ``None`` when the chain ends open (``**kwargs`` all the way)."""
+    accepted: set[str] = set()
+    for klass in inspect.getmro(policy_class):
+        init = klass.__dict__.get("__init__")
+        if init is None:
+            continue
+        parameters = inspect.signature(init).parameters
+        named = (inspect.Parameter.VAR_POSITIONAL, inspect.Parameter.VAR_KEYWORD)
+        accepted |= {name for name, parameter in parameters.items() if parameter.kind not in named} - {"self"}
+        if not any(parameter.kind == inspect.Parameter.VAR_KEYWORD for parameter in parameters.values()):
+            return accepted
+    return None
 
 
 def _wrapper_chain(spec: Any, key: str = "env_wrapper") -> Callable[[gym.Env], gym.Env] | None:
