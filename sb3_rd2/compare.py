@@ -184,6 +184,27 @@ def run_one(spec: RunSpec | BaselineSpec) -> str:
     return str(spec.run_dir)
 
 
+def exit_with_parent(parent_pid: int, poll_s: float = 1.0) -> None:
+    """A worker's initializer: end the worker once the process that started it is gone.
+
+    Killing ``rd2 compare`` (or a study that calls it) otherwise leaves its workers training into the run folders,
+    where the same command, run again to resume, starts a second process on the same run. An ended run resumes
+    from its last checkpoint.
+
+    :param parent_pid: the starting process's id
+    :param poll_s: seconds between two checks
+    """
+    import threading
+    import time
+
+    def watch() -> None:
+        while os.getppid() == parent_pid:
+            time.sleep(poll_s)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
+
+
 def run_all(runs: Sequence[RunSpec | BaselineSpec], jobs: int = 1) -> list[tuple[Path, str]]:
     """Run the unfinished runs, ``jobs`` at a time (separate processes when ``jobs > 1``).
 
@@ -202,7 +223,8 @@ def run_all(runs: Sequence[RunSpec | BaselineSpec], jobs: int = 1) -> list[tuple
     from concurrent.futures import ProcessPoolExecutor
 
     # spawn, not fork: pybullet clients and torch thread pools do not survive a fork
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(jobs, mp_context=context, initializer=exit_with_parent, initargs=(os.getpid(),)) as pool:
         futures = {pool.submit(run_one, spec): spec for spec in pending}
         for future, spec in futures.items():
             try:

@@ -192,3 +192,47 @@ def test_plot_panels_draws_one_row_per_panel_with_rates_kept_in_range(tmp_path, 
     rate_bands = [bands[1], bands[4], bands[5]]
     assert all(min(lo) >= 0.0 and max(hi) <= 1.0 for lo, hi in rate_bands)
     assert any(min(lo) == 0.0 for lo, _hi in rate_bands)  # the clipped t band of 0.0 / 0.1 / 0.9
+
+
+def test_workers_end_when_the_command_that_started_them_is_killed(tmp_path):
+    """A killed `rd2 compare` must not leave its workers training into the run folders."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import textwrap
+    import time
+
+    script = textwrap.dedent(
+        """
+        import multiprocessing, os, sys, time
+        from concurrent.futures import ProcessPoolExecutor
+        from sb3_rd2.compare import exit_with_parent
+
+        if __name__ == "__main__":
+            context = multiprocessing.get_context("spawn")
+            with ProcessPoolExecutor(1, mp_context=context, initializer=exit_with_parent,
+                                     initargs=(os.getpid(), 0.1)) as pool:
+                print(pool.submit(os.getpid).result(), flush=True)
+                pool.submit(time.sleep, 120)
+                time.sleep(120)
+        """
+    )
+    (tmp_path / "parent.py").write_text(script)
+    parent = subprocess.Popen([sys.executable, str(tmp_path / "parent.py")], stdout=subprocess.PIPE, text=True)
+    worker = int(parent.stdout.readline())
+    os.kill(parent.pid, signal.SIGKILL)
+    parent.wait()
+    deadline = time.monotonic() + 15
+    while time.monotonic() < deadline:
+        try:
+            os.kill(worker, 0)
+        except ProcessLookupError:
+            break
+        with open(f"/proc/{worker}/stat") as stat:  # a zombie has exited
+            if stat.read().split(")")[-1].split()[0] == "Z":
+                break
+        time.sleep(0.2)
+    else:
+        os.kill(worker, signal.SIGKILL)
+        raise AssertionError("the worker outlived the killed parent by 15 s")
