@@ -280,7 +280,7 @@ class NormalizedPolicy:
         """The model's action for the normalised observation (an asymmetric actor's F/T-only observation is padded
         to the statistics' shape first; the padding is never read)."""
         observation = np.asarray(observation, dtype=np.float32)
-        pad = getattr(self.model.policy, "_full_observation", None)
+        pad = getattr(self.model.policy, "full_observation", None)  # an asymmetric actor-critic's policy
         if pad is not None:
             observation = pad(observation)
         normalized = self.statistics.normalize_obs(observation) if self.statistics.norm_obs else observation

@@ -68,7 +68,7 @@ class ApeXPolicy(AsymmetricObservationMixin, TD3Policy):
         deterministic: bool = False,
     ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
         """SB3's ``predict``; with ``actor_observation_dims`` the observation may hold the actor's features alone."""
-        return super().predict(self._full_observation(observation), state, episode_start, deterministic)
+        return super().predict(self.full_observation(observation), state, episode_start, deterministic)
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()

@@ -45,7 +45,7 @@ class AsymmetricObservationMixin:
             return tuple(self.observation_space.shape or ())
         return (self.actor_observation_dims,)
 
-    def _full_observation(self, observation: np.ndarray) -> np.ndarray:
+    def full_observation(self, observation: np.ndarray) -> np.ndarray:
         """``observation``, zero-padded to the observation space where it holds only the actor's features (the
         padding is never read: the actor slices it off)."""
         observation = np.asarray(observation)

@@ -508,7 +508,7 @@ class LSTMPolicy(AsymmetricObservationMixin, BasePolicy):
         :return: actions in the env's action space, and the new state
         """
         self.set_training_mode(False)
-        observation = self._full_observation(observation)
+        observation = self.full_observation(observation)
         obs_tensor, vectorized_env = self.obs_to_tensor(observation)
         n_envs = obs_tensor.shape[0]  # type: ignore[union-attr]
         if state is None:
