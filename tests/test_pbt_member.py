@@ -5,12 +5,15 @@ from __future__ import annotations
 import pathlib
 
 import numpy as np
+import optuna
 import torch
 import yaml
 from sb3_contrib import RecurrentPPO
 from stable_baselines3.common.vec_env import VecNormalize
 
+from sb3_rd2.evaluation import NormalizedPolicy, load_policy
 from sb3_rd2.pbt.population import PBTConfig, algorithm_kwargs, first_segment_attrs
+from sb3_rd2.pbt.report import write_outputs
 from sb3_rd2.pbt.space import SPACE_DEFAULTS, get_space, sample
 from sb3_rd2.pbt.worker import member_spec, train_segment
 from sb3_rd2.training import build_model, build_vec_env, default_config_path, prepare_run, read_zoo_config
@@ -81,3 +84,10 @@ def test_a_segment_keeps_the_entrys_normalisation_and_wrappers(tmp_path: pathlib
         assert env.obs_rms.count > 1  # the segment's normalisation statistics were saved and loaded with the model
     finally:
         env.close()
+
+    # the population's best model keeps them beside it, where `rd2 evaluate` looks
+    trial = optuna.trial.create_trial(value=0.0, user_attrs={**first_segment_attrs(0), **result})
+    paths = write_outputs(config, [trial])
+    assert paths["vec_normalize"] == paths["best_model"].parent / "vecnormalize.pkl"
+    policy = load_policy(str(paths["best_model"]), env=None, algo="ppo_lstm")
+    assert isinstance(policy, NormalizedPolicy) and policy.statistics.obs_rms.count == env.obs_rms.count

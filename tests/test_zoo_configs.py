@@ -47,3 +47,23 @@ def test_pendulum_entry_builds_a_model(algo, tmp_path):
         assert isinstance(model, get_algorithm(algo)) and model.n_envs == spec.hyperparams.get("n_envs", 1)
     finally:
         env.close()
+
+
+def test_own_experience_entries_build_the_asymmetric_recipe(tmp_path):
+    """``rd2_own_experience.yml`` (no demonstrations): the critics read the pose, the actor the F/T sensor only."""
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    config = default_config_path("rd2").parent / "rd2_own_experience.yml"
+    entries = yaml.safe_load(config.read_text())
+    assert entries, "rd2_own_experience.yml is empty"
+    for env_id, entry in entries.items():
+        check_hyperparams("rd2", get_algorithm("rd2"), entry, f"{config.name} [{env_id}]")
+        assert "demonstration_bc_weight" not in entry and "Demonstration" not in str(entry.get("callback")), env_id
+    spec = prepare_run("rd2", "rd2_envs/PegInHole-L2-v0", tmp_path, config=config, total_timesteps=10)
+    env = build_vec_env(spec, spec.n_envs, seed=0, monitor_dir=None)
+    try:
+        model = build_model(spec, env)
+        assert isinstance(env, VecNormalize) and env.observation_space.shape[0] > 6  # F/T plus the critic state
+        assert model.policy.actor_observation_shape == (6,) and model.action_l2_weight == 0.1
+    finally:
+        env.close()

@@ -2,6 +2,8 @@
 
 ``<checkpoint_dir>/``
     ``best_model.zip``       the best member's latest checkpoint
+    ``vecnormalize.pkl``     its VecNormalize statistics, when the entry sets ``normalize`` (``rd2 evaluate``
+                             and :func:`sb3_rd2.evaluation.load_policy` read them from beside the model)
     ``best_lineage.json``    the segments that produced it, oldest first, with their hyperparameters (the workers
                              delete the checkpoints of all but the last two segments of each member)
     ``population.json``      every completed segment
@@ -21,6 +23,12 @@ from optuna.trial import FrozenTrial
 
 from sb3_rd2.common.checkpoint import atomic_write
 from sb3_rd2.pbt.population import PBTConfig, best_trial, completed, lineage, lineage_record
+from sb3_rd2.training.run_dir import VEC_NORMALIZE_FILE
+
+
+def _copy(source: pathlib.Path, destination: pathlib.Path) -> None:
+    with open(source, "rb") as file_in:
+        atomic_write(destination, lambda file: shutil.copyfileobj(file_in, file))
 
 
 def _write_json(path: pathlib.Path, data: Any) -> None:
@@ -42,8 +50,14 @@ def write_outputs(config: PBTConfig, trials: Sequence[FrozenTrial]) -> dict[str,
         "scores_plot": directory / "scores.png",
         "hyperparameters_plot": directory / "hyperparameters.png",
     }
-    with open(best.user_attrs["checkpoint"], "rb") as source:
-        atomic_write(paths["best_model"], lambda file: shutil.copyfileobj(source, file))
+    _copy(pathlib.Path(best.user_attrs["checkpoint"]), paths["best_model"])
+    # the network was trained on normalised observations: without its statistics it would read raw ones
+    statistics = pathlib.Path(best.user_attrs["checkpoint"]).parent / VEC_NORMALIZE_FILE
+    if statistics.exists():
+        paths["vec_normalize"] = directory / VEC_NORMALIZE_FILE
+        _copy(statistics, paths["vec_normalize"])
+    else:
+        (directory / VEC_NORMALIZE_FILE).unlink(missing_ok=True)  # a previous study's, not this model's
     _write_json(
         paths["best_lineage"],
         {

@@ -1,0 +1,30 @@
+# RD2 from its own experience: no demonstrations (zoo_configs/rd2.yml clones the scripted controller from level 2 on).
+# rd2 train --algo rd2 --env rd2_envs/PegInHole-L2-v0 --conf-file zoo_configs/rd2_own_experience.yml -n 200000
+# rd2 pbt --algo rd2 --env rd2_envs/PegInHole-L2-v0 --config zoo_configs/rd2_own_experience.yml ...
+# Only the entries below are measured (benchmarks/RESULTS.md, "The asymmetric critic with the restoring force"); the
+# reward, the observation the actor reads and the action stay the paper's.
+rd2_envs/PegInHole-L2-v0: &peg_own_experience
+  n_timesteps: !!float 2e5      # where every seed had a policy at 0.19-0.76 over 100 fresh episodes
+  policy: LSTMPolicy
+  n_envs: 2                     # as zoo_configs/rd2.yml: two actors, Ape-X scales 0.3 and 0.3^8
+  learning_rate: !!float 1e-3
+  actor_learning_rate: !!float 1e-4
+  policy_delay: 2
+  target_policy_noise: 0.2
+  learning_starts: 2000
+  buffer_size: 200000           # holds the whole run
+  sequence_length: 16
+  train_freq: 2
+  action_l2_weight: 0.1         # the actor's action penalty: a restoring force towards zero twist, without which
+                                #   the actor saturated a lateral component and pressed the peg off the hole
+  normalize: "dict(norm_obs=True, norm_reward=False)"  # the largest single gain (0.17 -> 0.52 over 3 seeds): the
+                                #   centre-of-pressure torques that locate the hole are ~0.05 in the raw reading
+  env_kwargs:
+    critic_state: true          # the critics also read the true pose of the piece (asymmetric actor-critic);
+                                #   the actor reads the F/T sensor only (actor_observation_dims=6)
+  policy_kwargs: "dict(net_arch=[64], lstm_hidden_size=64, head_net_arch=[64], n_critics=2, critic_layer_norm=True, actor_observation_dims=6)"
+  callback:
+    - sb3_rd2.common.curriculum.StartRangeCallback:
+        lateral_mm: [3.0, 8.0]  # training starts 3-8 mm off (the level's 6-8 mm and the nearer ones); evaluation
+                                #   keeps the level's starts
+  monitor_kwargs: "dict(info_keywords=('is_success',))"
