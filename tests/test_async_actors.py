@@ -379,3 +379,74 @@ def test_acting_network_reads_only_the_actors_features_on_both_paths():
         np.testing.assert_allclose(actions, reference.act(hidden, starts), atol=1e-5)
         predicted, state = model.policy.predict(hidden, state=state, episode_start=starts)
         np.testing.assert_allclose(model.policy.scale_action(predicted), actions, atol=1e-5)
+
+
+class RecordingNetwork:
+    """Stands in for an actor's acting network: records what the policy reads and which weights it got."""
+
+    def __init__(self) -> None:
+        self.read: list[np.ndarray] = []
+        self.loaded: list[np.ndarray] = []
+
+    def act(self, observations, episode_starts, previous_actions=None):
+        self.read.append(np.array(observations))
+        return np.zeros((len(observations), 1), dtype=np.float32)
+
+    def load_flat(self, flat):
+        self.loaded.append(np.array(flat))
+
+
+class TwoChunkChannel:
+    """Takes two chunks; after the first it offers new weights followed by new observation statistics."""
+
+    def __init__(self, weights: np.ndarray) -> None:
+        self.messages: list[dict] = []
+        self.weights = weights
+
+    def put(self, message):
+        self.messages.append(message)
+
+    def newer_weights(self, version):
+        return (version + 1, self.weights) if len(self.messages) == 1 else None
+
+    def stopped(self):
+        return len(self.messages) >= 2
+
+
+def test_async_actors_read_observations_normalised_with_the_learners_statistics():
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from sb3_rd2.common.actors.protocol import published_vector, run_actor
+
+    with pytest.raises(ValueError, match="norm_reward=False"):
+        async_rd2(VecNormalize(make_vec_env("Pendulum-v1", n_envs=1), norm_reward=True))
+    env = VecNormalize(make_vec_env("Pendulum-v1", n_envs=1, seed=0), norm_reward=False)
+    env.obs_rms.mean[:], env.obs_rms.var[:] = (0.5, -0.5, 1.0), (4.0, 0.25, 9.0)
+    model = async_rd2(env, n_actors=1, learning_starts=0)
+    spec = model._actor_specs()[0]
+    spec.network, spec.chunk_steps = RecordingNetwork(), 5
+    env.obs_rms.mean[:] = (-1.0, 2.0, 0.0)  # the learner's statistics move before the next publication
+    module, _ = model._acting_module()
+    weights = published_vector(module, model._observation_normalization())
+    channel = TwoChunkChannel(weights)
+    run_actor(spec, channel)
+
+    raw = np.concatenate([message["obs"][:, 0] for message in channel.messages])  # what the actor sent: raw
+    read = np.concatenate(spec.network.read)
+    first = (raw[:5] - (0.5, -0.5, 1.0)) / np.sqrt(np.array([4.0, 0.25, 9.0]) + env.epsilon)
+    second = (raw[5:] - (-1.0, 2.0, 0.0)) / np.sqrt(np.array([4.0, 0.25, 9.0]) + env.epsilon)
+    np.testing.assert_allclose(read, np.clip(np.concatenate([first, second]), -10, 10), rtol=1e-5, atol=1e-6)
+    np.testing.assert_array_equal(spec.network.loaded[0], weights[: weights.size - 6])  # the network's part only
+
+
+def test_async_learner_gathers_the_observation_statistics_and_keeps_raw_observations():
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    env = VecNormalize(make_vec_env("Pendulum-v1", n_envs=1, seed=0), norm_reward=False)
+    model = async_rd2(env, n_actors=2)
+    model.learn(600)
+    assert env.obs_rms.count >= 600  # every stored row of both actors, as VecNormalize would have counted them
+    stored = model.replay_buffer.observations[: model.replay_buffer.pos].reshape(-1, 3)
+    # the replay keeps the raw observations (normalised when sampled): their spread is the statistics' spread
+    np.testing.assert_allclose(stored.std(axis=0), np.sqrt(env.obs_rms.var), rtol=0.15)
+    assert stored[:, 2].std() > 1.5  # raw angular velocity, not a normalised one

@@ -37,7 +37,7 @@ def test_resets_draw_from_the_range_set_and_the_level_again_after_none():
         env.close()
 
 
-def test_the_callback_sets_the_training_envs_only_and_rejects_async_actors():
+def test_the_callback_sets_the_training_envs_only_and_the_async_actors_envs():
     pytest.importorskip("torch")
     from stable_baselines3.common.env_util import make_vec_env
 
@@ -46,20 +46,34 @@ def test_the_callback_sets_the_training_envs_only_and_rejects_async_actors():
     with pytest.raises(ValueError, match="lateral_mm must be"):
         StartRangeCallback(lateral_mm=(3.0, 1.0))
     train, evaluation = make_vec_env("rd2_envs/PegInHole-L2-v0", n_envs=2), gym.make("rd2_envs/PegInHole-L2-v0")
+    actor_envs = None
     try:
         model = RD2("LSTMPolicy", train, learning_starts=10**6, policy_kwargs=dict(net_arch=[8], lstm_hidden_size=8))
         model.learn(2, callback=StartRangeCallback(lateral_mm=(0.0, 1.5)))
         assert train.get_attr("start_range") == [pytest.approx((0.0, 0.0015))] * 2
         assert evaluation.unwrapped.start_range == pytest.approx((0.006, 0.008))
-        model.actors = "async"  # the asynchronous actors' envs are out of a callback's reach
-        with pytest.raises(ValueError, match="lock-step actors"):
-            _start(model)
+        # the asynchronous actors build their envs in their own processes: the range travels in their env factory
+        model.actors = "async"
+        _start(StartRangeCallback(lateral_mm=(2.0, 4.0)), model)
+        actor_envs = model._actor_specs()[0].make_envs(seed=0)
+        assert actor_envs.get_attr("start_range") == [pytest.approx((0.002, 0.004))] * 2
+        actor_envs.reset()
+        assert all(2.0 - 1e-6 <= lateral_offset_mm(env) <= 4.0 + 1e-6 for env in actor_envs.envs)
     finally:
-        train.close()
-        evaluation.close()
+        for env in (train, evaluation, actor_envs):
+            if env is not None:
+                env.close()
 
 
-def _start(model) -> None:
-    callback = StartRangeCallback()
+def test_the_callback_names_envs_without_a_start_range():
+    pytest.importorskip("torch")
+    from sb3_rd2 import RD2
+
+    model = RD2("LSTMPolicy", "Pendulum-v1", policy_kwargs=dict(net_arch=[8], lstm_hidden_size=8))
+    with pytest.raises(ValueError, match=r"set_start_range.*Pendulum-v1"):
+        _start(StartRangeCallback(), model)
+
+
+def _start(callback: StartRangeCallback, model) -> None:
     callback.init_callback(model)
     callback.on_training_start({}, {})

@@ -11,8 +11,8 @@ test); only the training starts are, and the evaluation env, built apart, keeps 
     model.learn(100_000, callback=StartRangeCallback(lateral_mm=(0.0, 8.0)))
 
 or in a zoo entry: ``callback: [{sb3_rd2.common.curriculum.StartRangeCallback: {lateral_mm: [0.0, 8.0]}}]``.
-The envs must offer ``set_start_range`` (``rd2_envs``' assembly envs do). Lock-step actors only: the
-asynchronous actors build their envs in their own processes, out of a callback's reach.
+The envs must offer ``set_start_range`` (``rd2_envs``' assembly envs do). With ``actors="async"`` each actor
+sets the range on the envs it builds (``call_on_actor_envs``).
 """
 
 from __future__ import annotations
@@ -38,16 +38,21 @@ class StartRangeCallback(BaseCallback):
         self.lateral_mm = values
 
     def _on_training_start(self) -> None:
-        if getattr(self.model, "actors", "sync") != "sync":
-            raise ValueError(
-                "StartRangeCallback needs the lock-step actors (actors='sync'): asynchronous actors build their envs "
-                "in their own processes"
-            )
         env = self.training_env
+        if not env.has_attr("set_start_range"):
+            spec = env.get_attr("spec", indices=[0])[0]
+            raise ValueError(
+                "StartRangeCallback needs envs with set_start_range (rd2_envs' assembly envs), got "
+                f"{getattr(spec, 'id', type(env.unwrapped).__name__)}"
+            )
         low, high = (v * 1e-3 for v in self.lateral_mm)
-        # from each env's next reset on (the episodes running now finish from the level's starts: restarting them
-        # here would cut episodes that the replay is segmenting)
-        env.env_method("set_start_range", (low, high))
+        if getattr(self.model, "actors", "sync") == "async":
+            # the actors build their own envs, in their own processes
+            self.model.call_on_actor_envs("set_start_range", (low, high))  # type: ignore[attr-defined]
+        else:
+            # from each env's next reset on (the episodes running now finish from the level's starts: restarting
+            # them here would cut episodes that the replay is segmenting)
+            env.env_method("set_start_range", (low, high))
         if self.verbose:
             print(f"start range: lateral offsets {self.lateral_mm[0]:g}-{self.lateral_mm[1]:g} mm in training")
 

@@ -37,7 +37,15 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.type_aliases import MaybeCallback, TrainFrequencyUnit
 from torch import nn
 
-from sb3_rd2.common.actors.protocol import ActingNetwork, ActorSpec, EnvFactory, cpu_copy, env_spec_of, flat_parameters
+from sb3_rd2.common.actors.protocol import (
+    ActingNetwork,
+    ActorSpec,
+    EnvFactory,
+    ObservationNormalization,
+    cpu_copy,
+    env_spec_of,
+    published_vector,
+)
 from sb3_rd2.common.exploration import actor_noise_scales, episode_horizon
 from sb3_rd2.common.validation import check_int, check_non_negative
 
@@ -156,6 +164,8 @@ class AsyncActorsMixin(_Algorithm):
     replay_ratio_floor: float = 0.0
     #: the running actors during an asynchronous learn() (their processes or Ray handles); not saved
     actor_pool: Any = None
+    #: what the callbacks of this learn() asked the actors to call on their envs (:meth:`call_on_actor_envs`)
+    _actor_env_calls: tuple[tuple[str, tuple[Any, ...]], ...] = ()
     # the algorithm's Ape-X exploration settings
     exploration_sigma: float
     exploration_alpha: float
@@ -202,7 +212,21 @@ class AsyncActorsMixin(_Algorithm):
             self.n_envs = n_envs
 
     def _excluded_save_params(self) -> list[str]:
-        return [*super()._excluded_save_params(), "actor_pool"]
+        return [*super()._excluded_save_params(), "actor_pool", "_actor_env_calls"]
+
+    def call_on_actor_envs(self, method: str, *args: Any) -> None:
+        """Have every asynchronous actor call ``method(*args)`` on each of its envs, once built.
+
+        For callbacks: call it from ``_on_training_start``, before the actors start; each ``learn`` starts
+        without such calls. With the lock-step actors, call the training env's ``env_method`` instead.
+
+        :param method: the name of an env method
+        :param args: its arguments (picklable)
+        """
+        self._actor_env_calls = (*self._actor_env_calls, (method, tuple(args)))
+
+    def _observation_normalization(self) -> ObservationNormalization | None:
+        return ObservationNormalization.of(self._vec_normalize_env)
 
     def _store_transition(self, replay_buffer: Any, *args: Any, **kwargs: Any) -> None:
         # SB3's storing path writes one step of the learner's own VecEnv; the asynchronous replay has a column
@@ -241,7 +265,7 @@ class AsyncActorsMixin(_Algorithm):
     # ----------------------------------------------------------------- the loop
     def _actor_specs(self) -> list[ActorSpec]:
         module, recurrent = self._acting_module()
-        env_factory = EnvFactory(env_spec_of(self.env), self.n_envs)
+        env_factory = EnvFactory(env_spec_of(self.env), self.n_envs, self._actor_env_calls)
         scales = actor_noise_scales(self.n_actors, self.exploration_sigma, self.exploration_alpha)
         entropy = int(np.random.SeedSequence().entropy)  # type: ignore[arg-type]
         base_seed = self.seed if self.seed is not None else entropy % (2**31)
@@ -264,6 +288,7 @@ class AsyncActorsMixin(_Algorithm):
                 parent_pid=None,
                 noise_color=float(getattr(self, "exploration_noise_color", 0.0)),
                 noise_length=episode_horizon(self.env),
+                normalization=self._observation_normalization(),
             )
             for index in range(self.n_actors)
         ]
@@ -291,11 +316,12 @@ class AsyncActorsMixin(_Algorithm):
         total_timesteps, callback = self._setup_learn(
             total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar
         )
+        self._actor_env_calls = ()
         callback.on_training_start(locals(), globals())
         self._end_open_episodes()
         specs = self._actor_specs()
         module, _ = self._acting_module()
-        pool = self._make_actor_pool(specs, flat_parameters(module).size)
+        pool = self._make_actor_pool(specs, published_vector(module, self._observation_normalization()).size)
         state = _LoopState(self, callback, log_interval, total_timesteps)
         self.actor_pool = pool
         try:
@@ -327,7 +353,7 @@ class AsyncActorsMixin(_Algorithm):
                     state.ingest(pool.receive(timeout=_WAIT_S))
                 if self._n_updates - published >= self.actor_update_interval:
                     published = self._n_updates
-                    pool.publish(published, flat_parameters(module))
+                    pool.publish(published, published_vector(module, self._observation_normalization()))
         state.record()
 
 
@@ -389,6 +415,12 @@ class _LoopState:
         self.lag_max = max(self.lag_max, int(lags.max()))
         # no row past total_timesteps
         count = min(len(lags), -(-(self.total_timesteps - model.num_timesteps) // self.columns))
+        vec_normalize = model._vec_normalize_env
+        if vec_normalize is not None and vec_normalize.norm_obs and vec_normalize.training and count > 0:
+            # the statistics VecNormalize would have gathered stepping these envs itself (the actors send raw
+            # observations; they follow the statistics through the published weights)
+            obs = rows["obs"][:count]
+            vec_normalize.obs_rms.update(obs.reshape(-1, *obs.shape[2:]))
         for start in range(0, count, _STORE_BLOCK):
             block = {key: value[start : min(start + _STORE_BLOCK, count)] for key, value in rows.items()}
             infos_by_row = self._store(block)

@@ -15,6 +15,10 @@ Messages (plain dicts of numpy arrays and numbers):
   "rewards": (T, E), "dones": (T, E), "timeouts": (T, E), "versions": (T,), "episode_returns": (k,),
   "episode_lengths": (k,), "episode_successes": (k,) (NaN where the env reports none)}``
 - ``{"kind": "error", "actor": i, "error": traceback text}``: the actor failed and stops.
+
+Observations are sent as the envs return them. A learner whose env is a ``VecNormalize`` sends its observation
+statistics after the weights (:class:`ObservationNormalization`): the actor's policy reads normalised
+observations, the replay keeps the raw ones and normalises them when it samples, as SB3 does in one process.
 """
 
 from __future__ import annotations
@@ -63,7 +67,12 @@ def env_spec_of(env: Any) -> EnvSpec:
     if isinstance(env, str):
         return gym.spec(env)
     if isinstance(env, VecNormalize):
-        raise ValueError('actors="async" does not support VecNormalize: give the env without it')
+        if env.norm_reward:
+            raise ValueError(
+                'actors="async" normalises observations only: VecNormalize(norm_reward=True) would need the return '
+                "statistics of every actor's episodes; use norm_reward=False"
+            )
+        env = env.venv  # the actors build the raw envs; the learner's statistics reach them with the weights
     spec = env.get_attr("spec", indices=[0])[0] if isinstance(env, VecEnv) else getattr(env, "spec", None)
     if spec is None:
         raise ValueError(
@@ -78,10 +87,17 @@ def env_spec_of(env: Any) -> EnvSpec:
 
 @dataclass
 class EnvFactory:
-    """Builds an actor's envs from a spec: ``gymnasium.make(spec)`` with SB3's Monitor, each with its own seed."""
+    """Builds an actor's envs from a spec: ``gymnasium.make(spec)`` with SB3's Monitor, each with its own seed.
+
+    :param spec: the env's gymnasium spec
+    :param n_envs: envs per actor
+    :param env_calls: ``(method, args)`` called on every env once built, before its first reset (what a callback
+        of the learner asked for, e.g. :class:`~sb3_rd2.common.curriculum.StartRangeCallback`'s start range)
+    """
 
     spec: EnvSpec
     n_envs: int = 1
+    env_calls: tuple[tuple[str, tuple[Any, ...]], ...] = ()
 
     def __call__(self, seed: int) -> DummyVecEnv:
         def make(rank: int):
@@ -93,7 +109,61 @@ class EnvFactory:
 
         envs = DummyVecEnv([make(rank) for rank in range(self.n_envs)])
         envs.seed(seed)
+        for method, args in self.env_calls:
+            envs.env_method(method, *args)
         return envs
+
+
+@dataclass
+class ObservationNormalization:
+    """A learner's ``VecNormalize`` observation scaling, as an actor applies it to what its policy reads.
+
+    The published weight vector carries :meth:`vector` after the network's parameters, so the actors follow the
+    learner's running statistics at every weight update.
+
+    :param mean: the running mean of the observations
+    :param var: their running variance
+    :param clip_obs: VecNormalize's ``clip_obs``
+    :param epsilon: VecNormalize's ``epsilon``
+    """
+
+    mean: np.ndarray
+    var: np.ndarray
+    clip_obs: float
+    epsilon: float
+
+    @classmethod
+    def of(cls, env: VecNormalize | None) -> ObservationNormalization | None:
+        """The observation scaling of ``env`` (``None`` when it normalises no observations)."""
+        if env is None or not env.norm_obs:
+            return None
+        rms = env.obs_rms
+        if isinstance(rms, dict):  # Dict observation spaces are refused by the algorithms before this
+            raise ValueError("actors='async' normalises Box observations only")
+        return cls(np.array(rms.mean, dtype=np.float32), np.array(rms.var, dtype=np.float32), env.clip_obs, env.epsilon)
+
+    @property
+    def size(self) -> int:
+        return 2 * self.mean.size
+
+    def vector(self) -> np.ndarray:
+        return np.concatenate([self.mean.ravel(), self.var.ravel()]).astype(np.float32)
+
+    def load(self, vector: np.ndarray) -> None:
+        half = self.mean.size
+        self.mean = vector[:half].reshape(self.mean.shape).astype(np.float32)
+        self.var = vector[half : 2 * half].reshape(self.var.shape).astype(np.float32)
+
+    def normalize(self, observations: np.ndarray) -> np.ndarray:
+        """``VecNormalize.normalize_obs``: centred, scaled and clipped."""
+        scaled = (observations - self.mean) / np.sqrt(self.var + self.epsilon)
+        return np.clip(scaled, -self.clip_obs, self.clip_obs).astype(np.float32)
+
+
+def published_vector(module: nn.Module, normalization: ObservationNormalization | None) -> np.ndarray:
+    """What the learner publishes to its actors: the network's flat parameters, then the observation statistics."""
+    flat = flat_parameters(module)
+    return flat if normalization is None else np.concatenate([flat, normalization.vector()])
 
 
 def cpu_copy(module: nn.Module) -> nn.Module:
@@ -296,6 +366,7 @@ class ActorSpec:
     :param action_high: the action space's upper bounds
     :param chunk_steps: steps per message
     :param parent_pid: the learner's process id: a local actor stops when that process is gone
+    :param normalization: the learner's observation scaling at start (``None``: the policy reads raw observations)
     """
 
     index: int
@@ -311,6 +382,7 @@ class ActorSpec:
     parent_pid: int | None = field(default=None)
     noise_color: float = 0.0
     noise_length: int = DEFAULT_NOISE_LENGTH
+    normalization: ObservationNormalization | None = None
 
 
 class ChunkWriter:
@@ -386,7 +458,7 @@ def _actor_loop(spec: ActorSpec, channel: ActorChannel) -> None:
     low, high = spec.action_low.astype(np.float32), spec.action_high.astype(np.float32)
     n_envs, action_dim = envs.num_envs, int(np.prod(low.shape))
     writer = ChunkWriter(spec.index, spec.chunk_steps, n_envs, envs.observation_space.shape or (), action_dim)
-    network, version = spec.network, spec.version
+    network, version, normalization = spec.network, spec.version, spec.normalization
     obs = np.asarray(envs.reset())
     episode_starts = np.ones(n_envs, dtype=bool)
     previous_actions = np.zeros((n_envs, action_dim), dtype=np.float32)  # executed on the step before
@@ -398,7 +470,8 @@ def _actor_loop(spec: ActorSpec, channel: ActorChannel) -> None:
         )
     try:
         while not channel.stopped():
-            scaled = network.act(obs, episode_starts, previous_actions)
+            read = obs if normalization is None else normalization.normalize(obs)
+            scaled = network.act(read, episode_starts, previous_actions)
             if steps < spec.random_steps:
                 scaled = rng.uniform(-1.0, 1.0, size=(n_envs, action_dim)).astype(np.float32)
             elif spec.noise_scale > 0:
@@ -424,6 +497,9 @@ def _actor_loop(spec: ActorSpec, channel: ActorChannel) -> None:
                 update = channel.newer_weights(version)
                 if update is not None:
                     version, flat = update
+                    if normalization is not None:
+                        normalization.load(flat[flat.size - normalization.size :])
+                        flat = flat[: flat.size - normalization.size]
                     network.load_flat(flat)
                 if spec.parent_pid is not None and not _process_exists(spec.parent_pid):
                     return  # the learner is gone
