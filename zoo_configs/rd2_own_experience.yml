@@ -1,5 +1,6 @@
 # RD2 from its own experience: no demonstrations (zoo_configs/rd2.yml clones the scripted controller from level 2 on).
-# rd2 train --algo rd2 --env rd2_envs/PegInHole-L2-v0 --conf-file zoo_configs/rd2_own_experience.yml -n 200000
+# rd2 train --algo rd2 --env rd2_envs/PegInHole-L2-v0 --config zoo_configs/rd2_own_experience.yml
+# python -m sb3_rd2.zoo train --algo rd2 --env rd2_envs/PegInHole-L2-v0 --conf-file zoo_configs/rd2_own_experience.yml
 # rd2 pbt --algo rd2 --env rd2_envs/PegInHole-L2-v0 --config zoo_configs/rd2_own_experience.yml ...
 # Only the entries below are measured (benchmarks/RESULTS.md, "The asymmetric critic with the restoring force"); the
 # reward, the observation the actor reads and the action stay the paper's.
