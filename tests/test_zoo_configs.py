@@ -49,17 +49,18 @@ def test_pendulum_entry_builds_a_model(algo, tmp_path):
         env.close()
 
 
-def test_own_experience_entries_build_the_asymmetric_recipe(tmp_path):
-    """``rd2_own_experience.yml`` (no demonstrations): the critics read the pose, the actor the F/T sensor only."""
+@pytest.mark.parametrize("algo", ["rd2", "apex_ddpg"])
+def test_own_experience_entries_build_the_asymmetric_recipe(algo, tmp_path):
+    """``zoo_configs/own_experience`` (no demonstrations): the critics read the pose, the actor the F/T sensor."""
     from stable_baselines3.common.vec_env import VecNormalize
 
-    config = default_config_path("rd2").parent / "rd2_own_experience.yml"
+    config = default_config_path(algo).parent / "own_experience" / f"{algo}.yml"
     entries = yaml.safe_load(config.read_text())
-    assert entries, "rd2_own_experience.yml is empty"
+    assert entries, f"{config} is empty"
     for env_id, entry in entries.items():
-        check_hyperparams("rd2", get_algorithm("rd2"), entry, f"{config.name} [{env_id}]")
+        check_hyperparams(algo, get_algorithm(algo), entry, f"{config.name} [{env_id}]")
         assert "demonstration_bc_weight" not in entry and "Demonstration" not in str(entry.get("callback")), env_id
-    spec = prepare_run("rd2", "rd2_envs/PegInHole-L2-v0", tmp_path, config=config, total_timesteps=10)
+    spec = prepare_run(algo, "rd2_envs/PegInHole-L2-v0", tmp_path, config=config, total_timesteps=10)
     env = build_vec_env(spec, spec.n_envs, seed=0, monitor_dir=None)
     try:
         model = build_model(spec, env)

@@ -1,7 +1,8 @@
 # RD2 from its own experience: no demonstrations (zoo_configs/rd2.yml clones the scripted controller from level 2 on).
-# rd2 train --algo rd2 --env rd2_envs/PegInHole-L2-v0 --config zoo_configs/rd2_own_experience.yml
-# python -m sb3_rd2.zoo train --algo rd2 --env rd2_envs/PegInHole-L2-v0 --conf-file zoo_configs/rd2_own_experience.yml
-# rd2 pbt --algo rd2 --env rd2_envs/PegInHole-L2-v0 --config zoo_configs/rd2_own_experience.yml ...
+# rd2 train --algo rd2 --env rd2_envs/PegInHole-L2-v0 --config zoo_configs/own_experience/rd2.yml
+# python -m sb3_rd2.zoo train --algo rd2 --env rd2_envs/PegInHole-L2-v0 --conf-file zoo_configs/own_experience/rd2.yml
+# rd2 pbt --algo rd2 --env rd2_envs/PegInHole-L2-v0 --config zoo_configs/own_experience/rd2.yml ...
+# rd2 compare --env rd2_envs/PegInHole-L2-v0 --config-dir zoo_configs/own_experience --algos rd2 apex_ddpg ...
 # Only the entries below are measured (benchmarks/RESULTS.md, "The asymmetric critic with the restoring force"); the
 # reward, the observation the actor reads and the action stay the paper's.
 rd2_envs/PegInHole-L2-v0: &peg_own_experience
@@ -13,7 +14,7 @@ rd2_envs/PegInHole-L2-v0: &peg_own_experience
   policy_delay: 2
   target_policy_noise: 0.2
   learning_starts: 2000
-  buffer_size: 200000           # holds the whole run
+  buffer_size: 200000           # holds the whole run (the measured runs had 1e6, of which they filled 2e5)
   sequence_length: 16
   train_freq: 2
   action_l2_weight: 0.1         # the actor's action penalty: a restoring force towards zero twist, without which

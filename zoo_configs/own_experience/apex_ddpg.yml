@@ -1,0 +1,24 @@
+# Ape-X DDPG from its own experience, on RD2's terms (zoo_configs/own_experience/rd2.yml): the same curriculum,
+# critic state, action penalty, normalisation and learner options, so that the comparison isolates memory and
+# sequence replay. The values of zoo_configs/apex_ddpg.yml's level-1 entry, without demonstrations.
+rd2_envs/PegInHole-L2-v0:
+  n_timesteps: !!float 2e5
+  policy: MlpPolicy
+  n_envs: 2
+  learning_starts: 2000
+  buffer_size: 200000           # holds the whole run (the measured runs had 1e6, of which they filled 2e5)
+  batch_size: 512               # as RD2: 32 windows of 16 transitions per gradient step
+  learning_rate: !!float 1e-3
+  actor_learning_rate: !!float 1e-4
+  policy_delay: 2
+  target_policy_noise: 0.2
+  train_freq: 2
+  action_l2_weight: 0.1
+  normalize: "dict(norm_obs=True, norm_reward=False)"
+  env_kwargs:
+    critic_state: true
+  policy_kwargs: "dict(net_arch=[64, 64, 64], n_critics=2, actor_observation_dims=6)"
+  callback:
+    - sb3_rd2.common.curriculum.StartRangeCallback:
+        lateral_mm: [3.0, 8.0]
+  monitor_kwargs: "dict(info_keywords=('is_success',))"
