@@ -49,17 +49,22 @@ def test_pendulum_entry_builds_a_model(algo, tmp_path):
         env.close()
 
 
+def test_own_experience_has_every_compared_learner_and_only_demonstration_free_entries():
+    folder = default_config_path("rd2").parent / "own_experience"
+    assert {path.stem for path in folder.glob("*.yml")} == {"rd2", "apex_ddpg", "ppo_lstm"}
+    for path in folder.glob("*.yml"):
+        for env_id, entry in yaml.safe_load(path.read_text()).items():
+            check_hyperparams(path.stem, get_algorithm(path.stem), entry, f"{path.name} [{env_id}]")
+            assert "demonstration_bc_weight" not in entry and "Demonstration" not in str(entry.get("callback")), env_id
+            assert "StartRangeCallback" in str(entry.get("callback")), env_id  # the same training starts
+
+
 @pytest.mark.parametrize("algo", ["rd2", "apex_ddpg"])
 def test_own_experience_entries_build_the_asymmetric_recipe(algo, tmp_path):
     """``zoo_configs/own_experience`` (no demonstrations): the critics read the pose, the actor the F/T sensor."""
     from stable_baselines3.common.vec_env import VecNormalize
 
     config = default_config_path(algo).parent / "own_experience" / f"{algo}.yml"
-    entries = yaml.safe_load(config.read_text())
-    assert entries, f"{config} is empty"
-    for env_id, entry in entries.items():
-        check_hyperparams(algo, get_algorithm(algo), entry, f"{config.name} [{env_id}]")
-        assert "demonstration_bc_weight" not in entry and "Demonstration" not in str(entry.get("callback")), env_id
     spec = prepare_run(algo, "rd2_envs/PegInHole-L2-v0", tmp_path, config=config, total_timesteps=10)
     env = build_vec_env(spec, spec.n_envs, seed=0, monitor_dir=None)
     try:

@@ -1,0 +1,17 @@
+# RecurrentPPO (LSTM-PPO) from its own experience, on the terms of zoo_configs/own_experience/rd2.yml where PPO
+# can take them: the same training starts and normalised observations. Not the critic state: RecurrentPPO's
+# actor and critic read the same observation, and the pose would give the actor what the task hides from it.
+# The values of zoo_configs/ppo_lstm.yml otherwise. Not measured yet on these terms.
+rd2_envs/PegInHole-L2-v0:
+  n_timesteps: !!float 2e5
+  policy: MlpLstmPolicy
+  n_envs: 4
+  n_steps: 512
+  batch_size: 128
+  learning_rate: !!float 3e-4
+  normalize: "dict(norm_obs=True, norm_reward=True)"  # the observations as RD2's; the reward as ppo_lstm.yml's
+  policy_kwargs: "dict(lstm_hidden_size=64, net_arch=dict(pi=[64], vf=[64]), ortho_init=False)"
+  callback:
+    - sb3_rd2.common.curriculum.StartRangeCallback:
+        lateral_mm: [3.0, 8.0]
+  monitor_kwargs: "dict(info_keywords=('is_success',))"
