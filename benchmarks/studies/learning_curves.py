@@ -6,7 +6,7 @@ Each ``--panel TITLE CURVE [CURVE ...]`` names its curves as ``LABEL=ALGO@CSV``:
 column is ``ALGO``, drawn as ``LABEL`` (the labels ``open-loop`` and ``scripted`` are drawn dashed); ``LABEL=run@CSV``
 takes a run's own ``evaluations.csv`` (no ``algo`` and ``seed`` columns) as one more seed of ``LABEL``::
 
-    python benchmarks/studies/learning_curves.py --out benchmarks/results/learning_curves_l2.png \\
+    python benchmarks/studies/learning_curves.py --out benchmarks/results/learning_curves.png \\
         --panel PegInHole-L2 "RD2=rd2-curriculum-edge@benchmarks/results/ablation_peginhole_l2_v04_ln_edge_400k/curves.csv" \\
             "scripted=scripted@benchmarks/results/ablation_peginhole_l2_v04_ln_edge_400k/curves.csv"
 
