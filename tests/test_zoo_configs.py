@@ -59,13 +59,14 @@ def test_own_experience_has_every_compared_learner_and_only_demonstration_free_e
             assert "StartRangeCallback" in str(entry.get("callback")), env_id  # the same training starts
 
 
+@pytest.mark.parametrize("env_id", ["rd2_envs/PegInHole-L2-v0", "rd2_envs/PegInHole-L3-v0", "rd2_envs/LapJoint-L2-v0"])
 @pytest.mark.parametrize("algo", ["rd2", "apex_ddpg"])
-def test_own_experience_entries_build_the_asymmetric_recipe(algo, tmp_path):
+def test_own_experience_entries_build_the_asymmetric_recipe(algo, env_id, tmp_path):
     """``zoo_configs/own_experience`` (no demonstrations): the critics read the pose, the actor the F/T sensor."""
     from stable_baselines3.common.vec_env import VecNormalize
 
     config = default_config_path(algo).parent / "own_experience" / f"{algo}.yml"
-    spec = prepare_run(algo, "rd2_envs/PegInHole-L2-v0", tmp_path, config=config, total_timesteps=10)
+    spec = prepare_run(algo, env_id, tmp_path, config=config, total_timesteps=10)
     env = build_vec_env(spec, spec.n_envs, seed=0, monitor_dir=None)
     try:
         model = build_model(spec, env)
@@ -73,3 +74,32 @@ def test_own_experience_entries_build_the_asymmetric_recipe(algo, tmp_path):
         assert model.policy.actor_observation_shape == (6,) and model.action_l2_weight == 0.1
     finally:
         env.close()
+
+
+#: each measured own-experience entry and the committed run that measured it
+MEASURED_OWN_EXPERIENCE = {
+    "rd2_envs/PegInHole-L2-v0": "ablation_peginhole_l2_v04_cs_l2_normobs_200k",
+    "rd2_envs/PegInHole-L3-v0": "ablation_peginhole_l3_v04_cs_l2_normobs_200k",
+    "rd2_envs/LapJoint-L2-v0": "ablation_lapjoint_l2_v04_cs_l2_normobs_250k",
+}
+
+
+@pytest.mark.parametrize("env_id", sorted(MEASURED_OWN_EXPERIENCE))
+def test_own_experience_rd2_entries_are_the_measured_runs(env_id):
+    """The config is what RESULTS.md measured: the committed run's values, but for the budget and buffer size."""
+    import pathlib
+
+    folder = default_config_path("rd2").parent
+    entry = yaml.safe_load((folder / "own_experience" / "rd2.yml").read_text())[env_id]
+    results = pathlib.Path(__file__).parents[1] / "benchmarks" / "results" / MEASURED_OWN_EXPERIENCE[env_id]
+    measured = yaml.safe_load((results / "rd2_hyperparams.yml").read_text())
+    assert measured.pop("demonstration_bc_weight") == 0.0
+
+    def comparable(values: dict) -> dict:
+        values = {key: value for key, value in values.items() if key not in ("n_timesteps", "buffer_size")}
+        for key in ("policy_kwargs", "normalize", "monitor_kwargs"):
+            values[key] = eval_expression(values[key])
+        return values
+
+    assert comparable(entry) == comparable(measured)
+    assert entry["buffer_size"] >= entry["n_timesteps"]  # the buffer holds the whole run, as the measured 10^6 did

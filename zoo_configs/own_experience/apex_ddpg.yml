@@ -1,7 +1,7 @@
 # Ape-X DDPG from its own experience, on RD2's terms (zoo_configs/own_experience/rd2.yml): the same curriculum,
 # critic state, action penalty, normalisation and learner options, so that the comparison isolates memory and
 # sequence replay. The values of zoo_configs/apex_ddpg.yml's level-1 entry, without demonstrations.
-rd2_envs/PegInHole-L2-v0:
+rd2_envs/PegInHole-L2-v0: &peg_own_experience
   n_timesteps: !!float 2e5
   policy: MlpPolicy
   n_envs: 2
@@ -22,3 +22,19 @@ rd2_envs/PegInHole-L2-v0:
     - sb3_rd2.common.curriculum.StartRangeCallback:
         lateral_mm: [3.0, 8.0]
   monitor_kwargs: "dict(info_keywords=('is_success',))"
+
+rd2_envs/PegInHole-L3-v0:         # the same terms as own_experience/rd2.yml's entry
+  <<: *peg_own_experience
+  n_timesteps: !!float 4e5
+  buffer_size: 400000
+  callback:
+    - sb3_rd2.common.curriculum.StartRangeCallback:
+        lateral_mm: [3.0, 10.0]
+
+rd2_envs/LapJoint-L2-v0:          # the same terms as own_experience/rd2.yml's entry
+  <<: *peg_own_experience
+  n_timesteps: !!float 4e5
+  buffer_size: 400000
+  callback:
+    - sb3_rd2.common.curriculum.StartRangeCallback:
+        lateral_mm: [1.0, 4.0]

@@ -2,7 +2,7 @@
 # can take them: the same training starts and normalised observations. Not the critic state: RecurrentPPO's
 # actor and critic read the same observation, and the pose would give the actor what the task hides from it.
 # The values of zoo_configs/ppo_lstm.yml otherwise. Not measured yet on these terms.
-rd2_envs/PegInHole-L2-v0:
+rd2_envs/PegInHole-L2-v0: &peg_own_experience
   n_timesteps: !!float 2e5
   policy: MlpLstmPolicy
   n_envs: 4
@@ -15,3 +15,17 @@ rd2_envs/PegInHole-L2-v0:
     - sb3_rd2.common.curriculum.StartRangeCallback:
         lateral_mm: [3.0, 8.0]
   monitor_kwargs: "dict(info_keywords=('is_success',))"
+
+rd2_envs/PegInHole-L3-v0:         # the same training starts as own_experience/rd2.yml's entry
+  <<: *peg_own_experience
+  n_timesteps: !!float 4e5
+  callback:
+    - sb3_rd2.common.curriculum.StartRangeCallback:
+        lateral_mm: [3.0, 10.0]
+
+rd2_envs/LapJoint-L2-v0:          # the same training starts as own_experience/rd2.yml's entry
+  <<: *peg_own_experience
+  n_timesteps: !!float 4e5
+  callback:
+    - sb3_rd2.common.curriculum.StartRangeCallback:
+        lateral_mm: [1.0, 4.0]

@@ -3,8 +3,9 @@
 # python -m sb3_rd2.zoo train --algo rd2 --env rd2_envs/PegInHole-L2-v0 --conf-file zoo_configs/own_experience/rd2.yml
 # rd2 pbt --algo rd2 --env rd2_envs/PegInHole-L2-v0 --config zoo_configs/own_experience/rd2.yml ...
 # rd2 compare --env rd2_envs/PegInHole-L2-v0 --config-dir zoo_configs/own_experience --algos rd2 apex_ddpg ...
-# Only the entries below are measured (benchmarks/RESULTS.md, "The asymmetric critic with the restoring force"); the
-# reward, the observation the actor reads and the action stay the paper's.
+# Every entry is measured (benchmarks/RESULTS.md: PegInHole-L2 in "The asymmetric critic with the restoring force",
+# PegInHole-L3 and LapJoint-L2 in "The recipe as a config ... from own experience"); they differ only in the
+# training starts and the budget. The reward, the observation the actor reads and the action stay the paper's.
 rd2_envs/PegInHole-L2-v0: &peg_own_experience
   n_timesteps: !!float 2e5      # where every seed had a policy at 0.19-0.76 over 100 fresh episodes
   policy: LSTMPolicy
@@ -30,3 +31,19 @@ rd2_envs/PegInHole-L2-v0: &peg_own_experience
         lateral_mm: [3.0, 8.0]  # training starts 3-8 mm off (the level's 6-8 mm and the nearer ones); evaluation
                                 #   keeps the level's starts
   monitor_kwargs: "dict(info_keywords=('is_success',))"
+
+rd2_envs/PegInHole-L3-v0:
+  <<: *peg_own_experience
+  n_timesteps: !!float 4e5      # still rising at 2e5 (0.32 pooled over 3 seeds, 100 fresh episodes each)
+  buffer_size: 400000
+  callback:
+    - sb3_rd2.common.curriculum.StartRangeCallback:
+        lateral_mm: [3.0, 10.0] # the level's 7-10 mm and the nearer ones
+
+rd2_envs/LapJoint-L2-v0:
+  <<: *peg_own_experience
+  n_timesteps: !!float 4e5      # 0.68 pooled at 2.5e5 and still rising (0.37 at 2e5)
+  buffer_size: 400000
+  callback:
+    - sb3_rd2.common.curriculum.StartRangeCallback:
+        lateral_mm: [1.0, 4.0]  # the level's 2-4 mm and the nearer ones
