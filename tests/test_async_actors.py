@@ -67,7 +67,9 @@ class ActorPids(BaseCallback):
 @pytest.mark.slow
 def test_rd2_async_trains_through_sb3_tools(tmp_path):
     env = make_vec_env("Pendulum-v1", n_envs=2, seed=1)  # each actor rebuilds two envs from the spec
-    model = async_rd2(env, n_actors=2)
+    # the floor keeps the learner training while the actors outrun it (on 2 busy cores they can deliver the whole
+    # budget before its first update)
+    model = async_rd2(env, n_actors=2, replay_ratio_floor=0.05)
     assert model.replay_buffer.n_envs == 4  # one replay column per env of each actor
     eval_env = gym.make("Pendulum-v1")
     evaluation = EvalCallback(eval_env, eval_freq=150, n_eval_episodes=1, log_path=str(tmp_path), verbose=0)
@@ -115,7 +117,7 @@ def test_apex_ddpg_async_trains():
     model = ApeXDDPG(
         "MlpPolicy", "Pendulum-v1", actors="async", n_actors=2, learning_starts=100, batch_size=16,
         buffer_size=4000, actor_update_interval=5, policy_kwargs=dict(net_arch=[16]), seed=0,
-        exploration_noise_color=1.0,
+        exploration_noise_color=1.0, replay_ratio_floor=0.05,
     )  # fmt: skip
     model.learn(1000)
     assert model.num_timesteps >= 1000 and model._n_updates > 0
