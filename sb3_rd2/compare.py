@@ -27,7 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from sb3_rd2.common.stats import t_interval, wilson_interval
-from sb3_rd2.evaluation import BASELINES
+from sb3_rd2.evaluation import BASELINES, OPEN_LOOP, SCRIPTED
 from sb3_rd2.training import (
     RunDir,
     RunSpec,
@@ -288,6 +288,7 @@ def plot_panels(
     import matplotlib.pyplot as plt
 
     metrics = [("mean_return", "mean evaluation return"), ("success_rate", "evaluation success rate")]
+    colours = curve_colours([row["algo"] for _title, rows in panels for row in rows], plt.rcParams)
     figure, grid = plt.subplots(len(panels), 2, figsize=(12, 4.5 * len(panels)), squeeze=False)
     for axes, (title, rows) in zip(grid, panels, strict=True):
         for axis, (metric, label) in zip(axes, metrics, strict=True):
@@ -295,8 +296,9 @@ def plot_panels(
                 steps, mean, low, high = (list(column) for column in zip(*points, strict=True))
                 if metric == "success_rate":  # a rate's t band of a few seeds can leave [0, 1]
                     low, high = [max(0.0, value) for value in low], [min(1.0, value) for value in high]
-                (line,) = axis.plot(steps, mean, label=algo, linestyle="--" if algo in BASELINES else "-")
-                axis.fill_between(steps, low, high, color=line.get_color(), alpha=0.2)
+                linestyle = "--" if algo in BASELINES else "-"
+                axis.plot(steps, mean, label=algo, linestyle=linestyle, color=colours[algo])
+                axis.fill_between(steps, low, high, color=colours[algo], alpha=0.2)
             if all(math.isnan(row[metric]) for row in rows):
                 axis.text(0.5, 0.5, f"the env reports no {metric.split('_')[0]}", ha="center", transform=axis.transAxes)
             axis.set_xlabel("timesteps")
@@ -311,6 +313,22 @@ def plot_panels(
     figure.tight_layout()
     figure.savefig(path, dpi=120)
     plt.close(figure)
+
+
+#: the baselines keep one colour in every figure
+BASELINE_COLOURS = {OPEN_LOOP: "0.45", SCRIPTED: "black"}
+
+
+def curve_colours(labels: Sequence[str], rc_params: Any) -> dict[str, Any]:
+    """One colour per curve label, the same in every panel: the baselines' own, the learners' from the property
+    cycle in order of first appearance.
+
+    :param labels: the curves' labels, repeats allowed
+    :param rc_params: matplotlib's ``rcParams`` (its ``axes.prop_cycle``)
+    """
+    cycle = [entry["color"] for entry in rc_params["axes.prop_cycle"]]
+    learners = [label for label in dict.fromkeys(labels) if label not in BASELINE_COLOURS]
+    return {**{label: cycle[index % len(cycle)] for index, label in enumerate(learners)}, **BASELINE_COLOURS}
 
 
 def final_rows(rows: Sequence[dict[str, Any]]) -> dict[str, list[dict[str, Any]]]:

@@ -194,6 +194,35 @@ def test_plot_panels_draws_one_row_per_panel_with_rates_kept_in_range(tmp_path, 
     assert any(min(lo) == 0.0 for lo, _hi in rate_bands)  # the clipped t band of 0.0 / 0.1 / 0.9
 
 
+def test_plot_panels_gives_a_label_one_colour_in_every_panel(tmp_path, monkeypatch):
+    import matplotlib.axes
+
+    from sb3_rd2.compare import BASELINE_COLOURS, plot_panels
+    from sb3_rd2.evaluation import BASELINES
+
+    assert set(BASELINE_COLOURS) == set(BASELINES)
+
+    def rows(algo):
+        return [{"algo": algo, "seed": 0, "timesteps": float(t), "mean_return": -t, "success_rate": 0.5} for t in (1, 2)]
+
+    drawn = []
+    plot = matplotlib.axes.Axes.plot
+
+    def recording_plot(self, *args, **kwargs):
+        drawn.append((kwargs["label"], kwargs["color"]))
+        return plot(self, *args, **kwargs)
+
+    monkeypatch.setattr(matplotlib.axes.Axes, "plot", recording_plot)
+    # B draws the curves in another order, and has one that A lacks
+    panels = [("A", rows("rd2") + rows("apex_ddpg") + rows("scripted")), ("B", rows("scripted") + rows("ppo") + rows("rd2"))]
+    plot_panels(panels, tmp_path / "lc.png")
+    colours: dict[str, set] = {}
+    for label, colour in drawn:
+        colours.setdefault(label, set()).add(colour)
+    assert all(len(used) == 1 for used in colours.values()), colours
+    assert len({next(iter(used)) for used in colours.values()}) == 4  # and no two labels share one
+
+
 def test_workers_end_when_the_command_that_started_them_is_killed(tmp_path):
     """A killed `rd2 compare` must not leave its workers training into the run folders."""
     import os
