@@ -7,6 +7,7 @@ import pytest
 import yaml
 
 import rd2_envs
+from rd2_envs.tasks import TASKS
 from sb3_rd2.algorithms import ALGORITHMS, get_algorithm
 from sb3_rd2.training import (
     build_model,
@@ -59,7 +60,22 @@ def test_own_experience_has_every_compared_learner_and_only_demonstration_free_e
             assert "StartRangeCallback" in str(entry.get("callback")), env_id  # the same training starts
 
 
-@pytest.mark.parametrize("env_id", ["rd2_envs/PegInHole-L2-v0", "rd2_envs/PegInHole-L3-v0", "rd2_envs/LapJoint-L2-v0"])
+OWN_EXPERIENCE_ENV_IDS = [f"rd2_envs/{name}-L{level}-v0" for name in rd2_envs.TASKS for level in rd2_envs.LEVELS[1:]]
+
+
+@pytest.mark.parametrize("algo", ["rd2", "apex_ddpg", "ppo_lstm"])
+def test_own_experience_covers_levels_2_to_5_with_starts_out_to_the_level_edge(algo):
+    """Every discriminative level has an entry; its training starts reach the level's far edge and nearer ones."""
+    entries = yaml.safe_load((default_config_path(algo).parent / "own_experience" / f"{algo}.yml").read_text())
+    assert sorted(entries) == sorted(OWN_EXPERIENCE_ENV_IDS)
+    for env_id, entry in entries.items():
+        registered = gym.spec(env_id).kwargs
+        near, far = (1e3 * bound for bound in TASKS[registered["task"]].levels[registered["level"]].lateral)
+        ((low, high),) = (kwargs["lateral_mm"] for callback in entry["callback"] for kwargs in callback.values())
+        assert high == pytest.approx(far) and low < near, env_id
+
+
+@pytest.mark.parametrize("env_id", OWN_EXPERIENCE_ENV_IDS)
 @pytest.mark.parametrize("algo", ["rd2", "apex_ddpg"])
 def test_own_experience_entries_build_the_asymmetric_recipe(algo, env_id, tmp_path):
     """``zoo_configs/own_experience`` (no demonstrations): the critics read the pose, the actor the F/T sensor."""

@@ -29,3 +29,36 @@ rd2_envs/LapJoint-L2-v0:          # the same training starts as own_experience/r
   callback:
     - sb3_rd2.common.curriculum.StartRangeCallback:
         lateral_mm: [1.0, 4.0]
+
+# Not measured yet: the remaining levels with the rule of the measured entries, training starts from the near
+# offsets to the level's far edge (peg from 3 mm, lap joint from 1 mm); the level's tilt and yaw stay.
+rd2_envs/PegInHole-L4-v0:
+  <<: *peg_own_experience
+  n_timesteps: !!float 4e5
+  callback:
+    - sb3_rd2.common.curriculum.StartRangeCallback:
+        lateral_mm: [3.0, 12.0]
+rd2_envs/PegInHole-L5-v0:
+  <<: *peg_own_experience
+  n_timesteps: !!float 4e5
+  callback:
+    - sb3_rd2.common.curriculum.StartRangeCallback:
+        lateral_mm: [3.0, 14.0]
+rd2_envs/LapJoint-L3-v0:
+  <<: *peg_own_experience
+  n_timesteps: !!float 4e5
+  callback:
+    - sb3_rd2.common.curriculum.StartRangeCallback:
+        lateral_mm: [1.0, 6.0]
+rd2_envs/LapJoint-L4-v0:
+  <<: *peg_own_experience
+  n_timesteps: !!float 4e5
+  callback:
+    - sb3_rd2.common.curriculum.StartRangeCallback:
+        lateral_mm: [1.0, 8.0]
+rd2_envs/LapJoint-L5-v0:
+  <<: *peg_own_experience
+  n_timesteps: !!float 4e5
+  callback:
+    - sb3_rd2.common.curriculum.StartRangeCallback:
+        lateral_mm: [1.0, 12.0]

@@ -3,9 +3,10 @@
 # python -m sb3_rd2.zoo train --algo rd2 --env rd2_envs/PegInHole-L2-v0 --conf-file zoo_configs/own_experience/rd2.yml
 # rd2 pbt --algo rd2 --env rd2_envs/PegInHole-L2-v0 --config zoo_configs/own_experience/rd2.yml ...
 # rd2 compare --env rd2_envs/PegInHole-L2-v0 --config-dir zoo_configs/own_experience --algos rd2 apex_ddpg ...
-# Every entry is measured (benchmarks/RESULTS.md: PegInHole-L2 in "The asymmetric critic with the restoring force",
-# PegInHole-L3 and LapJoint-L2 in "The recipe as a config ... from own experience"); they differ only in the
-# training starts and the budget. The reward, the observation the actor reads and the action stay the paper's.
+# The first three entries are measured (benchmarks/RESULTS.md: PegInHole-L2 in "The asymmetric critic with the
+# restoring force", PegInHole-L3 and LapJoint-L2 in "The recipe as a config ... from own experience"); every entry
+# differs from the first only in the training starts and the budget. The reward, the observation the actor reads
+# and the action stay the paper's.
 rd2_envs/PegInHole-L2-v0: &peg_own_experience
   n_timesteps: !!float 2e5      # where every seed had a policy at 0.19-0.76 over 100 fresh episodes
   policy: LSTMPolicy
@@ -47,3 +48,41 @@ rd2_envs/LapJoint-L2-v0:
   callback:
     - sb3_rd2.common.curriculum.StartRangeCallback:
         lateral_mm: [1.0, 4.0]  # the level's 2-4 mm and the nearer ones
+
+# Not measured yet: the remaining levels with the rule of the measured entries, training starts from the near
+# offsets to the level's far edge (peg from 3 mm, lap joint from 1 mm); the level's tilt and yaw stay.
+rd2_envs/PegInHole-L4-v0:
+  <<: *peg_own_experience
+  n_timesteps: !!float 4e5
+  buffer_size: 400000
+  callback:
+    - sb3_rd2.common.curriculum.StartRangeCallback:
+        lateral_mm: [3.0, 12.0]
+rd2_envs/PegInHole-L5-v0:
+  <<: *peg_own_experience
+  n_timesteps: !!float 4e5
+  buffer_size: 400000
+  callback:
+    - sb3_rd2.common.curriculum.StartRangeCallback:
+        lateral_mm: [3.0, 14.0]
+rd2_envs/LapJoint-L3-v0:
+  <<: *peg_own_experience
+  n_timesteps: !!float 4e5
+  buffer_size: 400000
+  callback:
+    - sb3_rd2.common.curriculum.StartRangeCallback:
+        lateral_mm: [1.0, 6.0]
+rd2_envs/LapJoint-L4-v0:
+  <<: *peg_own_experience
+  n_timesteps: !!float 4e5
+  buffer_size: 400000
+  callback:
+    - sb3_rd2.common.curriculum.StartRangeCallback:
+        lateral_mm: [1.0, 8.0]
+rd2_envs/LapJoint-L5-v0:
+  <<: *peg_own_experience
+  n_timesteps: !!float 4e5
+  buffer_size: 400000
+  callback:
+    - sb3_rd2.common.curriculum.StartRangeCallback:
+        lateral_mm: [1.0, 12.0]
