@@ -312,8 +312,9 @@ def load_policy(model: str, env: Any, algo: str | None = None) -> Any:
         (the best open-loop plan of the env's level) or the path of a saved model zip.
     :param env: an environment (or DummyVecEnv) of the evaluation: the scripted controller reads its tool.
     :param algo: the registered algorithm that saved the zip; ``None`` detects it.
-    :return: the loaded model; a model with VecNormalize statistics beside it (``vecnormalize.pkl``, as a run folder
-        keeps them) wrapped in :class:`NormalizedPolicy`, so that it sees observations as in training
+    :return: the loaded model; a model with VecNormalize statistics beside it
+        (:func:`~sb3_rd2.training.run_dir.vec_normalize_file`) wrapped in :class:`NormalizedPolicy`, so that it sees
+        observations as in training
     """
     if model == SCRIPTED:
         return ScriptedPolicy(_single_env(env))
@@ -336,10 +337,10 @@ def load_policy(model: str, env: Any, algo: str | None = None) -> Any:
                 f"MODEL {model!r} was trained on {kind}s of shape {expected.shape}, but this env's {kind}s have shape "
                 f"{given.shape}: evaluate it on the env it was trained on"
             )
-    from sb3_rd2.training.run_dir import VEC_NORMALIZE_FILE
+    from sb3_rd2.training.run_dir import vec_normalize_file
 
-    statistics = Path(model).parent / VEC_NORMALIZE_FILE
-    if statistics.exists():  # trained under VecNormalize (a run folder's model, or its best/ model)
+    statistics = vec_normalize_file(model)
+    if statistics is not None:  # trained under VecNormalize
         import pickle
 
         try:

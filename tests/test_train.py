@@ -204,6 +204,17 @@ def test_recurrent_ppo_with_normalisation_resumes(tmp_path):
         assert not np.allclose(normalized, raw)
         expected, _ = RecurrentPPO.load(model_file).predict(normalized, episode_start=np.ones(1, bool), deterministic=True)
         np.testing.assert_allclose(policy.predict(raw, episode_start=np.ones(1, bool))[0], expected, rtol=1e-6)
+    # a folder of several models (sb3_rd2/policies/): each finds its own <name>_vecnormalize.pkl, or none
+    shipped = tmp_path / "shipped"
+    shipped.mkdir()
+    (shipped / "normalized.zip").write_bytes(run.model.read_bytes())
+    (shipped / "normalized_vecnormalize.pkl").write_bytes(run.vec_normalize.read_bytes())
+    (shipped / "raw.zip").write_bytes(run.model.read_bytes())
+    policy = load_policy(str(shipped / "normalized.zip"), gym.make("Pendulum-v1"))
+    assert isinstance(policy, NormalizedPolicy)
+    with run.vec_normalize.open("rb") as file:
+        np.testing.assert_array_equal(policy.statistics.obs_rms.mean, pickle.load(file).obs_rms.mean)
+    assert not isinstance(load_policy(str(shipped / "raw.zip"), gym.make("Pendulum-v1")), NormalizedPolicy)
     (run.best / run.vec_normalize.name).write_bytes(b"not a pickle")
     with pytest.raises(ValueError, match=r"vecnormalize\.pkl beside MODEL .* cannot be read"):
         load_policy(str(run.best_model), gym.make("Pendulum-v1"))

@@ -23,7 +23,7 @@ from optuna.trial import FrozenTrial
 
 from sb3_rd2.common.checkpoint import atomic_write
 from sb3_rd2.pbt.population import PBTConfig, best_trial, completed, lineage, lineage_record
-from sb3_rd2.training.run_dir import VEC_NORMALIZE_FILE
+from sb3_rd2.training.run_dir import VEC_NORMALIZE_FILE, vec_normalize_file
 
 
 def _copy(source: pathlib.Path, destination: pathlib.Path) -> None:
@@ -52,8 +52,8 @@ def write_outputs(config: PBTConfig, trials: Sequence[FrozenTrial]) -> dict[str,
     }
     _copy(pathlib.Path(best.user_attrs["checkpoint"]), paths["best_model"])
     # the network was trained on normalised observations: without its statistics it would read raw ones
-    statistics = pathlib.Path(best.user_attrs["checkpoint"]).parent / VEC_NORMALIZE_FILE
-    if statistics.exists():
+    statistics = vec_normalize_file(best.user_attrs["checkpoint"])
+    if statistics is not None:
         paths["vec_normalize"] = directory / VEC_NORMALIZE_FILE
         _copy(statistics, paths["vec_normalize"])
     else:

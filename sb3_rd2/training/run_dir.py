@@ -44,6 +44,21 @@ EVAL_COLUMNS = ("timesteps", "mean_return", "std_return", "success_rate", "n_epi
 VEC_NORMALIZE_FILE = "vecnormalize.pkl"
 
 
+def vec_normalize_file(model_file: str | Path) -> Path | None:
+    """The ``VecNormalize`` statistics a saved model was trained under, or ``None``: ``<name>_vecnormalize.pkl``
+    beside ``<name>.zip`` (one folder can then hold several normalised models, as ``sb3_rd2/policies/`` does), else
+    the folder's ``vecnormalize.pkl`` (a run folder, its ``best/`` and ``checkpoint/`` folders).
+
+    :param model_file: the model's zip
+    """
+    model_file = Path(model_file)
+    own = model_file.with_name(f"{model_file.stem}_{VEC_NORMALIZE_FILE}")
+    for statistics in (own, model_file.parent / VEC_NORMALIZE_FILE):
+        if statistics.is_file():
+            return statistics
+    return None
+
+
 def env_folder_name(env_id: str) -> str:
     """An env id as a folder name in a run's default path (``rd2_envs/PegInHole-L1-v0`` -> ``rd2_envs_PegInHole-L1-v0``)."""
     return env_id.replace("/", "_")
@@ -274,8 +289,8 @@ def load_model_checkpoint(
 
     from sb3_rd2.common.checkpoint import load_checkpoint
 
-    statistics = Path(model_file).parent / VEC_NORMALIZE_FILE
-    if isinstance(env, VecNormalize) and statistics.exists():
+    statistics = vec_normalize_file(model_file)
+    if isinstance(env, VecNormalize) and statistics is not None:
         saved = VecNormalize.load(str(statistics), env.venv)
         env.obs_rms, env.ret_rms = saved.obs_rms, saved.ret_rms
     return load_checkpoint(algo_class, model_file, env=env, device=device, **kwargs)
