@@ -54,4 +54,18 @@ def test_demo_uses_a_shipped_policy_when_there_is_one(recorded, monkeypatch, tmp
     assert recorded[0]["model"] == str(shipped) and recorded[0]["episodes"] == 10
     assert recorded[1]["model"] == "scripted"
     out = capsys.readouterr().out
-    assert "running the shipped policy" in out and "STALE until retrained" in out and "(stale policy)" in out
+    assert "running the shipped policy" in out
+    stale = demo.SHIPPED_STALE["lap-joint"]
+    assert ("STALE until retrained" in out) == stale and ("(stale policy)" in out) == stale
+    assert ("from its own experience" in out) == (not stale)
+
+
+def test_demo_marks_a_stale_shipped_policy(recorded, monkeypatch, tmp_path, capsys):
+    shipped = tmp_path / "rd2_peg_in_hole_L1.zip"
+    shipped.write_bytes(b"")
+    monkeypatch.setattr(demo, "shipped_policy", lambda task: str(shipped) if task == "peg-in-hole" else None)
+    monkeypatch.setitem(demo.SHIPPED_STALE, "peg-in-hole", True)
+    assert main(["demo", "--episodes", "10", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "STALE until retrained" in out and "rd2_peg_in_hole_L1.zip (stale policy)" in out
+    assert "Table II (lap-joint, level 2 starts): scripted on four mounts" in out

@@ -1,4 +1,5 @@
-"""The policies shipped in ``sb3_rd2/policies/`` load with the current code and act in their environments."""
+"""The policies shipped in ``sb3_rd2/policies/`` load with the current code and act in their environments; a policy
+of the current environments solves its level."""
 
 import gymnasium as gym
 import numpy as np
@@ -8,6 +9,8 @@ import rd2_envs  # noqa: F401  (registers the ids)
 from sb3_rd2 import RD2
 from sb3_rd2.commands.demo import SHIPPED, SHIPPED_LEVEL, SHIPPED_STALE, shipped_policy
 
+ENV_IDS = {"peg-in-hole": "rd2_envs/PegInHole-L1-v0", "lap-joint": "rd2_envs/LapJoint-L2-v0"}
+
 
 def test_every_shipped_file_is_a_known_task():
     import pathlib
@@ -16,18 +19,16 @@ def test_every_shipped_file_is_a_known_task():
 
     shipped = {path.name for path in (pathlib.Path(sb3_rd2.__file__).parent / "policies").glob("*.zip")}
     assert shipped <= set(SHIPPED.values())
+    assert set(SHIPPED_STALE) == set(SHIPPED) == set(SHIPPED_LEVEL)
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(
-    "task, env_id", [("peg-in-hole", "rd2_envs/PegInHole-L1-v0"), ("lap-joint", "rd2_envs/LapJoint-L2-v0")]
-)
-def test_shipped_policy_loads_and_acts_in_its_env(task, env_id):
-    """The shipped policies predate the 0.2 environments (contact starts, seated success, the sensor model), so
-    they are not expected to solve them: ``rd2 demo`` says so (``SHIPPED_STALE``). They must still load with the
-    current code and act through the recurrent ``predict`` like any model, for the transfer pipeline."""
+@pytest.mark.parametrize("task", sorted(ENV_IDS))
+def test_shipped_policy_loads_and_acts_in_its_env(task):
+    """Every shipped policy, stale or not, loads with the current code and acts through the recurrent ``predict``
+    like any model, for the transfer pipeline."""
+    env_id = ENV_IDS[task]
     assert env_id.endswith(f"-L{SHIPPED_LEVEL[task]}-v0"), "run each policy at the level it was trained at"
-    assert SHIPPED_STALE, "retrained policies must solve their level again: restore the success assertion"
     path = shipped_policy(task)
     assert path is not None, f"sb3_rd2/policies/{SHIPPED[task]} is missing"
     model = RD2.load(path, device="cpu")
@@ -41,3 +42,20 @@ def test_shipped_policy_loads_and_acts_in_its_env(task, env_id):
         start, done, steps = False, terminated or truncated, steps + 1
     env.close()
     assert steps > 1 and state is not None
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("task", sorted(task for task, stale in SHIPPED_STALE.items() if not stale))
+def test_a_current_shipped_policy_solves_its_level_robotless(task):
+    """A policy of the current environments assembles its level from the level's own starts, through the path
+    ``rd2 demo`` takes (its observation statistics found beside it), where the open-loop baseline assembles none."""
+    from sb3_rd2.evaluation import evaluate_transfer
+
+    path = shipped_policy(task)
+    assert path is not None, f"sb3_rd2/policies/{SHIPPED[task]} is missing"
+    cells = evaluate_transfer(path, task=task, robots=["robotless"], episodes=10, level=SHIPPED_LEVEL[task], seed=500)
+    learned = [cell for cell in cells if cell.policy not in ("open-loop", "scripted")]
+    open_loop = [cell for cell in cells if cell.policy == "open-loop"]
+    assert len(learned) == 1 and len(open_loop) == 1
+    assert learned[0].successes >= 8, f"{SHIPPED[task]}: {learned[0].successes}/10 at level {SHIPPED_LEVEL[task]}"
+    assert learned[0].successes >= open_loop[0].successes + 5

@@ -7,8 +7,10 @@ noise, 20 % friction noise), from the starts of level 2, where the best open-loo
 shown beside the open-loop baseline and the scripted force-guided controller on the same episodes. Without a
 shipped policy it runs the two baselines alone, with few episodes, and says so.
 
-The shipped policies were trained on the environments before 0.2 (free-space starts, the old levels and success
-test, an ideal sensor): they are stale until retrained, and the demo says so beside their numbers.
+The lap-joint policy was learned robotless at level 2 of the current env without demonstrations (its observation
+statistics beside it, ``rd2_lap_joint_L2_vecnormalize.pkl``). The peg-in-hole policy was trained on the environments
+before 0.2 (free-space starts, the old levels and success test, an ideal sensor): it is stale until retrained, and
+the demo says so beside its numbers.
 """
 
 from __future__ import annotations
@@ -25,8 +27,8 @@ HELP = "run the shipped policies (or the scripted controller) on robotless + thr
 SHIPPED = {LapJoint.label: "rd2_lap_joint_L2.zip", PegInHole.label: "rd2_peg_in_hole_L1.zip"}
 #: task -> the level its shipped policy was trained at (robotless)
 SHIPPED_LEVEL = {LapJoint.label: 2, PegInHole.label: 1}
-#: the shipped policies predate the 0.2 environments (contact starts, seated success, the wrist sensor model)
-SHIPPED_STALE = True
+#: task -> whether its shipped policy predates the 0.2 environments (contact starts, seated success, the wrist sensor)
+SHIPPED_STALE = {LapJoint.label: False, PegInHole.label: True}
 #: task -> the level whose starts the tables use: the first one that the open-loop baseline fails
 TABLE_LEVEL = {LapJoint.label: 2, PegInHole.label: 2}
 
@@ -76,8 +78,8 @@ def run(args: argparse.Namespace) -> int:
                 + (
                     " of the environments before 0.2 (free-space starts, old levels and success test, ideal sensor): "
                     "STALE until retrained, not a result."
-                    if SHIPPED_STALE
-                    else "."
+                    if SHIPPED_STALE[task]
+                    else " of the current environments, from its own experience (no demonstrations)."
                 )
             )
         level = TABLE_LEVEL[task]
@@ -85,7 +87,7 @@ def run(args: argparse.Namespace) -> int:
             model, task=task, robots=ROBOTS, conditions=conditions, episodes=episodes, level=level, jobs=args.jobs,
             on_cell=print_progress,
         )  # fmt: skip
-        stale = " (stale policy)" if model != SCRIPTED and SHIPPED_STALE else ""
+        stale = " (stale policy)" if model != SCRIPTED and SHIPPED_STALE[task] else ""
         title = f"Table {number} ({task}, level {level} starts): {os.path.basename(model)}{stale} on four mounts"
         print(markdown_table(cells, title=title))
         md_path, csv_path = write_results(cells, args.out, stem=f"table_{number}_{task}")
