@@ -4,8 +4,8 @@
 # rd2 pbt --algo rd2 --env rd2_envs/PegInHole-L2-v0 --config zoo_configs/own_experience/rd2.yml ...
 # rd2 compare --env rd2_envs/PegInHole-L2-v0 --config-dir zoo_configs/own_experience --algos rd2 apex_ddpg ...
 # The first three entries are measured (benchmarks/RESULTS.md: PegInHole-L2 in "The asymmetric critic with the
-# restoring force", PegInHole-L3 and LapJoint-L2 in "The recipe as a config ... from own experience"); every entry
-# differs from the first only in the training starts and the budget. The reward, the observation the actor reads
+# restoring force", PegInHole-L3 and LapJoint-L2 in "The recipe as a config ... from own experience" and "The lap
+# joint at 400 000 steps"); every entry differs from the first only in the training starts and the budget. The reward, the observation the actor reads
 # and the action stay the paper's.
 rd2_envs/PegInHole-L2-v0: &peg_own_experience
   n_timesteps: !!float 2e5      # where every seed had a policy at 0.19-0.76 over 100 fresh episodes
@@ -43,7 +43,7 @@ rd2_envs/PegInHole-L3-v0:
 
 rd2_envs/LapJoint-L2-v0:
   <<: *peg_own_experience
-  n_timesteps: !!float 4e5      # 0.68 pooled at 2.5e5 and still rising (0.37 at 2e5)
+  n_timesteps: !!float 4e5      # 0.87 pooled at 4e5 over 3 x 100 fresh episodes, two seeds 1.00 (0.68 at 2.5e5)
   buffer_size: 400000
   callback:
     - sb3_rd2.common.curriculum.StartRangeCallback:
