@@ -5,8 +5,8 @@
 # rd2 compare --env rd2_envs/PegInHole-L2-v0 --config-dir zoo_configs/own_experience --algos rd2 apex_ddpg ...
 # The first three entries are measured (benchmarks/RESULTS.md: PegInHole-L2 in "The asymmetric critic with the
 # restoring force", PegInHole-L3 and LapJoint-L2 in "The recipe as a config ... from own experience" and "The lap
-# joint at 400 000 steps"); every entry differs from the first only in the training starts and the budget. The reward, the observation the actor reads
-# and the action stay the paper's.
+# joint at 400 000 steps"); every entry differs from the first only in the training starts and the budget. The
+# reward, the observation the actor reads and the action stay the paper's.
 rd2_envs/PegInHole-L2-v0: &peg_own_experience
   n_timesteps: !!float 2e5      # where every seed had a policy at 0.19-0.76 over 100 fresh episodes
   policy: LSTMPolicy
