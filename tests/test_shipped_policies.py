@@ -49,13 +49,13 @@ def test_shipped_policy_loads_and_acts_in_its_env(task):
 def test_a_current_shipped_policy_solves_its_level_robotless(task):
     """A policy of the current environments assembles its level from the level's own starts, through the path
     ``rd2 demo`` takes (its observation statistics found beside it), where the open-loop baseline assembles none."""
-    from sb3_rd2.evaluation import evaluate_transfer
+    from sb3_rd2.evaluation import BASELINES, OPEN_LOOP, evaluate_transfer
 
     path = shipped_policy(task)
     assert path is not None, f"sb3_rd2/policies/{SHIPPED[task]} is missing"
     cells = evaluate_transfer(path, task=task, robots=["robotless"], episodes=10, level=SHIPPED_LEVEL[task], seed=500)
-    learned = [cell for cell in cells if cell.policy not in ("open-loop", "scripted")]
-    open_loop = [cell for cell in cells if cell.policy == "open-loop"]
+    learned = [cell for cell in cells if cell.policy not in BASELINES]
+    open_loop = [cell for cell in cells if cell.policy == OPEN_LOOP]
     assert len(learned) == 1 and len(open_loop) == 1
     assert learned[0].successes >= 8, f"{SHIPPED[task]}: {learned[0].successes}/10 at level {SHIPPED_LEVEL[task]}"
     assert learned[0].successes >= open_loop[0].successes + 5
