@@ -27,7 +27,9 @@ Conditions (:data:`CONDITIONS`) map onto the environment's randomisation keyword
 - Arm conditions (``arm_only``: they have no robotless cell): ``arm-gains-x0.5`` / ``arm-gains-x2``: the joint
   servo's gains halved / doubled; ``arm-latency+1``: one interface cycle of latency more than the robot's own;
   ``payload-error-20``: the controller and the F/T gravity compensation believe the tool 20 % heavier than it is
-  (see :class:`rd2_envs.mounts.arm.ArmMount`).
+  (see :class:`rd2_envs.mounts.arm.ArmMount`); ``arm-coupled-admittance``: the cell's admittance yields to a
+  contact wrench with the training drive's whole stiffness matrix, torque-to-sideways coupling included
+  (:class:`rd2_envs.mounts.arm.Admittance`).
 
 Episodes are seeded: every cell uses the episode seeds ``seed, seed + 1, ...`` (the same starts on every
 robot), so robots are compared on the same draws. A learned policy is reported beside two baselines evaluated on
@@ -144,6 +146,12 @@ CONDITIONS: dict[str, Condition] = {
         Condition("arm-gains-x2", "arm gains x2", {"arm_gain_scale": 2.0}, arm_only=True),
         Condition("arm-latency+1", "latency +1 cycle", {"arm_extra_latency": 1}, arm_only=True),
         Condition("payload-error-20", "payload mass +20 %", {"payload_mass_error": 0.2}, arm_only=True),
+        Condition(
+            "arm-coupled-admittance",
+            "coupled admittance",
+            {"mount_kwargs": {"admittance_coupling": True}},
+            arm_only=True,
+        ),
     )
 }
 #: the paper's Table II (lap joint) and Table III (peg in hole) conditions

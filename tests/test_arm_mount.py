@@ -295,7 +295,8 @@ def test_pressing_reads_the_contact_force_and_the_robotless_press(arm_env, robot
 
 
 def move(robot):
-    """Command 12 mm (down and sideways) and 4 degrees about y over 1.2 s, then hold 0.4 s."""
+    """Command 12 mm (down and sideways) and 4 degrees about y over 1.2 s, then hold 0.6 s (the Panda's tool rings
+    in z after the stop, about 1 N decaying over 0.5 s, a little slower with the coupled admittance)."""
     e = make(robot)
     try:
         e.reset(seed=0, options={"linear_offset": [0.0, 0.0, 0.02], "angular_offset": [0.0, 0.0, 0.0]})
@@ -303,7 +304,7 @@ def move(robot):
         v = np.array([0.6, 0.0, -0.8]) * 0.012 / 1.2
         w = np.array([0.0, 1.0, 0.0]) * np.deg2rad(4.0) / 1.2
         hold(e, np.concatenate([v / 0.02, w / np.deg2rad(5.0)]), 30)
-        info = hold(e, HOLD, 10)
+        info = hold(e, HOLD, 15)
         p1, q1 = e.piece_pose_task()
         angle = rotation_angle(quat_to_matrix(q1) @ quat_to_matrix(q0).T @ rotvec_to_matrix(w * 1.2).T)
         return float(np.linalg.norm(p1 - p0 - v * 1.2)), float(np.degrees(angle)), info["wrench"]
@@ -397,3 +398,43 @@ def test_the_guarded_approach_ends_on_the_fixture_on_every_arm(robot):
     finally:
         arm.close()
         robotless.close()
+
+
+def _held_yield(coupling: bool, wrench: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The admittance's pose error after a constant wrench on a piece that follows its twist exactly, and the
+    drive's stiffness matrix for the same tool (mass 1.5 kg, centre of mass 5 cm above the piece centre; no mode
+    at the drive's frequency cap)."""
+    from rd2_envs.mounts.arm import Admittance
+    from rd2_envs.mounts.robotless import drive_stiffness
+    from rd2_envs.spatial import skew
+
+    mass, com = 1.5, np.array([0.0, 0.0, 0.05])
+    c = skew(mass * com)
+    inertia = np.block([[mass * np.eye(3), -c], [c, np.diag([2e-2, 2e-2, 1e-2]) + mass * skew(com).T @ skew(com)]])
+    period = 0.004
+    arm_stiffness = np.array([1e6, 1e6, 1e6, 1e4, 1e4, 1e4])  # N/m, Nm/rad: a stiff arm sets the loop's damping
+    loop = Admittance(0.05, arm_stiffness, inertia, period, 2 * period, coupling=coupling)
+    R, p = np.eye(3), np.zeros(3)
+    loop.reset(R, p)
+    for _ in range(5000):  # 20 s: more than ten of the loop's slowest time constants (1.6 s)
+        V = loop.twist(np.zeros(6), R, p, wrench)
+        p = p + V[:3] * period
+        R = rotvec_to_matrix(V[3:] * period) @ R
+    R_t, p_t = loop.target
+    R_e = R_t @ R.T
+    rotvec = 0.5 * np.array([R_e[2, 1] - R_e[1, 2], R_e[0, 2] - R_e[2, 0], R_e[1, 0] - R_e[0, 1]])
+    stiffness = drive_stiffness(inertia, np.array([1e4, 1e4, 2e4, 600.0, 600.0, 50.0]), 200.0)[1]
+    return np.concatenate([p_t - p, rotvec]), stiffness
+
+
+def test_the_coupled_admittance_yields_to_a_torque_as_the_drive_does():
+    """A held piece under a constant torque: with coupling the loop's error settles at the drive's ``-K^-1 h``
+    (the torque moves the piece sideways, as on the training drive); without, the torque only tilts it."""
+    torque = np.array([0.0, 0.0, 0.0, 0.0, 0.3, 0.0])  # about y, within the lead bounds
+    coupled, stiffness = _held_yield(True, torque)
+    expected = -np.linalg.solve(stiffness, torque)
+    assert abs(expected[0]) > 1e-4  # the drive moves the piece sideways (0.1 mm and more)
+    assert np.allclose(coupled, expected, atol=2e-6), (coupled, expected)
+    diagonal, _ = _held_yield(False, torque)
+    assert np.allclose(np.diag(stiffness), [1e4, 1e4, 2e4, 600.0, 600.0, 50.0])
+    assert abs(diagonal[0]) < 1e-6 and diagonal[4] == pytest.approx(-0.3 / 600.0, rel=1e-3), diagonal

@@ -94,7 +94,7 @@ def main() -> None:
     rng = np.random.default_rng(args.seed)
     seeds = [args.seed + i for i in range(args.episodes)]
     options = [condition.reset_options(rng) for _ in seeds]
-    references = [record(robotless, PolicyController(policy), s, o) for s, o in zip(seeds, options)]
+    references = [record(robotless, PolicyController(policy), s, o) for s, o in zip(seeds, options, strict=True)]
     print(f"robotless closed loop: {sum(r['seated'] for r in references)} / {len(seeds)} seated")
     print(
         "| mount | replayed, seated | closed loop, seated | piece apart at steps 5, 20, 80 (mm) | obs gap f_x, f_y, f_z | "
@@ -104,7 +104,7 @@ def main() -> None:
     for robot in args.robots:
         env = make_env(args.task, robot, args.level, condition)
         replayed, closed, apart, obs_gap, action_gap, flips = 0, 0, [], [], [], []
-        for seed, option, ref in zip(seeds, options, references):
+        for seed, option, ref in zip(seeds, options, references, strict=True):
             arm = record(env, Replay(ref["actions"]), seed, option)
             replayed += arm["seated"]
             n = min(len(arm["actions"]), len(ref["actions"]))
@@ -119,8 +119,9 @@ def main() -> None:
                 closed += record(env, PolicyController(policy), seed, option)["seated"]
         gap = np.mean(obs_gap, axis=0)
         closed_text = "" if args.no_closed_loop else f"{closed} / {len(seeds)}"
+        apart_text = ", ".join(f"{a:.2f}" for a in np.mean(apart, axis=0))
         print(
-            f"| {robot} | {replayed} / {len(seeds)} | {closed_text} | {', '.join(f'{a:.2f}' for a in np.mean(apart, axis=0))} | "
+            f"| {robot} | {replayed} / {len(seeds)} | {closed_text} | {apart_text} | "
             f"{gap[0]:.2f}, {gap[1]:.2f}, {gap[2]:.2f} | {gap[3]:.2f}, {gap[4]:.2f}, {gap[5]:.2f} | "
             f"{np.mean(action_gap):.3f} | {np.mean(flips):.2f} |",
             flush=True,

@@ -43,7 +43,8 @@ def main() -> None:
     parser.add_argument("--settings", type=json.loads, default=list(SETTINGS), help="JSON list of mount_kwargs")
     args = parser.parse_args()
     condition = CONDITIONS["nominal"]
-    print(f"{args.model} and {SCRIPTED} on {TASK_IDS[args.task]} level {args.level}, seeds {args.seed}-{args.seed + args.episodes - 1}")
+    seeds = f"{args.seed}-{args.seed + args.episodes - 1}"
+    print(f"{args.model} and {SCRIPTED} on {TASK_IDS[args.task]} level {args.level}, seeds {seeds}")
     print("| drive (mount_kwargs) | policy: seated | mean length | scripted: seated | mean length |")
     print("|---|---|---|---|---|")
     for mount_kwargs in args.settings:

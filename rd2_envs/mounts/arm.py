@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 
 from rd2_envs.mounts.base import Mount, Pose
-from rd2_envs.mounts.robotless import RobotlessMount, spatial_inertia
+from rd2_envs.mounts.robotless import RobotlessMount, drive_stiffness, spatial_inertia
 from rd2_envs.robots.controllers import CONTROLLERS, ControllerSpec, JointServo, JointSetpoints, servo_gains
 from rd2_envs.robots.kinematics import ArmKinematics, RateSolver, pose_error
 from rd2_envs.robots.specs import ROBOTS, RobotSpec, get_robot, rest_array
@@ -85,7 +85,13 @@ class Admittance:
     centre. In free space the piece follows the target; blocked, it presses with ``h = -K e`` (plus ``D`` times the
     commanded speed), at most ``K`` times the lead bound, because the target never runs further than ``max_lead`` /
     ``max_lead_angle`` ahead; pushed harder sideways it yields. ``K`` and the lead bounds are the training drive's
-    (:class:`~rd2_envs.mounts.robotless.RobotlessMount` defaults).
+    (:class:`~rd2_envs.mounts.robotless.RobotlessMount` defaults), per axis. The drive's stiffness is a 6x6
+    matrix ``K`` (:func:`~rd2_envs.mounts.robotless.drive_stiffness`) that couples torque and sideways motion, so
+    an off-centre press slides the piece on the drive and not on the per-axis loop (benchmarks/RESULTS.md, "Where
+    the arms part from the training drive"). With ``coupling`` the loop feeds the wrench through ``diag(k) K^-1``:
+    a held piece then yields to a contact wrench as on the drive, ``e = -K^-1 h``, with the loop's per-axis
+    dynamics (the whole matrix in the loop leaves a slow tilt-slide mode). Each robot's controller says whether
+    its cell couples (``ControllerSpec.admittance_coupling``).
 
     The damping and the virtual mass are the least that keep the loop from ringing at the interface's delay
     (each at least ``margin`` times its stability bound):
@@ -103,10 +109,12 @@ class Admittance:
 
     :param time_constant: ``tau`` (s): how fast the loop yields to a wrench and pulls the error in.
     :param arm_stiffness: the arm's stiffness at the piece per tool axis (N/m, Nm/rad), from its joint servo.
-    :param tool_inertia: the tool's mass and moments of inertia at the piece per tool axis (kg, kg m^2).
+    :param tool_inertia: the tool's 6x6 spatial inertia at the piece, tool axes (kg, kg m, kg m^2).
     :param period: interface period (s).
     :param delay: the loop's delay (s): interface period times (1 + latency cycles).
     :param margin: the safety factor on the stiffness bound.
+    :param coupling: map the wrench through ``diag(k) K^-1`` (the drive's whole matrix); ``False``: its per-axis
+        stiffness alone (no torque-to-sideways yield).
     """
 
     def __init__(
@@ -117,14 +125,25 @@ class Admittance:
         period: float,
         delay: float,
         margin: float = 2.0,
+        coupling: bool = False,
     ) -> None:
         if min(time_constant, period, delay, margin) <= 0:
             values = (time_constant, period, delay, margin)
             raise ValueError(f"admittance time_constant, period, delay and margin must be > 0, got {values}")
         drive = _TRAINING_DRIVE
+        tool_inertia = np.asarray(tool_inertia, dtype=np.float64)
+        if tool_inertia.shape != (6, 6):
+            raise ValueError(f"admittance tool_inertia must be the 6x6 spatial inertia, got shape {tool_inertia.shape}")
+        #: the drive's stiffness per tool axis
         self.stiffness = np.concatenate([drive.stiffness, drive.angular_stiffness])
+        #: with ``coupling`` the measured wrench is mapped by ``diag(k) K^-1`` before it drives the loop, so that the
+        #: loop's statics are the drive's whole matrix, ``e = -K^-1 h``, while its dynamics stay the per-axis ones
+        self.wrench_map: FloatArray | None = None
+        if coupling:
+            matrix = drive_stiffness(tool_inertia, self.stiffness, drive.max_frequency)[1]
+            self.wrench_map = self.stiffness[:, None] * np.linalg.inv(matrix)
         self.damping = np.maximum(self.stiffness * float(time_constant), margin * np.asarray(arm_stiffness) * delay)
-        self.mass = np.maximum(2.0 * np.asarray(tool_inertia), self.damping * period)
+        self.mass = np.maximum(2.0 * np.diag(tool_inertia), self.damping * period)
         self.period = float(period)
         self._gain = self.period / self.mass
         self._turn: FloatArray | None = None  # rotation of the target per tick under the current command
@@ -161,7 +180,8 @@ class Admittance:
             R_t = rotvec_to_matrix(rotvec) @ R
         self.target = (R_t, p_t)
         error = np.concatenate([clipped, R.T @ rotvec])
-        self.velocity = self.velocity + (self.stiffness * error + h_tool - self.damping * self.velocity) * self._gain
+        drive = self.stiffness * error + (h_tool if self.wrench_map is None else self.wrench_map @ h_tool)
+        self.velocity = self.velocity + (drive - self.damping * self.velocity) * self._gain
         u = self.velocity
         return V_policy + np.concatenate([R @ u[:3], R @ u[3:]])
 
@@ -178,6 +198,9 @@ class ArmMount(Mount):
     :param damping: damping of the least-squares rate solution (m, rad), see
         :class:`~rd2_envs.robots.kinematics.ArmKinematics`.
     :param ik_tolerance: largest accepted IK residual (m + rad) at an episode's start pose.
+    :param admittance_coupling: the cell's admittance yields with the training drive's whole stiffness matrix
+        (see :class:`Admittance`); ``None``: the robot's controller default (``ControllerSpec.admittance_coupling``;
+        the ``arm-coupled-admittance`` evaluation condition turns it on for every arm).
     """
 
     name = "arm"
@@ -192,6 +215,7 @@ class ArmMount(Mount):
         payload_mass_error: float = 0.0,
         damping: float = 0.02,
         ik_tolerance: float = 1e-4,
+        admittance_coupling: bool | None = None,
     ) -> None:
         super().__init__()
         self.spec: RobotSpec = get_robot(robot if robot is not None else self.robot)
@@ -212,6 +236,8 @@ class ArmMount(Mount):
         self.payload_mass_error = float(payload_mass_error)
         self.damping = float(damping)
         self.ik_tolerance = float(ik_tolerance)
+        coupling = self.controller.admittance_coupling if admittance_coupling is None else admittance_coupling
+        self.admittance_coupling = bool(coupling)
         self.arm: ArmKinematics | None = None
         self.arm_body = -1
         self.mounting = -1  # the fixed constraint between flange and tool: the F/T sensor's joint
@@ -274,7 +300,12 @@ class ArmMount(Mount):
         #: the arm's stiffness at the piece per tool axis (N/m, Nm/rad) from its servo's nominal gains
         self.piece_stiffness = 1.0 / np.diag(compliance)
         self.admittance = Admittance(
-            self.controller.admittance_time_constant, self.piece_stiffness, tool_inertia, period, delay
+            self.controller.admittance_time_constant,
+            self.piece_stiffness,
+            tool_inertia,
+            period,
+            delay,
+            coupling=self.admittance_coupling,
         )
         self.reset(piece_pose)
 
@@ -358,7 +389,7 @@ class ArmMount(Mount):
 
     def _inertia_at_rest(self) -> tuple[FloatArray, FloatArray, FloatArray]:
         """At rest: each joint's inertia with the tool (URDF masses), the Jacobian of the piece centre's twist in
-        tool axes (for the arm's stiffness at the piece) and the tool's inertia at the piece per tool axis."""
+        tool axes (for the arm's stiffness at the piece) and the tool's 6x6 spatial inertia at the piece."""
         assert self.arm is not None and self.tool is not None
         q = [float(x) for x in self._rest]
         M = np.asarray(self.client.calculateMassMatrix(self.arm_body, q))
@@ -372,7 +403,7 @@ class ArmMount(Mount):
         inertia = 1.0 / np.diag(np.linalg.inv(M + J.T @ (B @ M_tool @ B.T) @ J))
         R_piece, p_piece = _compose((R_f, p_f), self.flange_T_piece)
         J_piece = np.vstack([J[:3] - skew(p_piece - p_f) @ J[3:], J[3:]])
-        tool_inertia = np.diag(spatial_inertia(self.client, self.tool.body, self._base_p_piece))
+        tool_inertia = spatial_inertia(self.client, self.tool.body, self._base_p_piece)
         return inertia, np.kron(np.eye(2), R_piece.T) @ J_piece, tool_inertia
 
     # --- episode ----------------------------------------------------------------------------------------

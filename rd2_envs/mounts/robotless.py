@@ -90,6 +90,24 @@ def spatial_inertia(client: Any, body: int, point: FloatArray) -> FloatArray:
     return M
 
 
+def drive_stiffness(inertia: FloatArray, stiffness: FloatArray, max_frequency: float) -> tuple[FloatArray, FloatArray]:
+    """The drive's per-mode natural frequencies and its 6x6 stiffness matrix at the piece centre.
+
+    The drive commands the acceleration ``omega^2 e`` per axis, so the wrench on a pose error ``e`` is
+    ``M diag(omega^2) e``: diagonal where the tool's spatial inertia ``M`` is, coupled where it is not. With the
+    tool's centre of mass above the piece centre a tilt error pushes the piece sideways and a contact torque moves
+    it sideways; a cell that reproduces the drive's compliance needs the whole matrix, not its diagonal.
+
+    :param inertia: the tool's 6x6 spatial inertia at the piece centre (:func:`spatial_inertia`).
+    :param stiffness: the requested stiffness per axis ``(x, y, z, rx, ry, rz)`` (N/m, Nm/rad), met on the
+        diagonal of the matrix.
+    :param max_frequency: cap on each mode's natural frequency (rad/s).
+    :return: ``(frequencies, matrix)``; ``matrix = inertia * frequencies**2`` (column ``j`` scaled).
+    """
+    frequencies = np.minimum(np.sqrt(np.asarray(stiffness) / np.diag(inertia)), max_frequency)
+    return frequencies, inertia * frequencies**2
+
+
 class RobotlessMount(Mount):
     """Free-floating sensor + gripper + piece, moved by a spring-damper drive at the piece centre.
 
@@ -160,7 +178,7 @@ class RobotlessMount(Mount):
         self.inertia = spatial_inertia(client, tool.body, self._base_p_piece)
         # per-axis natural frequencies giving the requested stiffness on the inertia's diagonal, capped for stability
         k = np.concatenate([self.stiffness, self.angular_stiffness])
-        self.frequencies = np.minimum(np.sqrt(k / np.diag(self.inertia)), self.max_frequency)
+        self.frequencies = drive_stiffness(self.inertia, k, self.max_frequency)[0]
         # wrench = M (kp * err - kd * vel) as one 6 x 12 matrix on (err, vel)
         kp, kd = self.frequencies**2, 2.0 * self.damping_ratio * self.frequencies
         self._gain = np.hstack([self.inertia * kp, -self.inertia * kd])
@@ -388,4 +406,4 @@ class RobotlessMount(Mount):
         return np.asarray(pos) + R @ self._base_p_piece, np.asarray(quat, dtype=np.float64)
 
 
-__all__ = ["RobotlessMount", "spatial_inertia"]
+__all__ = ["RobotlessMount", "drive_stiffness", "spatial_inertia"]

@@ -43,8 +43,9 @@ physics rate: ``w dt = 0.3`` at 500 Hz, 0.42 with the x2 gains condition, agains
 Where the cell adds compliance: the cell's admittance loop on the F/T reading
 (:class:`rd2_envs.mounts.arm.Admittance`), the way force-guided cells run stiff industrial arms (an RSI or RTDE
 admittance loop on a wrist sensor). It is set to the training drive's compliance (the robotless mount's stiffness
-and lead bound), so a policy meets the same contact law; its damping is at least ``K`` times the per-arm
-``admittance_time_constant`` and as much more as the arm's stiffness and the interface's delay need.
+and lead bound; its whole stiffness matrix where ``admittance_coupling``), so a policy meets the same contact
+law; its damping is at least ``K`` times the per-arm ``admittance_time_constant`` and as much more as the arm's
+stiffness and the interface's delay need.
 """
 
 from __future__ import annotations
@@ -71,6 +72,10 @@ class ControllerSpec:
     :param bandwidth: the servo's closed-loop bandwidth (rad/s) where ``stiffness`` is ``None``.
     :param admittance_time_constant: damping of the cell's admittance loop as a time constant (s):
         ``D = K tau`` per axis (see :class:`rd2_envs.mounts.arm.Admittance`).
+    :param admittance_coupling: the loop yields to a contact wrench with the training drive's whole stiffness
+        matrix (a torque moves the piece sideways, as on the drive) rather than its diagonal. On where a held press
+        stays still with it: the Panda. Behind the UR10's 16 ms and the KR60's 12 ms loops the coupled yield
+        chatters and creeps in a held press (benchmarks/RESULTS.md, "The cells yield as the drive does").
     """
 
     interface: str
@@ -81,6 +86,7 @@ class ControllerSpec:
     stiffness: tuple[float, ...] | None = None
     bandwidth: float = 0.0
     admittance_time_constant: float = 0.05
+    admittance_coupling: bool = False
 
 
 CONTROLLERS: dict[str, ControllerSpec] = {
@@ -94,6 +100,7 @@ CONTROLLERS: dict[str, ControllerSpec] = {
         physics_hz=1000.0,
         stiffness=(3000.0, 3000.0, 3000.0, 2500.0, 2500.0, 2000.0, 2000.0),
         admittance_time_constant=0.05,
+        admittance_coupling=True,
     ),
     "ur10": ControllerSpec(
         interface="RTDE speedj (CB3)",
