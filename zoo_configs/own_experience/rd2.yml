@@ -35,7 +35,7 @@ rd2_envs/PegInHole-L2-v0: &peg_own_experience
 
 rd2_envs/PegInHole-L3-v0:
   <<: *peg_own_experience
-  n_timesteps: !!float 4e5      # still rising at 2e5 (0.32 pooled over 3 seeds, 100 fresh episodes each)
+  n_timesteps: !!float 4e5      # 0.58 pooled at 4e5 over 3 x 100 fresh episodes (0.32 at 2e5), still rising
   buffer_size: 400000
   callback:
     - sb3_rd2.common.curriculum.StartRangeCallback:
