@@ -9,7 +9,7 @@ import rd2_envs  # noqa: F401  (registers the ids)
 from sb3_rd2 import RD2
 from sb3_rd2.commands.demo import SHIPPED, SHIPPED_LEVEL, SHIPPED_STALE, shipped_policy
 
-ENV_IDS = {"peg-in-hole": "rd2_envs/PegInHole-L1-v0", "lap-joint": "rd2_envs/LapJoint-L2-v0"}
+ENV_IDS = {"peg-in-hole": "rd2_envs/PegInHole-L3-v0", "lap-joint": "rd2_envs/LapJoint-L2-v0"}
 
 
 def test_every_shipped_file_is_a_known_task():

@@ -5,7 +5,7 @@ and writes ``<out>/<stem>.gif`` (every ``--frame-every``-th control step) and ``
 wrench components in N / Nm, the distance ``d`` and the success threshold against time).
 
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/studies/rollout_media.py \\
-        --model sb3_rd2/policies/rd2_peg_in_hole_L1.zip --env rd2_envs/PegInHole-L1-v0 --robot panda
+        --model sb3_rd2/policies/rd2_peg_in_hole_L3.zip --env rd2_envs/PegInHole-L3-v0 --robot panda
 """
 
 from __future__ import annotations
@@ -67,8 +67,8 @@ def plot_trace(wrenches: np.ndarray, distances: np.ndarray, eps: float, title: s
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--model", default="sb3_rd2/policies/rd2_peg_in_hole_L1.zip", help="RD2 zip or 'scripted'")
-    parser.add_argument("--env", default="rd2_envs/PegInHole-L1-v0")
+    parser.add_argument("--model", default="sb3_rd2/policies/rd2_peg_in_hole_L3.zip", help="RD2 zip or 'scripted'")
+    parser.add_argument("--env", default="rd2_envs/PegInHole-L3-v0")
     parser.add_argument("--robot", default="robotless", help="robotless, panda, ur10 or kr60")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--frame-every", type=int, default=2, help="control steps per GIF frame")

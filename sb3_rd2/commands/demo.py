@@ -1,16 +1,16 @@
 """``rd2 demo`` (``make demo``): the paper's transfer tables from the shipped policies, or from the scripted controller.
 
 For each task it looks for a shipped RD2 policy in ``sb3_rd2/policies/`` (``rd2_lap_joint_L2.zip``,
-``rd2_peg_in_hole_L1.zip``) and rolls it out on robotless, Panda, UR10 and KR60 under the conditions of the
+``rd2_peg_in_hole_L3.zip``) and rolls it out on robotless, Panda, UR10 and KR60 under the conditions of the
 paper's Table II (lap joint: nominal, 3 mm offset, 5 deg rotation) or Table III (peg in hole: nominal, 20 % F/T
 noise, 20 % friction noise), from the starts of level 2, where the best open-loop policy fails. Every cell is
 shown beside the open-loop baseline and the scripted force-guided controller on the same episodes. Without a
 shipped policy it runs the two baselines alone, with few episodes, and says so.
 
-The lap-joint policy was learned robotless at level 2 of the current env without demonstrations (its observation
-statistics beside it, ``rd2_lap_joint_L2_vecnormalize.pkl``). The peg-in-hole policy was trained on the environments
-before 0.2 (free-space starts, the old levels and success test, an ideal sensor): it is stale until retrained, and
-the demo says so beside its numbers.
+Both policies were learned robotless from their own experience, without demonstrations, on the current env: the
+lap-joint policy at level 2, the peg-in-hole policy at level 3 (each with its observation statistics beside it,
+``<stem>_vecnormalize.pkl``). A policy of an older env would be marked stale (``SHIPPED_STALE``) beside its
+numbers.
 """
 
 from __future__ import annotations
@@ -24,11 +24,11 @@ from rd2_envs.tasks import LapJoint, PegInHole
 HELP = "run the shipped policies (or the scripted controller) on robotless + three arms; print Tables II and III"
 
 #: task -> file name of its shipped policy in sb3_rd2/policies/
-SHIPPED = {LapJoint.label: "rd2_lap_joint_L2.zip", PegInHole.label: "rd2_peg_in_hole_L1.zip"}
+SHIPPED = {LapJoint.label: "rd2_lap_joint_L2.zip", PegInHole.label: "rd2_peg_in_hole_L3.zip"}
 #: task -> the level its shipped policy was trained at (robotless)
-SHIPPED_LEVEL = {LapJoint.label: 2, PegInHole.label: 1}
+SHIPPED_LEVEL = {LapJoint.label: 2, PegInHole.label: 3}
 #: task -> whether its shipped policy predates the 0.2 environments (contact starts, seated success, the wrist sensor)
-SHIPPED_STALE = {LapJoint.label: False, PegInHole.label: True}
+SHIPPED_STALE = {LapJoint.label: False, PegInHole.label: False}
 #: task -> the level whose starts the tables use: the first one that the open-loop baseline fails
 TABLE_LEVEL = {LapJoint.label: 2, PegInHole.label: 2}
 
