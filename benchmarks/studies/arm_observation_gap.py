@@ -34,23 +34,34 @@ STEPS_APART = (5, 20, 80)
 
 
 def record(env: Any, controller: Any, seed: int, options: dict) -> dict[str, Any]:
-    """One episode of ``controller`` (a callable on the observation): observations, actions, piece positions."""
-    obs, _ = env.reset(seed=seed, options=options)
-    controller.reset()
-    observations, actions, positions = [obs], [], []
-    while True:
-        action = np.asarray(controller(obs), dtype=np.float32)
-        obs, _, terminated, truncated, info = env.step(action)
-        observations.append(obs)
-        actions.append(action)
+    """One episode of ``controller`` (a callable on the observation) through the package's episode loop:
+    the observation each action answered, the actions, the piece positions after each step."""
+    from rd2_envs.scripted import run_episode
+
+    observations: list[np.ndarray] = []
+    actions: list[np.ndarray] = []
+    positions: list[np.ndarray] = []
+
+    class Recorded:
+        def reset(self) -> None:
+            controller.reset()
+
+        def __call__(self, obs: np.ndarray) -> np.ndarray:
+            observations.append(obs)
+            action = np.asarray(controller(obs), dtype=np.float32)
+            actions.append(action)
+            return action
+
+    def on_step(step: int, action: np.ndarray, obs: np.ndarray, info: dict) -> None:
         positions.append(env.unwrapped.piece_pose_task()[0])
-        if terminated or truncated:
-            return {
-                "obs": np.array(observations[:-1]),  # the observation each action answered
-                "actions": np.array(actions),
-                "positions": np.array(positions),
-                "seated": bool(info.get("is_success", False)),
-            }
+
+    end = run_episode(env, Recorded(), seed, options, on_step=on_step)
+    return {
+        "obs": np.array(observations),
+        "actions": np.array(actions),
+        "positions": np.array(positions),
+        "seated": bool(end.get("is_success", False)),
+    }
 
 
 class Replay:
