@@ -2,8 +2,9 @@
 
 A policy trained robotless is rolled out unchanged on each mount (``robotless``, ``panda``, ``ur10``, ``kr60``)
 under each evaluation condition; each (robot, condition) cell reports the success rate over its episodes with a
-Wilson 95 % score interval, the mean episode length and the number of episodes the simulation cut short. The
-tables have robots as rows and conditions as columns, like the paper's.
+Wilson 95 % score interval, the mean time to insertion over its successful episodes, the mean episode length and
+the number of episodes the simulation cut short. The tables have robots as rows and conditions as columns, like
+the paper's: one of success rates, one of times to insertion.
 
 Conditions (:data:`CONDITIONS`) map onto the environment's randomisation keyword arguments and reset options:
 
@@ -56,6 +57,7 @@ import numpy as np
 
 from rd2_envs.robots import ROBOTS as ROBOT_SPECS
 from rd2_envs.tasks import TASKS, LapJoint, PegInHole
+from rd2_envs.units import CONTROL_HZ
 from sb3_rd2.common.stats import wilson_interval
 
 #: mounts in the paper's order, robotless first (the arms from ``rd2_envs.robots.ROBOTS``)
@@ -80,6 +82,8 @@ CSV_COLUMNS = (
     "wilson_low",
     "wilson_high",
     "mean_length",
+    "mean_insertion_steps",
+    "mean_insertion_s",
     "mean_return",
     "sim_errors",
     "protective_stops",
@@ -180,6 +184,8 @@ class Cell:
     protective_stops: int = 0
     #: episodes ended by the piece leaving the search region (``rd2_envs.assembly_env.WORKSPACE``)
     workspace_exits: int = 0
+    #: control steps to insertion, averaged over the successful episodes (NaN when none succeeded)
+    mean_insertion_steps: float = math.nan
 
     @property
     def success_rate(self) -> float:
@@ -189,10 +195,18 @@ class Cell:
     def interval(self) -> tuple[float, float]:
         return wilson_interval(self.successes, self.episodes)
 
+    @property
+    def mean_insertion_s(self) -> float:
+        """Seconds to insertion, averaged over the successful episodes (the policy acts at ``CONTROL_HZ``)."""
+        return self.mean_insertion_steps / CONTROL_HZ
+
     def row(self) -> dict[str, Any]:
         """A CSV row (:data:`CSV_COLUMNS`)."""
         low, high = self.interval
-        values = {**dataclasses.asdict(self), "success_rate": self.success_rate, "wilson_low": low, "wilson_high": high}
+        values = {
+            **dataclasses.asdict(self), "success_rate": self.success_rate, "wilson_low": low, "wilson_high": high,
+            "mean_insertion_s": self.mean_insertion_s,
+        }  # fmt: skip
         return {key: values[key] for key in CSV_COLUMNS}
 
 
@@ -401,12 +415,14 @@ def run_episodes(policy: Any, env: Any, condition: Condition, episodes: int, see
 def summarize_episodes(ends: list[dict[str, Any]]) -> dict[str, Any]:
     """Counts and means of the last ``info`` of each episode, as :func:`rd2_envs.scripted.run_episode` returns it."""
     lengths, returns = [end["steps"] for end in ends], [end["return"] for end in ends]
+    insertions = [end["steps"] for end in ends if end.get("is_success", False)]
     return {
         "successes": sum(bool(end.get("is_success", False)) for end in ends),
         "sim_errors": sum(bool(end.get("sim_error", False)) for end in ends),
         "protective_stops": sum("protective_stop" in end for end in ends),
         "workspace_exits": sum("workspace_exit" in end for end in ends),
         "mean_length": float(np.mean(lengths)) if lengths else math.nan,
+        "mean_insertion_steps": float(np.mean(insertions)) if insertions else math.nan,
         "mean_return": float(np.mean(returns)) if returns else math.nan,
     }
 
@@ -537,15 +553,33 @@ def format_cell(cell: Cell) -> str:
     return f"{100 * cell.success_rate:.0f} % [{100 * low:.0f}-{100 * high:.0f}]"
 
 
+def format_insertion_time(cell: Cell) -> str:
+    """``"6.2 s"``: the mean time to insertion over the successful episodes; ``"-"`` when none succeeded."""
+    return "-" if math.isnan(cell.mean_insertion_steps) else f"{cell.mean_insertion_s:.1f} s"
+
+
+#: what :func:`markdown_table` can show per cell: the entry and the table's footnote
+TABLE_METRICS: dict[str, tuple[Callable[[Cell], str], str]] = {
+    "success": (format_cell, "Wilson 95 % intervals"),
+    "insertion-time": (format_insertion_time, "mean time to insertion over the successful episodes"),
+}
+
+
 def print_progress(cell: Cell) -> None:
-    """One line per finished cell: policy, robot, condition, success with its interval, seconds."""
-    print(f"  {cell.policy:12s} {cell.robot:9s} {cell.condition:20s} {format_cell(cell):18s} ({cell.seconds:.0f} s)",
-          flush=True)  # fmt: skip
+    """One line per finished cell: policy, robot, condition, success with its interval, time to insertion, seconds."""
+    print(f"  {cell.policy:12s} {cell.robot:9s} {cell.condition:20s} {format_cell(cell):18s} "
+          f"{format_insertion_time(cell):>7s} to insert ({cell.seconds:.0f} s)", flush=True)  # fmt: skip
 
 
-def markdown_table(cells: Iterable[Cell], title: str | None = None) -> str:
-    """Robots as rows, conditions as columns (the paper's layout), one column per policy within each condition;
-    success % with its Wilson 95 % interval."""
+def markdown_table(cells: Iterable[Cell], title: str | None = None, metric: str = "success") -> str:
+    """Robots as rows, conditions as columns (the paper's layout), one column per policy within each condition.
+
+    :param metric: what each cell shows, a key of :data:`TABLE_METRICS`: ``"success"`` (success % with its
+        Wilson 95 % interval) or ``"insertion-time"`` (mean seconds to insertion over the successful episodes)
+    """
+    if metric not in TABLE_METRICS:
+        raise ValueError(f"metric must be one of {list(TABLE_METRICS)}, got {metric!r}")
+    entry, footnote = TABLE_METRICS[metric]
     cells = list(cells)
     robots = list(dict.fromkeys(c.robot for c in cells))
     conditions = list(dict.fromkeys(c.condition for c in cells))
@@ -560,7 +594,7 @@ def markdown_table(cells: Iterable[Cell], title: str | None = None) -> str:
     lines.append("|---|" + "---|" * len(columns))
     for robot in robots:
         entries = [
-            format_cell(by_key[robot, c, p])
+            entry(by_key[robot, c, p])
             if (robot, c, p) in by_key
             else ("n/a" if robot == "robotless" and CONDITIONS[c].arm_only else "")
             for c, p in columns
@@ -569,8 +603,14 @@ def markdown_table(cells: Iterable[Cell], title: str | None = None) -> str:
     if cells:
         first = cells[0]
         plural = "s" if first.episodes != 1 else ""
-        lines += ["", f"{first.task}, level {first.level}, {first.episodes} episode{plural} per cell; Wilson 95 % intervals."]
+        lines += ["", f"{first.task}, level {first.level}, {first.episodes} episode{plural} per cell; {footnote}."]
     return "\n".join(lines) + "\n"
+
+
+def result_tables(cells: Sequence[Cell], title: str | None = None) -> str:
+    """The success table and, below it, the time-to-insertion table of the same cells."""
+    time_title = f"{title}: mean time to insertion" if title else "Mean time to insertion"
+    return markdown_table(cells, title=title) + "\n" + markdown_table(cells, title=time_title, metric="insertion-time")
 
 
 def csv_text(cells: Iterable[Cell]) -> str:
@@ -588,6 +628,6 @@ def write_results(cells: Sequence[Cell], out_dir: str | os.PathLike[str], stem: 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     md_path, csv_path = out / f"{stem}.md", out / f"{stem}.csv"
-    md_path.write_text(markdown_table(cells))
+    md_path.write_text(result_tables(cells))
     csv_path.write_text(csv_text(cells))
     return md_path, csv_path

@@ -201,3 +201,28 @@ def test_scripted_policy_is_the_scripted_controller_behind_predict():
         assert batch.shape == (3, 6) and len(policy.controllers) == 3
     finally:
         env.close()
+
+
+def test_time_to_insertion_averages_the_successful_episodes_only():
+    ends = [
+        {"is_success": True, "steps": 100, "return": -10.0},
+        {"is_success": False, "steps": 400, "return": -900.0},
+        {"is_success": True, "steps": 150, "return": -20.0},
+    ]
+    counts = evaluation.summarize_episodes(ends)
+    assert counts["successes"] == 2 and counts["mean_length"] == pytest.approx(650 / 3)
+    assert counts["mean_insertion_steps"] == pytest.approx(125.0)
+    assert math.isnan(evaluation.summarize_episodes([ends[1]])["mean_insertion_steps"])
+
+
+def test_the_insertion_time_table_shows_seconds_and_a_dash_where_nothing_assembled():
+    from rd2_envs.units import CONTROL_HZ
+
+    timed = Cell("rd2", "peg-in-hole", 3, "panda", "nominal", 10, 7, 200.0, -300.0, 0, 1.0, mean_insertion_steps=150.0)
+    failed = cell("panda", "ft-noise-20", 0, policy="rd2")
+    lines = markdown_table([timed, failed], metric="insertion-time").splitlines()
+    assert lines[2] == f"| Franka Panda | {150.0 / CONTROL_HZ:.1f} s | - |"
+    assert lines[-1].endswith("mean time to insertion over the successful episodes.")
+    assert float(timed.row()["mean_insertion_s"]) == pytest.approx(150.0 / CONTROL_HZ)
+    with pytest.raises(ValueError, match="metric must be one of"):
+        markdown_table([timed], metric="speed")

@@ -55,8 +55,8 @@ def run(args: argparse.Namespace) -> int:
         ROBOTS,
         SCRIPTED,
         evaluate_transfer,
-        markdown_table,
         print_progress,
+        result_tables,
         write_results,
     )
 
@@ -89,7 +89,7 @@ def run(args: argparse.Namespace) -> int:
         )  # fmt: skip
         stale = " (stale policy)" if model != SCRIPTED and SHIPPED_STALE[task] else ""
         title = f"Table {number} ({task}, level {level} starts): {os.path.basename(model)}{stale} on four mounts"
-        print(markdown_table(cells, title=title))
+        print(result_tables(cells, title=title))
         md_path, csv_path = write_results(cells, args.out, stem=f"table_{number}_{task}")
         print(f"rd2 demo: wrote {md_path} and {csv_path}\n")
     print(f"rd2 demo: done in {time.perf_counter() - started:.0f} s")

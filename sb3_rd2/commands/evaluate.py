@@ -44,9 +44,9 @@ def run(args: argparse.Namespace) -> int:
     from sb3_rd2.evaluation import (
         TASK_IDS,
         evaluate_transfer,
-        markdown_table,
         policy_name,
         print_progress,
+        result_tables,
         task_of_model,
         write_results,
     )
@@ -76,7 +76,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"rd2 evaluate: error: {error}", file=sys.stderr)
         return 2
     print()
-    print(markdown_table(cells, title=f"{args.model} on {args.task}"))
+    print(result_tables(cells, title=f"{args.model} on {args.task}"))
     stem = f"transfer_{policy_name(args.model)}_L{args.level}"
     md_path, csv_path = write_results(cells, args.out or f"runs/evaluate/{args.task}", stem=stem)
     print(f"rd2 evaluate: wrote {md_path} and {csv_path}")
