@@ -60,6 +60,7 @@ from rd2_envs.spatial import (
     rotvec_to_matrix,
 )
 from rd2_envs.tasks import Task, make_task
+from rd2_envs.tasks.base import magnitude_range
 from rd2_envs.tool import Tool, build_tool
 from rd2_envs.units import (
     CONTROL_HZ,
@@ -555,28 +556,33 @@ class AssemblyEnv(gym.Env):
         )
         return np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3].copy()
 
-    def set_start_range(self, lateral: tuple[float, float] | None = None) -> None:
-        """Draw the next episodes' lateral start offsets in ``lateral`` (m) instead of the level's range.
+    def set_start_range(self, lateral: tuple[float, float] | None = None, yaw: tuple[float, float] | None = None) -> None:
+        """Draw the next episodes' start offsets from the ranges given instead of the level's.
 
-        The level's tilt, yaw and kind of draw (radial or per axis) stay. This is for a training curriculum
-        (:class:`sb3_rd2.common.curriculum.StartRangeCallback`): an env that evaluates keeps its level's starts.
+        A range not given is the level's; the level's tilt and kind of draw (radial or per axis) stay. This is for
+        a training curriculum (:class:`sb3_rd2.common.curriculum.StartRangeCallback`): an env that evaluates
+        keeps its level's starts. ``set_start_range()`` restores the level.
 
-        :param lateral: ``(min, max)`` offset magnitude, ``0 <= min <= max``; ``None`` restores the level's range
+        :param lateral: ``(min, max)`` lateral offset magnitude (m), ``0 <= min <= max``
+        :param yaw: ``(min, max)`` magnitude of the rotation about z (rad, either sign), ``0 <= min <= max``
         :raises ValueError: for a range outside those bounds
         """
         level = self.task.level(self.level)
-        if lateral is None:
-            self._level = level
-            return
-        low, high = (float(v) for v in lateral)
-        if not (math.isfinite(low) and math.isfinite(high) and 0.0 <= low <= high):
-            raise ValueError(f"lateral must be (min, max) with 0 <= min <= max (m), got {lateral!r}")
-        self._level = dataclasses.replace(level, lateral=(low, high))
+        self._level = dataclasses.replace(
+            level,
+            lateral=level.lateral if lateral is None else magnitude_range("lateral", lateral, "m"),
+            yaw=level.yaw if yaw is None else magnitude_range("yaw", yaw, "rad"),
+        )
 
     @property
     def start_range(self) -> tuple[float, float]:
         """The ``(min, max)`` lateral offset magnitude (m) that resets draw from."""
         return self._level.lateral
+
+    @property
+    def start_yaw_range(self) -> tuple[float, float]:
+        """The ``(min, max)`` yaw magnitude (rad) that resets draw from."""
+        return self._level.yaw
 
     def scripted_controller(self, **kwargs: Any) -> Any:
         """The classical force-guided baseline configured for this env (:class:`rd2_envs.scripted.ScriptedController`).

@@ -27,6 +27,22 @@ DISTANCE_LENGTH = 0.01
 DISTANCE_ANGLE_DEG = 10.0
 
 
+def magnitude_range(name: str, value: Any, unit: str) -> tuple[float, float]:
+    """``value`` as a finite ``(min, max)`` pair of magnitudes, ``0 <= min <= max``.
+
+    :param name: the parameter's name, for the error
+    :param unit: its unit, for the error
+    :raises ValueError: naming ``name`` for anything else
+    """
+    try:
+        low, high = (float(v) for v in value)
+    except (TypeError, ValueError):
+        low = high = math.nan
+    if not (math.isfinite(low) and math.isfinite(high) and 0.0 <= low <= high):
+        raise ValueError(f"{name} must be (min, max) with 0 <= min <= max ({unit}), got {value!r}")
+    return low, high
+
+
 @dataclass(frozen=True)
 class Level:
     """The distribution of the piece's initial offset from the start pose, in the task frame.
