@@ -123,6 +123,13 @@ ARMS: dict[str, dict] = {
         "env_kwargs": {"critic_state": True},
         "policy_kwargs": NETWORKS.format(n_critics=2, extra=", critic_layer_norm=True, actor_observation_dims=6"),
     },
+    # the same with the training starts also rotated 0-6 deg about z (the level draws 0-1 deg), for a policy that
+    # faces the 5 deg column of the paper's Table II; the evaluation keeps the level's starts
+    "lap-edge-ln-critic-state-yaw": {
+        "callback": [{"sb3_rd2.common.curriculum.StartRangeCallback": {"lateral_mm": [1.0, 4.0], "yaw_deg": [0.0, 6.0]}}],
+        "env_kwargs": {"critic_state": True},
+        "policy_kwargs": NETWORKS.format(n_critics=2, extra=", critic_layer_norm=True, actor_observation_dims=6"),
+    },
     # more exploration on the second actor (scales 0.3 and 0.09 instead of 0.3 and 7e-5)
     "explore-wide": {"exploration_alpha": 1.0},
 }

@@ -1,0 +1,100 @@
+"""Where the failed episodes end: jammed in the fit, on the surface near the hole, lost, stopped or out of the region.
+
+Each policy is rolled out on the same seeded episodes of one level (``rd2_envs.scripted.run_episode``, the
+package's episode loop), and each episode is classed by how it ended and where the piece then was, in the task
+frame (simulator state, which no policy reads):
+
+- ``seated``: the task's success test;
+- ``protective stop`` / ``left the region``: the env's early ends (contact force beyond the sensor's rating, piece
+  beyond the search region);
+- ``jammed in the fit``: the episode ran out with the piece entered (below the task's ``entry_height``) but not
+  seated: wedged, tilted or not pushed home;
+- ``on the surface, near``: ran out on top of the fixture within ``--near-mm`` of the goal's axis;
+- ``on the surface, lost``: ran out on top of the fixture further away.
+
+Command (the shipped peg policy, the scripted controller and the open-loop plan on 40 level-3 episodes):
+
+    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/studies/failure_modes.py sb3_rd2/policies/rd2_peg_in_hole_L3.zip \\
+        scripted open-loop --env rd2_envs/PegInHole-L3-v0 --episodes 40
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import math
+
+import gymnasium as gym
+import numpy as np
+
+import rd2_envs  # noqa: F401  (registers the ids)
+from rd2_envs.scripted import run_episode
+from rd2_envs.spatial import quat_angle
+from sb3_rd2.evaluation import PolicyController, load_policy
+
+CLASSES = (
+    "seated",
+    "jammed in the fit",
+    "on the surface, near",
+    "on the surface, lost",
+    "protective stop",
+    "left the region",
+)
+
+
+def classify(env: gym.Env, end: dict, near_mm: float) -> tuple[str, float, float, float]:
+    """The class of a finished episode, with the piece's lateral distance from the goal's axis (mm), its height
+    above the seat (mm) and its tilt from the goal orientation (deg)."""
+    unwrapped = env.unwrapped
+    p, q = unwrapped.piece_pose_task()
+    goal = np.asarray(unwrapped.task.goal_position)
+    lateral_mm = float(np.linalg.norm(p[:2] - goal[:2])) * 1e3
+    height = float(p[2] - goal[2])
+    angle_deg = math.degrees(quat_angle(q))
+    if end.get("is_success", False):
+        kind = "seated"
+    elif "protective_stop" in end:
+        kind = "protective stop"
+    elif "workspace_exit" in end:
+        kind = "left the region"
+    elif height < unwrapped.task.entry_height:  # the piece centre's height above the goal, as the task's start pose
+        kind = "jammed in the fit"
+    elif lateral_mm <= near_mm:
+        kind = "on the surface, near"
+    else:
+        kind = "on the surface, lost"
+    return kind, lateral_mm, height * 1e3, angle_deg
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("policies", nargs="+", help="model zips, 'scripted' or 'open-loop'")
+    parser.add_argument("--env", default="rd2_envs/PegInHole-L3-v0")
+    parser.add_argument("--episodes", type=int, default=40)
+    parser.add_argument("--seed", type=int, default=0, help="first episode seed")
+    parser.add_argument("--near-mm", type=float, default=3.0, help="'near' radius about the goal's axis (mm)")
+    args = parser.parse_args()
+    env = gym.make(args.env)
+    print(f"{args.env}, episode seeds {args.seed}-{args.seed + args.episodes - 1}")
+    print("| policy | " + " | ".join(CLASSES) + " | steps to seat | jammed: height above seat, tilt |")
+    print("|---|" + "---|" * (len(CLASSES) + 2))
+    for name in args.policies:
+        controller = PolicyController(load_policy(name, env))
+        ends: dict[str, list[tuple[int, float, float, float]]] = collections.defaultdict(list)
+        for i in range(args.episodes):
+            end = run_episode(env, controller, args.seed + i)
+            kind, lateral_mm, height_mm, angle_deg = classify(env, end, args.near_mm)
+            ends[kind].append((end["steps"], lateral_mm, height_mm, angle_deg))
+        seated = [steps for steps, *_ in ends["seated"]]
+        jammed = ends["jammed in the fit"]
+        jam_text = (
+            f"{np.mean([h for _, _, h, _ in jammed]):.1f} mm, {np.mean([a for *_, a in jammed]):.1f} deg" if jammed else "-"
+        )
+        counts = " | ".join(str(len(ends[kind])) for kind in CLASSES)
+        steps = f"{np.mean(seated):.0f}" if seated else "-"
+        print(f"| {name} | {counts} | {steps} | {jam_text} |", flush=True)
+    env.close()
+
+
+if __name__ == "__main__":
+    main()
