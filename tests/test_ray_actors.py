@@ -65,3 +65,31 @@ def test_a_killed_ray_actor_fails_the_run_naming_it(local_ray):
     model = RD2("LSTMPolicy", "Pendulum-v1", actors="async", actor_backend="ray", n_actors=2, **SMALL)
     with pytest.raises(ActorFailedError, match=r"actor 1 \(Ray actor\) died"):
         model.learn(1_000_000, callback=RayActors(kill_actor=1, at_call=200))
+
+
+def test_closing_kills_a_store_too_busy_to_answer_instead_of_raising(monkeypatch):
+    """The pool's close runs while an actor's failure is being raised: a slow store must not replace that error."""
+    from sb3_rd2.common.actors import ray_backend
+
+    killed = []
+
+    class Remote:
+        def remote(self):
+            return "stop-ref"
+
+    class Store:
+        stop = Remote()
+
+    class Data:
+        def shutdown(self):
+            killed.append("queue")
+
+    def get(ref, timeout=None):
+        raise ray.exceptions.GetTimeoutError("Get timed out: some object(s) not ready.")
+
+    pool = object.__new__(ray_backend.RayActorPool)
+    pool._store, pool._data, pool.actors, pool._runs = Store(), Data(), ["actor 0", "actor 1"], []
+    monkeypatch.setattr(ray, "get", get)
+    monkeypatch.setattr(ray, "kill", killed.append)
+    pool.close()
+    assert killed == ["actor 0", "actor 1", pool._store, "queue"]

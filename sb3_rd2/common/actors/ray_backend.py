@@ -129,10 +129,16 @@ class RayActorPool:
         return None
 
     def close(self) -> None:
-        """Ask the actors to stop, give them a few seconds, then kill them and the queue."""
+        """Ask the actors to stop, give them a few seconds, then kill them and the queue.
+
+        A store too busy to answer within the few seconds (a loaded machine) is killed like the actors: closing
+        runs while an error is being raised, and a timeout here would replace that error.
+        """
         try:
             ray.get(self._store.stop.remote(), timeout=5)
             ray.wait(self._runs, num_returns=len(self._runs), timeout=5.0)
+        except ray.exceptions.GetTimeoutError:
+            pass
         finally:
             for actor in self.actors:
                 ray.kill(actor)
