@@ -76,6 +76,7 @@ def plan(
     baselines: bool = True,
     hyperparams: dict[str, Any] | None = None,
     variants: Sequence[tuple[str, str, dict[str, Any]]] = (),
+    trained_agent: str | None = None,
 ) -> list[RunSpec | BaselineSpec]:
     """Check every run of the comparison and return them; raises before any training on bad input.
 
@@ -95,6 +96,8 @@ def plan(
         e.g. ``{"sensor_bias": [0, 0]}``) also reach the baselines' envs
     :param variants: ``(label, algo, hyperparams)``: one more learner per entry, ``algo``'s config entry with
         ``hyperparams`` on top (after ``hyperparams`` above), drawn and tabled as ``label`` (an ablation)
+    :param trained_agent: the saved model each learner's run continues (a curriculum over levels), as a path with
+        the fields ``{label}``, ``{algo}`` and ``{seed}``, e.g. ``runs/compare/L3/{label}/seed_{seed}/model.zip``
     :raises ValueError: for an unknown algorithm or env id, an unreadable config, unknown config keys, bad counts,
         a repeated name
     """
@@ -129,7 +132,7 @@ def plan(
             spec = prepare_run(
                 algo, env_id, out_dir / label / f"seed_{seed}", config=config, hyperparams=values, seed=seed,
                 total_timesteps=timesteps, n_envs=n_envs, eval_freq=eval_freq, n_eval_episodes=n_eval_episodes,
-                vec_env=vec_env,
+                vec_env=vec_env, trained_agent=_trained_agent_path(trained_agent, label, algo, seed),
             )  # fmt: skip
             runs.append(dataclasses.replace(spec, variant="" if label == algo else label))
     for policy in (algo for algo in algos if algo in BASELINES):
@@ -138,6 +141,19 @@ def plan(
             run_dir = out_dir / policy / f"seed_{seed}"
             runs.append(BaselineSpec(policy, env_id, run_dir, seed, max(n_eval_episodes, 20), timesteps, env_kwargs))
     return runs
+
+
+def _trained_agent_path(template: str | None, label: str, algo: str, seed: int) -> str | None:
+    """``template`` with its fields filled for one run."""
+    if template is None:
+        return None
+    try:
+        return template.format(label=label, algo=algo, seed=seed)
+    except (KeyError, IndexError, ValueError) as error:
+        raise ValueError(
+            f"trained_agent {template!r} must be a path whose only fields are {{label}}, {{algo}} and {{seed}} "
+            f"({type(error).__name__}: {error})"
+        ) from None
 
 
 def check_baseline(policy: str, env_id: str) -> None:
@@ -384,7 +400,8 @@ def compare(
     :param timesteps: training budget per run
     :param out_dir: default ``runs/compare/<env id with / replaced>``
     :param jobs: parallel runs; default the number of CPU cores, at most the number of runs
-    :param plan_kwargs: passed to :func:`plan` (config_dir, eval_freq, n_eval_episodes, n_envs, vec_env, baselines)
+    :param plan_kwargs: passed to :func:`plan` (config_dir, eval_freq, n_eval_episodes, n_envs, vec_env, baselines,
+        hyperparams, variants, trained_agent)
     :return: paths of the outputs, the markdown table and the failed runs
     """
     out_dir = Path(out_dir) if out_dir is not None else Path("runs") / "compare" / env_folder_name(env_id)

@@ -265,3 +265,23 @@ def test_workers_end_when_the_command_that_started_them_is_killed(tmp_path):
     else:
         os.kill(worker, signal.SIGKILL)
         raise AssertionError("the worker outlived the killed parent by 15 s")
+
+
+def test_each_run_continues_its_own_trained_agent(tmp_path, config_dir):
+    from stable_baselines3 import DDPG
+
+    for label, seed in (("ddpg", 0), ("ddpg", 1), ("wide", 0), ("wide", 1)):
+        folder = tmp_path / "previous" / label / f"seed_{seed}"
+        folder.mkdir(parents=True)
+        DDPG("MlpPolicy", "Pendulum-v1", policy_kwargs=dict(net_arch=[16])).save(folder / "model.zip")
+    template = str(tmp_path / "previous" / "{label}" / "seed_{seed}" / "model.zip")
+    runs = plan("Pendulum-v1", ["ddpg"], 2, 100, tmp_path / "out", config_dir=config_dir,
+                variants=[("wide", "ddpg", {"batch_size": 8})], trained_agent=template)  # fmt: skip
+    assert {(spec.label, spec.trained_agent) for spec in runs} == {
+        (label, tmp_path / "previous" / label / f"seed_{seed}" / "model.zip")
+        for label in ("ddpg", "wide") for seed in (0, 1)
+    }  # fmt: skip
+    with pytest.raises(ValueError, match=r"trained_agent: checkpoint '.*seed_2.*' does not exist"):
+        plan("Pendulum-v1", ["ddpg"], 3, 100, tmp_path / "out", config_dir=config_dir, trained_agent=template)
+    with pytest.raises(ValueError, match=r"only fields are \{label\}, \{algo\} and \{seed\} \(KeyError: 'level'\)"):
+        plan("Pendulum-v1", ["ddpg"], 1, 100, tmp_path / "out", config_dir=config_dir, trained_agent="{level}.zip")

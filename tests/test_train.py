@@ -259,3 +259,71 @@ def test_default_run_folder_is_the_readmes(tmp_path, ddpg_config, monkeypatch):
     assert main([*argv, "--eval-episodes", "1", "--no-tensorboard", "-v", "0"]) == 0
     assert RunDir(tmp_path / "runs" / "train" / "ddpg" / "Pendulum-v1" / "seed_0").is_finished()
     assert env_folder_name("rd2_envs/PegInHole-L1-v0") == "rd2_envs_PegInHole-L1-v0"  # README, "Command line"
+
+
+def test_a_trained_agent_continues_with_its_weights_buffer_and_a_budget_from_zero(tmp_path, ddpg_config, capsys):
+    import numpy as np
+    from stable_baselines3 import DDPG
+
+    first = RunDir(tmp_path / "first")
+    train(prepare_run("ddpg", "Pendulum-v1", first.path, config=ddpg_config, total_timesteps=200, eval_freq=100,
+                      n_eval_episodes=1, tensorboard=False))  # fmt: skip
+    trained = DDPG.load(first.model)
+    fresh = DDPG("MlpPolicy", "Pendulum-v1", seed=0, policy_kwargs=dict(net_arch=[16, 16]))
+
+    def actor_weights(model):
+        return np.concatenate([p.detach().numpy().ravel() for p in model.actor.parameters()])
+
+    assert not np.allclose(actor_weights(trained), actor_weights(fresh))
+    # 40 steps are fewer than the agent's learning_starts (50): no update, so its weights must come out unchanged
+    sizes = {}
+    for source in (first.model, first.checkpoint / "model.zip"):
+        run = RunDir(tmp_path / f"continued_{source.parent.name}")
+        spec = prepare_run("ddpg", "Pendulum-v1", run.path, config=ddpg_config, total_timesteps=40, eval_freq=40,
+                           n_eval_episodes=1, tensorboard=False, verbose=1, trained_agent=source)  # fmt: skip
+        train(spec)
+        assert f"continuing {source} on Pendulum-v1 from step 0" in capsys.readouterr().out
+        continued = DDPG.load(run.model)
+        np.testing.assert_array_equal(actor_weights(continued), actor_weights(DDPG.load(source)))
+        assert continued.num_timesteps == 40
+        assert [row["timesteps"] for row in run.read_evaluations()] == [40]
+        assert run.done_record()["trained_agent"] == str(source)
+        continued.load_replay_buffer(run.checkpoint / "replay_buffer.pkl")
+        sizes[source] = continued.replay_buffer.size()
+    # the trained agent's checkpoint had its replay buffer beside it: it came along; the final model had none
+    trained.load_replay_buffer(first.checkpoint / "replay_buffer.pkl")
+    assert sizes[first.checkpoint / "model.zip"] - sizes[first.model] == trained.replay_buffer.size() > 100
+
+
+def test_a_trained_agent_must_exist_fit_the_env_and_see_the_observations_it_learned_on(tmp_path, ddpg_config, capsys):
+    run = RunDir(tmp_path / "first")
+    train(prepare_run("ddpg", "Pendulum-v1", run.path, config=ddpg_config, total_timesteps=60, eval_freq=100,
+                      n_eval_episodes=1, tensorboard=False))  # fmt: skip
+    with pytest.raises(ValueError, match=r"trained_agent: checkpoint '.*missing.zip' does not exist"):
+        prepare_run(
+            "ddpg",
+            "Pendulum-v1",
+            tmp_path / "r",
+            config=ddpg_config,
+            total_timesteps=40,
+            trained_agent=tmp_path / "missing.zip",
+        )
+    normalised = write_config(tmp_path / "n.yml", {"Pendulum-v1": {**TINY_DDPG, "normalize": True}})
+    with pytest.raises(ValueError, match=r"has no VecNormalize statistics beside it, but .* sets normalize=True"):
+        prepare_run("ddpg", "Pendulum-v1", tmp_path / "r", config=normalised, total_timesteps=40, trained_agent=run.model)
+    (run.path / "vecnormalize.pkl").write_bytes(b"")
+    with pytest.raises(
+        ValueError, match=r"trained on normalised observations \(vecnormalize.pkl beside it\), .* no 'normalize'"
+    ):
+        prepare_run("ddpg", "Pendulum-v1", tmp_path / "r", config=ddpg_config, total_timesteps=40, trained_agent=run.model)
+    (run.path / "vecnormalize.pkl").unlink()
+
+    # another env's spaces: one error line, exit 2, no run folder left behind
+    other = write_config(tmp_path / "o.yml", {"MountainCarContinuous-v0": TINY_DDPG})
+    run_dir = tmp_path / "other"
+    argv = ["train", "--algo", "ddpg", "--env", "MountainCarContinuous-v0", "--config", str(other), "--run-dir",
+            str(run_dir), "--timesteps", "40", "-i", str(run.model), "--no-tensorboard"]  # fmt: skip
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "trained_agent cannot continue as ddpg on MountainCarContinuous-v0" in err[0], err
+    assert not run_dir.exists()

@@ -155,6 +155,11 @@ def main() -> int:
         help="values on top of every peer's entry, e.g. an arm's curriculum callback, so that the peers train on the "
         "same starts as the RD2 arm they are compared with",
     )  # fmt: skip
+    parser.add_argument(
+        "--trained-agent", default=None, metavar="PATH",
+        help="continue these saved models (a curriculum over levels): a path with the fields {label} (rd2-<arm> or "
+        "the peer), {algo} and {seed}, e.g. 'runs/ablation/L3/{label}/seed_{seed}/model.zip'",
+    )  # fmt: skip
     parser.add_argument("--list", action="store_true", help="print the arms and exit")
     args = parser.parse_args()
     if args.list:
@@ -170,6 +175,7 @@ def main() -> int:
     result = compare(
         args.env, [], seeds=args.seeds, timesteps=args.timesteps, out_dir=out, jobs=args.jobs,
         eval_freq=args.eval_freq, n_eval_episodes=args.eval_episodes, variants=variants,
+        trained_agent=args.trained_agent,
     )  # fmt: skip
     print(result["markdown"])
     print(f"wrote {result['csv']}, {result['plot']}, {result['table']}")

@@ -33,6 +33,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--variant", nargs=3, action="append", default=[], metavar=("LABEL", "ALGO", "JSON"),
                         help="one more learner: ALGO's config entry with the JSON values on top, named LABEL "
                              "(repeat for an ablation)")  # fmt: skip
+    parser.add_argument("--trained-agent", default=None, metavar="PATH",
+                        help="continue these saved models, one per run (a curriculum over levels): a path with the "
+                             "fields {label}, {algo} and {seed}, e.g. runs/L3/{label}/seed_{seed}/model.zip")  # fmt: skip
     parser.add_argument("--no-baselines", action="store_true",
                         help="do not add the open-loop and scripted baselines on an assembly env")  # fmt: skip
 
@@ -61,7 +64,7 @@ def run(args: argparse.Namespace) -> int:
             args.env, args.algos, seeds=args.seeds, timesteps=args.timesteps, out_dir=args.out, jobs=args.jobs,
             config_dir=args.config_dir, eval_freq=args.eval_freq, n_eval_episodes=args.eval_episodes,
             n_envs=args.n_envs, vec_env=args.vec_env, baselines=not args.no_baselines, hyperparams=args.hyperparams,
-            variants=variants,
+            variants=variants, trained_agent=args.trained_agent,
         )  # fmt: skip
     except ValueError as error:
         print(f"rd2 compare: error: {error}", file=sys.stderr)

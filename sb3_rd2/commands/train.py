@@ -38,6 +38,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--run-dir", default=None, help="output folder (default: runs/train/<algo>/<env id, / as _>/seed_<seed>)"
     )
     parser.add_argument("--hyperparams", nargs="+", default=None, metavar="KEY:VALUE", help="override config values")
+    parser.add_argument(
+        "-i", "--trained-agent", default=None, metavar="MODEL",
+        help="continue training this saved model (its networks, hyperparameters, replay buffer and VecNormalize "
+        "statistics beside it) on --env, counting steps from 0: e.g. a level-3 policy on level 4",
+    )  # fmt: skip
     parser.add_argument("--progress-bar", action="store_true")
     parser.add_argument("--no-tensorboard", action="store_true")
     parser.add_argument("--device", default="cpu")
@@ -54,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
             args.algo, args.env, run_dir, config=args.config, hyperparams=parse_overrides(args.hyperparams),
             seed=args.seed, total_timesteps=args.timesteps, n_envs=args.n_envs, eval_freq=args.eval_freq,
             n_eval_episodes=args.eval_episodes, vec_env=args.vec_env, tensorboard=not args.no_tensorboard,
-            progress_bar=args.progress_bar, verbose=args.verbose, device=args.device,
+            progress_bar=args.progress_bar, verbose=args.verbose, device=args.device, trained_agent=args.trained_agent,
         )  # fmt: skip
     except ValueError as error:
         print(f"rd2 train: error: {error}", file=sys.stderr)

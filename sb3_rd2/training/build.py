@@ -55,6 +55,8 @@ class RunSpec:
     device: str
     #: the name of the run in a comparison (an ablation's variant); default the algorithm's
     variant: str = ""
+    #: a saved model the run starts from instead of a new one (rl-zoo's ``--trained-agent``)
+    trained_agent: Path | None = None
 
     @property
     def label(self) -> str:
@@ -83,6 +85,7 @@ def prepare_run(
     progress_bar: bool = False,
     verbose: int = 0,
     device: str = "cpu",
+    trained_agent: str | Path | None = None,
 ) -> RunSpec:
     """Check a run's inputs and return its :class:`RunSpec`; nothing is trained or built.
 
@@ -101,8 +104,14 @@ def prepare_run(
     :param progress_bar: show SB3's progress bar
     :param verbose: verbosity of the algorithm
     :param device: torch device
+    :param trained_agent: a model saved by this algorithm (a run's ``model.zip``, a checkpoint, a shipped policy)
+        to continue training on this env, e.g. on the next level: its networks and hyperparameters carry over, the
+        config gives the env, its wrappers, callbacks and the budget, counted from 0 (so its ``learning_starts``
+        random steps come first again). A ``replay_buffer.pkl`` beside it is loaded too, and its ``VecNormalize``
+        statistics go on.
     :raises ValueError: for any bad input, before anything is built
     """
+    from sb3_rd2.common.checkpoint import check_model_archive
     from sb3_rd2.common.validation import check_int
 
     algo_class = get_algorithm(algo)
@@ -125,6 +134,12 @@ def prepare_run(
     budget = total_timesteps if total_timesteps is not None else entry.get("n_timesteps")
     if isinstance(budget, bool) or not isinstance(budget, (int, float)) or budget < 1:
         raise ValueError(f"total_timesteps must be a positive number (or n_timesteps in the config), got {budget!r}")
+    if trained_agent is not None:
+        try:
+            trained_agent = check_model_archive(trained_agent)
+        except ValueError as error:
+            raise ValueError(f"trained_agent: {error}") from None
+        check_trained_agent_normalization(trained_agent, entry.get("normalize"), source)
     return RunSpec(
         algo=algo,
         env_id=env_id,
@@ -139,6 +154,7 @@ def prepare_run(
         progress_bar=progress_bar,
         verbose=verbose,
         device=device,
+        trained_agent=None if trained_agent is None else Path(trained_agent),
     )
 
 
@@ -301,6 +317,53 @@ def build_model(spec: RunSpec, env: VecEnv, seed: int | None = None, tensorboard
         )  # fmt: skip
     except (AssertionError, TypeError) as error:  # SB3 asserts the spaces it supports; RD2 raises a TypeError
         raise ValueError(f"{spec.algo} cannot train on {spec.env_id}: {error}") from error
+
+
+def check_trained_agent_normalization(trained_agent: Path, normalize: Any, source: str) -> None:
+    """A trained agent sees the observations it learned on: normalised ones only where it saved statistics.
+
+    :raises ValueError: naming ``normalize`` when the run's entry and the agent disagree
+    """
+    from sb3_rd2.training.run_dir import vec_normalize_file
+
+    statistics = vec_normalize_file(trained_agent)
+    if statistics is not None and not normalize:
+        raise ValueError(
+            f"trained_agent {str(trained_agent)!r} was trained on normalised observations ({statistics.name} beside "
+            f"it), but {source} has no 'normalize'; set normalize to continue it"
+        )
+    if statistics is None and normalize:
+        raise ValueError(
+            f"trained_agent {str(trained_agent)!r} has no VecNormalize statistics beside it, but {source} sets "
+            f"normalize={normalize!r}; remove normalize to continue it on raw observations"
+        )
+
+
+def load_trained_agent(spec: RunSpec, env: VecEnv, tensorboard_log: str | None = None) -> BaseAlgorithm:
+    """The run's ``trained_agent`` on ``env``, ready to train from step 0 with the run's seed.
+
+    Its own hyperparameters carry over (rl-zoo's ``--trained-agent``); its replay buffer comes along when a
+    ``replay_buffer.pkl`` lies beside it, its ``VecNormalize`` statistics when ``env`` normalises.
+
+    :raises ValueError: for a model that does not load as the run's algorithm on ``env`` (other spaces)
+    """
+    from sb3_rd2.common.checkpoint import REPLAY_BUFFER_FILE, load_replay_buffer_checkpoint
+    from sb3_rd2.training.run_dir import load_model_checkpoint
+
+    assert spec.trained_agent is not None
+    algo_class = get_algorithm(spec.algo)
+    try:
+        model = load_model_checkpoint(spec.trained_agent, algo_class, env, device=spec.device)
+    except (AssertionError, TypeError, ValueError) as error:  # SB3 raises ValueError for other spaces
+        raise ValueError(f"trained_agent cannot continue as {spec.algo} on {spec.env_id}: {error}") from error
+    buffer = spec.trained_agent.with_name(REPLAY_BUFFER_FILE)
+    if buffer.is_file() and hasattr(model, "replay_buffer"):
+        load_replay_buffer_checkpoint(model, buffer)  # type: ignore[arg-type]
+    model.num_timesteps = 0  # the run's budget and curve count from the start of this run
+    model.set_random_seed(spec.seed)
+    model.tensorboard_log = tensorboard_log
+    model.verbose = spec.verbose
+    return model
 
 
 def build_callbacks(spec: RunSpec) -> list[BaseCallback]:

@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from sb3_rd2.algorithms import get_algorithm
-from sb3_rd2.training.build import RunSpec, build_callbacks, build_model, build_vec_env
+from sb3_rd2.training.build import RunSpec, build_callbacks, build_model, build_vec_env, load_trained_agent
 from sb3_rd2.training.run_dir import RunDir
 
 if TYPE_CHECKING:
@@ -134,6 +134,8 @@ def train(spec: RunSpec) -> Path:
     try:
         if resumed and spec.verbose >= 1:
             print(f"resuming {run.path} from its checkpoint at step {model.num_timesteps}", flush=True)
+        elif spec.trained_agent is not None and spec.verbose >= 1:
+            print(f"continuing {spec.trained_agent} on {spec.env_id} from step 0", flush=True)
         run.write_hyperparams(spec.hyperparams)
         evaluation = _evaluation_callback_class()(eval_env, spec, on_evaluated=lambda: run.save_checkpoint(model))
         remaining = spec.total_timesteps - model.num_timesteps
@@ -154,16 +156,19 @@ def train(spec: RunSpec) -> Path:
     finally:
         env.close()
         eval_env.close()
-    run.mark_done(algo=spec.algo, env_id=spec.env_id, seed=spec.seed, timesteps=int(model.num_timesteps))
+    origin = {} if spec.trained_agent is None else {"trained_agent": str(spec.trained_agent)}
+    run.mark_done(algo=spec.algo, env_id=spec.env_id, seed=spec.seed, timesteps=int(model.num_timesteps), **origin)
     return run.model
 
 
 def _load_or_create(spec: RunSpec, run: RunDir, env: VecEnv) -> tuple[BaseAlgorithm, bool]:
-    """The checkpointed model (the evaluation log cut back to it), else a new one."""
+    """The checkpointed model (the evaluation log cut back to it), else the trained agent, else a new one."""
     tensorboard_log = str(run.tensorboard) if spec.tensorboard and tensorboard_available() else None
     model = run.load_checkpoint(get_algorithm(spec.algo), env, device=spec.device)
     if model is not None:
         model.tensorboard_log = tensorboard_log
         run.write_evaluations([row for row in run.read_evaluations() if row["timesteps"] <= model.num_timesteps])
         return model, True
+    if spec.trained_agent is not None:
+        return load_trained_agent(spec, env, tensorboard_log=tensorboard_log), False
     return build_model(spec, env, tensorboard_log=tensorboard_log), False
