@@ -12,6 +12,10 @@ frame (simulator state, which no policy reads):
 - ``on the surface, near``: ran out on top of the fixture within ``--near-mm`` of the goal's axis;
 - ``on the surface, lost``: ran out on top of the fixture further away.
 
+A second table says where the seated episodes' time goes: the steps before the piece enters the fit for good
+(below the task's ``entry_height``: the search) and after (the insertion), the mean magnitude of the action per
+twist axis in each phase (normalised, 0 .. 1), and the mean downward command while inserting.
+
 Command (the shipped peg policy, the scripted controller and the open-loop plan on 40 level-3 episodes):
 
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/studies/failure_modes.py sb3_rd2/policies/rd2_peg_in_hole_L3.zip \\
@@ -42,15 +46,24 @@ CLASSES = (
 )
 
 
+AXES = ("vx", "vy", "vz", "wx", "wy", "wz")
+
+
+def piece_state(env: gym.Env) -> tuple[float, float, float]:
+    """The piece's lateral distance from the goal's axis (m), its height above the goal (m), and its tilt from the
+    goal orientation (deg)."""
+    unwrapped = env.unwrapped
+    p, q = unwrapped.piece_pose_task()
+    goal = np.asarray(unwrapped.task.goal_position)
+    return float(np.linalg.norm(p[:2] - goal[:2])), float(p[2] - goal[2]), math.degrees(quat_angle(q))
+
+
 def classify(env: gym.Env, end: dict, near_mm: float) -> tuple[str, float, float, float]:
     """The class of a finished episode, with the piece's lateral distance from the goal's axis (mm), its height
     above the seat (mm) and its tilt from the goal orientation (deg)."""
     unwrapped = env.unwrapped
-    p, q = unwrapped.piece_pose_task()
-    goal = np.asarray(unwrapped.task.goal_position)
-    lateral_mm = float(np.linalg.norm(p[:2] - goal[:2])) * 1e3
-    height = float(p[2] - goal[2])
-    angle_deg = math.degrees(quat_angle(q))
+    lateral, height, angle_deg = piece_state(env)
+    lateral_mm = lateral * 1e3
     if end.get("is_success", False):
         kind = "seated"
     elif "protective_stop" in end:
@@ -78,13 +91,26 @@ def main() -> None:
     print(f"{args.env}, episode seeds {args.seed}-{args.seed + args.episodes - 1}")
     print("| policy | " + " | ".join(CLASSES) + " | steps to seat | jammed: height above seat, tilt |")
     print("|---|" + "---|" * (len(CLASSES) + 2))
+    entry_height = env.unwrapped.task.entry_height
+    phases: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
     for name in args.policies:
         controller = PolicyController(load_policy(name, env))
         ends: dict[str, list[tuple[int, float, float, float]]] = collections.defaultdict(list)
         for i in range(args.episodes):
-            end = run_episode(env, controller, args.seed + i)
+            actions: list[np.ndarray] = []
+            entered: list[bool] = []
+
+            def record(
+                _step: int, action: np.ndarray, _obs: np.ndarray, _info: dict, actions=actions, entered=entered
+            ) -> None:
+                actions.append(np.asarray(action, dtype=float).ravel())
+                entered.append(piece_state(env)[1] < entry_height)
+
+            end = run_episode(env, controller, args.seed + i, on_step=record)
             kind, lateral_mm, height_mm, angle_deg = classify(env, end, args.near_mm)
             ends[kind].append((end["steps"], lateral_mm, height_mm, angle_deg))
+            if kind == "seated":
+                phases.setdefault(name, []).append((np.array(actions), np.array(entered)))
         seated = [steps for steps, *_ in ends["seated"]]
         jammed = ends["jammed in the fit"]
         jam_text = (
@@ -93,6 +119,23 @@ def main() -> None:
         counts = " | ".join(str(len(ends[kind])) for kind in CLASSES)
         steps = f"{np.mean(seated):.0f}" if seated else "-"
         print(f"| {name} | {counts} | {steps} | {jam_text} |", flush=True)
+    print("\nWhere the seated episodes' time goes: steps before and after the piece enters the fit, and the mean")
+    print("magnitude of the action per axis (normalised) in each phase\n")
+    print("| policy | seated | steps searching | steps inserting | mean abs action searching (" + ", ".join(AXES) + ") | "
+          "mean abs action inserting | mean vz inserting |")  # fmt: skip
+    print("|---|---|---|---|---|---|---|")
+    for name, episodes in phases.items():
+        # an episode enters once for good or touches the fit and comes out: its insertion starts at the last entry
+        starts = [len(entered) - int(np.argmin(entered[::-1])) if not entered.all() else 0 for _, entered in episodes]
+        search = np.concatenate([actions[:start] for (actions, _), start in zip(episodes, starts, strict=True)])
+        insert = np.concatenate([actions[start:] for (actions, _), start in zip(episodes, starts, strict=True)])
+        lengths = [len(actions) for actions, _ in episodes]
+
+        def magnitude(values: np.ndarray) -> str:
+            return ", ".join(f"{v:.2f}" for v in np.abs(values).mean(axis=0)) if len(values) else "-"
+
+        print(f"| {name} | {len(episodes)} | {np.mean(starts):.0f} | {np.mean(lengths) - np.mean(starts):.0f} | "
+              f"{magnitude(search)} | {magnitude(insert)} | {insert[:, 2].mean():+.2f} |")  # fmt: skip
     env.close()
 
 
