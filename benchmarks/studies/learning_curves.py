@@ -10,7 +10,8 @@ takes a run's own ``evaluations.csv`` (no ``algo`` and ``seed`` columns) as one 
         --panel PegInHole-L2 "RD2=rd2-curriculum-edge@benchmarks/results/ablation_peginhole_l2_v04_ln_edge_400k/curves.csv" \\
             "scripted=scripted@benchmarks/results/ablation_peginhole_l2_v04_ln_edge_400k/curves.csv"
 
-It also prints each curve's final success over its seeds (Wilson 95 %), the table beside the figure.
+It also prints each curve's final success over its seeds (Wilson 95 %), the table beside the figure, and with
+``--by-step`` each panel's learners side by side at every step all their seeds were evaluated at.
 """
 
 from __future__ import annotations
@@ -54,10 +55,38 @@ def read_curve(spec: str, seeds_before: int = 0) -> list[dict]:
     return rows
 
 
+def by_step_table(rows: list[dict]) -> str:
+    """Markdown: per evaluated step, each learner's success per seed and pooled (Wilson 95 %), for the steps at which
+    every seed of every learner was evaluated (the baselines, which do not change with steps, left out)."""
+    learners = [label for label in dict.fromkeys(row["algo"] for row in rows) if label not in ("open-loop", "scripted")]
+    table: dict[str, dict[int, dict[int, dict]]] = {label: {} for label in learners}
+    for row in rows:
+        if row["algo"] in table:
+            table[row["algo"]].setdefault(int(row["timesteps"]), {})[row["seed"]] = row
+    seeds = {label: {seed for runs in steps.values() for seed in runs} for label, steps in table.items()}
+    common = sorted(
+        set.intersection(*({step for step, runs in table[label].items() if set(runs) == seeds[label]} for label in learners))
+    )
+    lines = ["| steps | " + " | ".join(f"{label}: seeds | pooled" for label in learners) + " |"]
+    lines.append("|---|" + "---|---|" * len(learners))
+    for step in common:
+        cells = []
+        for label in learners:
+            runs = [table[label][step][seed] for seed in sorted(seeds[label])]
+            episodes = int(sum(run["n_episodes"] for run in runs))
+            successes = round(sum(run["success_rate"] * run["n_episodes"] for run in runs))
+            low, high = wilson_interval(successes, episodes)
+            rates = ", ".join(f"{run['success_rate']:.2f}" for run in runs)
+            cells.append(f"{rates} | {successes / episodes:.2f} [{low:.2f}-{high:.2f}]")
+        lines.append(f"| {step} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--panel", nargs="+", action="append", required=True, metavar=("TITLE", "CURVE"))
     parser.add_argument("--out", type=pathlib.Path, required=True)
+    parser.add_argument("--by-step", action="store_true", help="also print each panel's learners at every step")
     args = parser.parse_args()
     panels = []
     for title, *specs in args.panel:
@@ -80,6 +109,8 @@ def main() -> None:
             steps = int(max(row["timesteps"] for row in finals))
             print(f"  {label}: {successes / episodes:.2f} [{low:.2f}, {high:.2f}] over {episodes} episodes, "
                   f"{len(finals)} seeds, at {steps} steps")  # fmt: skip
+        if args.by_step:
+            print(by_step_table(rows))
     plot_panels(panels, args.out, "{}: mean over seeds, 95 % confidence band".format)
     print(f"wrote {args.out}")
 
