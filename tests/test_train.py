@@ -281,7 +281,11 @@ def test_a_trained_agent_continues_with_its_weights_buffer_and_a_budget_from_zer
         run = RunDir(tmp_path / f"continued_{source.parent.name}")
         spec = prepare_run("ddpg", "Pendulum-v1", run.path, config=ddpg_config, total_timesteps=40, eval_freq=40,
                            n_eval_episodes=1, tensorboard=False, verbose=1, trained_agent=source)  # fmt: skip
-        train(spec)
+        if source == first.model:  # no replay buffer beside it
+            with pytest.warns(UserWarning, match=r"has no replay_buffer.pkl beside it: its replay starts empty"):
+                train(spec)
+        else:
+            train(spec)
         assert f"continuing {source} on Pendulum-v1 from step 0" in capsys.readouterr().out
         continued = DDPG.load(run.model)
         np.testing.assert_array_equal(actor_weights(continued), actor_weights(DDPG.load(source)))

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import inspect
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -357,8 +358,18 @@ def load_trained_agent(spec: RunSpec, env: VecEnv, tensorboard_log: str | None =
     except (AssertionError, TypeError, ValueError) as error:  # SB3 raises ValueError for other spaces
         raise ValueError(f"trained_agent cannot continue as {spec.algo} on {spec.env_id}: {error}") from error
     buffer = spec.trained_agent.with_name(REPLAY_BUFFER_FILE)
-    if buffer.is_file() and hasattr(model, "replay_buffer"):
-        load_replay_buffer_checkpoint(model, buffer)  # type: ignore[arg-type]
+    if hasattr(model, "replay_buffer"):
+        if buffer.is_file():
+            load_replay_buffer_checkpoint(model, buffer)  # type: ignore[arg-type]
+        else:
+            # measured: the L3 peg policies continued on L4 from an empty buffer fell from 0.53 to 0.03 in 75 000
+            # steps, and held with their buffer (benchmarks/RESULTS.md, "PegInHole-L4 from the L3 policies")
+            warnings.warn(
+                f"trained_agent {str(spec.trained_agent)!r} has no {REPLAY_BUFFER_FILE} beside it: its replay starts "
+                "empty, and an off-policy agent continued so can lose what it learned; continue a run's "
+                "checkpoint/model.zip to keep its buffer",
+                stacklevel=2,
+            )
     model.num_timesteps = 0  # the run's budget and curve count from the start of this run
     model.set_random_seed(spec.seed)
     model.tensorboard_log = tensorboard_log
