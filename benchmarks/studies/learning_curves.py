@@ -59,6 +59,8 @@ def by_step_table(rows: list[dict]) -> str:
     """Markdown: per evaluated step, each learner's success per seed and pooled (Wilson 95 %), for the steps at which
     every seed of every learner was evaluated (the baselines, which do not change with steps, left out)."""
     learners = [label for label in dict.fromkeys(row["algo"] for row in rows) if label not in ("open-loop", "scripted")]
+    if not learners:
+        return "(no learner in this panel)"
     table: dict[str, dict[int, dict[int, dict]]] = {label: {} for label in learners}
     for row in rows:
         if row["algo"] in table:
