@@ -299,6 +299,44 @@ def test_a_trained_agent_continues_with_its_weights_buffer_and_a_budget_from_zer
     assert sizes[first.checkpoint / "model.zip"] - sizes[first.model] == trained.replay_buffer.size() > 100
 
 
+def test_a_trained_agent_takes_the_entrys_learner_values_and_keeps_its_buffer_only_with_its_layout(tmp_path):
+    from sb3_rd2.apex_ddpg import ApeXDDPG
+
+    entry = {"policy": "MlpPolicy", "learning_starts": 50, "batch_size": 16, "n_step": 3,
+             "policy_kwargs": "dict(net_arch=[16])"}  # fmt: skip
+    first = RunDir(tmp_path / "first")
+    config = write_config(tmp_path / "first.yml", {"Pendulum-v1": entry})
+    train(prepare_run("apex_ddpg", "Pendulum-v1", first.path, config=config, total_timesteps=120, eval_freq=120,
+                      n_eval_episodes=1, tensorboard=False))  # fmt: skip
+    source = first.checkpoint / "model.zip"
+    saved = ApeXDDPG.load(source)
+    saved.load_replay_buffer(first.checkpoint / "replay_buffer.pkl")
+    trained_transitions = saved.replay_buffer.size()
+    assert saved.learning_rate == 1e-3 and trained_transitions > 100
+
+    # as rl-zoo: the networks are the saved model's (a policy_kwargs of the entry is not applied), the rest the
+    # entry's; the same n_step keeps the buffer, another one starts it empty with a warning naming n_step
+    for n_step, kept in ((3, True), (2, False)):
+        changed = {**entry, "learning_rate": 2e-4, "learning_starts": 500, "n_step": n_step,
+                   "policy_kwargs": "dict(net_arch=[8])"}  # fmt: skip
+        config = write_config(tmp_path / f"n{n_step}.yml", {"Pendulum-v1": changed})
+        run = RunDir(tmp_path / f"continued_n{n_step}")
+        spec = prepare_run("apex_ddpg", "Pendulum-v1", run.path, config=config, total_timesteps=20, eval_freq=20,
+                           n_eval_episodes=1, tensorboard=False, trained_agent=source)  # fmt: skip
+        if kept:
+            train(spec)
+        else:
+            with pytest.warns(UserWarning, match=r"filled with other n_step than the run's: its replay starts empty"):
+                train(spec)
+        continued = ApeXDDPG.load(run.model)
+        assert continued.learning_rate == 2e-4 and continued.learning_starts == 500 and continued.n_step == n_step
+        assert continued.policy_kwargs["net_arch"] == [16]
+        continued.load_replay_buffer(run.checkpoint / "replay_buffer.pkl")
+        # the continued run adds at most its 20 steps
+        size = continued.replay_buffer.size()
+        assert trained_transitions < size <= trained_transitions + 20 if kept else 0 < size <= 20, (n_step, size)
+
+
 def test_a_trained_agent_must_exist_fit_the_env_and_see_the_observations_it_learned_on(tmp_path, ddpg_config, capsys):
     run = RunDir(tmp_path / "first")
     train(prepare_run("ddpg", "Pendulum-v1", run.path, config=ddpg_config, total_timesteps=60, eval_freq=100,

@@ -161,6 +161,32 @@ def load_replay_buffer_checkpoint(model: OffPolicyAlgorithm, path: str | os.Path
         ) from error
 
 
+def load_matching_replay_buffer(model: OffPolicyAlgorithm, path: str | os.PathLike, settings: dict[str, Any]) -> list[str]:
+    """Load the replay buffer at ``path`` into ``model`` unless its layout contradicts ``settings``.
+
+    A sequence replay is cut into windows of ``sequence_length`` with an ``n_step`` look-ahead, and its n-step
+    returns and priorities are computed with ``gamma`` and ``priority_alpha``, when it is filled; a buffer loaded
+    under other values would silently keep the old ones, so the model then keeps the fresh, empty buffer built for
+    the new ones. ``buffer_size`` is not compared (the buffer stores it per env).
+
+    :param model: an off-policy model, its buffer built for ``settings``
+    :param path: the pickle file
+    :param settings: the hyperparameters the model now has
+    :return: the names of the settings the saved buffer contradicts (empty: the loaded buffer was kept)
+    """
+    fresh = model.replay_buffer
+    load_replay_buffer_checkpoint(model, path)
+    loaded = model.replay_buffer
+    mismatched = sorted(
+        name
+        for name, value in settings.items()
+        if name != "buffer_size" and hasattr(loaded, name) and getattr(loaded, name) != value
+    )
+    if mismatched:
+        model.replay_buffer = fresh
+    return mismatched
+
+
 class AtomicCheckpointCallback(BaseCallback):
     """Save the model (and optionally its replay buffer) atomically every ``save_freq`` environment steps.
 

@@ -247,6 +247,8 @@ def train_segment(config: PBTConfig, trial_number: int, attrs: Mapping[str, Any]
     import torch
     from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
+    from sb3_rd2.common.checkpoint import load_matching_replay_buffer
+
     torch.set_num_threads(1)
     spec = member_spec(config, params)
     algo_class = get_algorithm(config.algo)
@@ -262,7 +264,7 @@ def train_segment(config: PBTConfig, trial_number: int, attrs: Mapping[str, Any]
             model = load_model_checkpoint(attrs["load_model"], algo_class, env, device=config.device, **kwargs)
             model.set_random_seed(seed)
             if attrs.get("load_replay_buffer") and isinstance(model, OffPolicyAlgorithm):
-                buffer_kept = _load_matching_replay_buffer(model, attrs["load_replay_buffer"], kwargs)
+                buffer_kept = not load_matching_replay_buffer(model, attrs["load_replay_buffer"], kwargs)
         else:
             model = build_model(spec, env, seed=seed)
         start = model.num_timesteps
@@ -288,24 +290,6 @@ def train_segment(config: PBTConfig, trial_number: int, attrs: Mapping[str, Any]
         "replay_buffer_kept": buffer_kept,
         "learn_seconds": learn_seconds,
     }
-
-
-def _load_matching_replay_buffer(model: Any, path: str, kwargs: Mapping[str, Any]) -> bool:
-    """Load the replay buffer at ``path`` unless its layout contradicts the new hyperparameters.
-
-    A sequence replay is cut into windows of ``sequence_length`` with an ``n_step`` look-ahead when it is filled;
-    after PBT changed either, the loaded buffer would silently keep the old values, so the model keeps the
-    fresh, empty buffer built for the new ones instead. Returns whether the loaded buffer was kept.
-    """
-    from sb3_rd2.common.checkpoint import load_replay_buffer_checkpoint
-
-    fresh = model.replay_buffer
-    load_replay_buffer_checkpoint(model, path)
-    loaded = model.replay_buffer
-    if any(hasattr(loaded, name) and getattr(loaded, name) != value for name, value in kwargs.items()):
-        model.replay_buffer = fresh
-        return False
-    return True
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -106,10 +106,11 @@ def prepare_run(
     :param verbose: verbosity of the algorithm
     :param device: torch device
     :param trained_agent: a model saved by this algorithm (a run's ``model.zip``, a checkpoint, a shipped policy)
-        to continue training on this env, e.g. on the next level: its networks and hyperparameters carry over, the
-        config gives the env, its wrappers, callbacks and the budget, counted from 0 (so its ``learning_starts``
-        random steps come first again). A ``replay_buffer.pkl`` beside it is loaded too, and its ``VecNormalize``
-        statistics go on.
+        to continue training on this env, e.g. on the next level: its networks carry over (``policy`` and
+        ``policy_kwargs`` are the saved model's), and as in rl-zoo the config gives the other hyperparameters, the
+        env, its wrappers, callbacks and the budget, counted from 0 (so ``learning_starts`` random steps come first
+        again). A ``replay_buffer.pkl`` beside it is loaded too where the config keeps its layout, and its
+        ``VecNormalize`` statistics go on.
     :raises ValueError: for any bad input, before anything is built
     """
     from sb3_rd2.common.checkpoint import check_model_archive
@@ -343,31 +344,43 @@ def check_trained_agent_normalization(trained_agent: Path, normalize: Any, sourc
 def load_trained_agent(spec: RunSpec, env: VecEnv, tensorboard_log: str | None = None) -> BaseAlgorithm:
     """The run's ``trained_agent`` on ``env``, ready to train from step 0 with the run's seed.
 
-    Its own hyperparameters carry over (rl-zoo's ``--trained-agent``); its replay buffer comes along when a
-    ``replay_buffer.pkl`` lies beside it, its ``VecNormalize`` statistics when ``env`` normalises.
+    As rl-zoo's ``--trained-agent``: the saved networks go on (``policy`` and ``policy_kwargs`` are the saved
+    model's), and the entry's other hyperparameters apply, so a continued agent can train with a smaller learning
+    rate or another ``learning_starts``. Its replay buffer comes along when a ``replay_buffer.pkl`` lies beside it
+    and the entry keeps its layout (see :func:`~sb3_rd2.common.checkpoint.load_matching_replay_buffer`), its
+    ``VecNormalize`` statistics when ``env`` normalises.
 
     :raises ValueError: for a model that does not load as the run's algorithm on ``env`` (other spaces)
     """
-    from sb3_rd2.common.checkpoint import REPLAY_BUFFER_FILE, load_replay_buffer_checkpoint
+    from sb3_rd2.common.checkpoint import REPLAY_BUFFER_FILE, load_matching_replay_buffer
     from sb3_rd2.training.run_dir import load_model_checkpoint
 
     assert spec.trained_agent is not None
     algo_class = get_algorithm(spec.algo)
+    n_actions = int(env.action_space.shape[0]) if env.action_space.shape else 0
+    settings = model_kwargs(spec.hyperparams, n_actions=n_actions)
+    for network_key in ("policy", "policy_kwargs"):
+        settings.pop(network_key, None)
     try:
-        model = load_model_checkpoint(spec.trained_agent, algo_class, env, device=spec.device)
+        model = load_model_checkpoint(spec.trained_agent, algo_class, env, device=spec.device, **settings)
     except (AssertionError, TypeError, ValueError) as error:  # SB3 raises ValueError for other spaces
         raise ValueError(f"trained_agent cannot continue as {spec.algo} on {spec.env_id}: {error}") from error
     buffer = spec.trained_agent.with_name(REPLAY_BUFFER_FILE)
     if hasattr(model, "replay_buffer"):
-        if buffer.is_file():
-            load_replay_buffer_checkpoint(model, buffer)  # type: ignore[arg-type]
-        else:
-            # measured: the L3 peg policies continued on L4 from an empty buffer fell from 0.53 to 0.03 in 75 000
-            # steps, and held with their buffer (benchmarks/RESULTS.md, "PegInHole-L4 from the L3 policies")
+        # measured: the L3 peg policies continued on L4 from an empty buffer fell from 0.53 to 0.03 in 75 000
+        # steps, and held with their buffer (benchmarks/RESULTS.md, "PegInHole-L4 from the L3 policies")
+        risk = "and an off-policy agent continued so can lose what it learned"
+        if not buffer.is_file():
             warnings.warn(
                 f"trained_agent {str(spec.trained_agent)!r} has no {REPLAY_BUFFER_FILE} beside it: its replay starts "
-                "empty, and an off-policy agent continued so can lose what it learned; continue a run's "
-                "checkpoint/model.zip to keep its buffer",
+                f"empty, {risk}; continue a run's checkpoint/model.zip to keep its buffer",
+                stacklevel=2,
+            )
+        elif mismatched := load_matching_replay_buffer(model, buffer, settings):  # type: ignore[arg-type]
+            warnings.warn(
+                f"the {REPLAY_BUFFER_FILE} beside trained_agent {str(spec.trained_agent)!r} was filled with other "
+                f"{', '.join(mismatched)} than the run's: its replay starts empty, {risk}; keep "
+                f"{', '.join(mismatched)} as the trained agent's to keep its buffer",
                 stacklevel=2,
             )
     model.num_timesteps = 0  # the run's budget and curve count from the start of this run
