@@ -40,8 +40,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--hyperparams", nargs="+", default=None, metavar="KEY:VALUE", help="override config values")
     parser.add_argument(
         "-i", "--trained-agent", default=None, metavar="MODEL",
-        help="continue training this saved model (its networks, hyperparameters, replay buffer and VecNormalize "
-        "statistics beside it) on --env, counting steps from 0: e.g. a level-3 policy on level 4",
+        help="continue training this saved model (its networks, and the replay buffer and VecNormalize statistics "
+        "beside it) on --env with the config's hyperparameters, counting steps from 0: e.g. a level-3 policy on "
+        "level 4",
     )  # fmt: skip
     parser.add_argument("--progress-bar", action="store_true")
     parser.add_argument("--no-tensorboard", action="store_true")
