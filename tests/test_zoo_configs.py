@@ -95,7 +95,7 @@ def test_own_experience_entries_build_the_asymmetric_recipe(algo, env_id, tmp_pa
 #: each measured own-experience entry and the committed run that measured it
 MEASURED_OWN_EXPERIENCE = {
     "rd2_envs/PegInHole-L2-v0": "ablation_peginhole_l2_v04_cs_l2_normobs_200k",
-    "rd2_envs/PegInHole-L3-v0": "ablation_peginhole_l3_v04_cs_l2_normobs_600k",
+    "rd2_envs/PegInHole-L3-v0": "ablation_peginhole_l3_v04_cs_l2_normobs_800k",
     "rd2_envs/LapJoint-L2-v0": "ablation_lapjoint_l2_v04_cs_l2_normobs_250k",
 }
 

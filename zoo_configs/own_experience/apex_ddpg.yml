@@ -25,8 +25,8 @@ rd2_envs/PegInHole-L2-v0: &peg_own_experience
 
 rd2_envs/PegInHole-L3-v0:         # the same terms as own_experience/rd2.yml's entry
   <<: *peg_own_experience
-  n_timesteps: !!float 6e5
-  buffer_size: 600000
+  n_timesteps: !!float 8e5         # RD2's budget (measured to 6e5: 0.57 over 3 x 100 fresh episodes, RD2 0.71)
+  buffer_size: 800000
   callback:
     - sb3_rd2.common.curriculum.StartRangeCallback:
         lateral_mm: [3.0, 10.0]

@@ -18,7 +18,7 @@ rd2_envs/PegInHole-L2-v0: &peg_own_experience
 
 rd2_envs/PegInHole-L3-v0:         # the same training starts as own_experience/rd2.yml's entry
   <<: *peg_own_experience
-  n_timesteps: !!float 6e5
+  n_timesteps: !!float 8e5         # RD2's budget (measured to 2e5: 0.03, its return falling)
   callback:
     - sb3_rd2.common.curriculum.StartRangeCallback:
         lateral_mm: [3.0, 10.0]

@@ -35,9 +35,9 @@ rd2_envs/PegInHole-L2-v0: &peg_own_experience
 
 rd2_envs/PegInHole-L3-v0:
   <<: *peg_own_experience
-  n_timesteps: !!float 6e5      # 0.71 pooled at 6e5 over 3 x 100 fresh episodes (0.58 at 4e5, 0.32 at 2e5); the
-                                #   scripted controller 0.83 on the same episodes
-  buffer_size: 600000
+  n_timesteps: !!float 8e5      # 0.85 pooled at 8e5 over 3 x 100 fresh episodes (0.71 at 6e5, 0.58 at 4e5, 0.32
+                                #   at 2e5); the scripted controller 0.83 on the same episodes
+  buffer_size: 800000
   callback:
     - sb3_rd2.common.curriculum.StartRangeCallback:
         lateral_mm: [3.0, 10.0] # the level's 7-10 mm and the nearer ones
