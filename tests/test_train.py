@@ -334,7 +334,8 @@ def test_a_trained_agent_takes_the_entrys_learner_values_and_keeps_its_buffer_on
         continued.load_replay_buffer(run.checkpoint / "replay_buffer.pkl")
         # the continued run adds at most its 20 steps
         size = continued.replay_buffer.size()
-        assert trained_transitions < size <= trained_transitions + 20 if kept else 0 < size <= 20, (n_step, size)
+        expected = (trained_transitions < size <= trained_transitions + 20) if kept else (0 < size <= 20)
+        assert expected, (n_step, size)
 
 
 def test_a_trained_agent_must_exist_fit_the_env_and_see_the_observations_it_learned_on(tmp_path, ddpg_config, capsys):
