@@ -292,7 +292,8 @@ def plot_panels(
     suptitle: Callable[[str], str] | None = None,
 ) -> None:
     """One row per panel (its title and its evaluation rows): mean return and success rate against timesteps, mean
-    over seeds with a 95 % t band; the baselines dashed. Headless (Agg).
+    over seeds with a 95 % t band; the baselines dashed, each held at its last value to the panel's last step.
+    Headless (Agg).
 
     :param panels: ``(title, rows)`` per row of the figure, rows as :func:`collect` returns them
     :param path: the image file
@@ -307,8 +308,12 @@ def plot_panels(
     colours = curve_colours([row["algo"] for _title, rows in panels for row in rows], plt.rcParams)
     figure, grid = plt.subplots(len(panels), 2, figsize=(12, 4.5 * len(panels)), squeeze=False)
     for axes, (title, rows) in zip(grid, panels, strict=True):
+        last_step = max((row["timesteps"] for row in rows), default=0.0)
         for axis, (metric, label) in zip(axes, metrics, strict=True):
             for algo, points in band(rows, metric).items():
+                if algo in BASELINES and points[-1][0] < last_step:
+                    # a baseline does not learn: its line spans the panel, not only the run it was measured beside
+                    points = [*points, (last_step, *points[-1][1:])]
                 steps, mean, low, high = (list(column) for column in zip(*points, strict=True))
                 if metric == "success_rate":  # a rate's t band of a few seeds can leave [0, 1]
                     low, high = [max(0.0, value) for value in low], [min(1.0, value) for value in high]

@@ -223,6 +223,30 @@ def test_plot_panels_gives_a_label_one_colour_in_every_panel(tmp_path, monkeypat
     assert len({next(iter(used)) for used in colours.values()}) == 4  # and no two labels share one
 
 
+def test_plot_panels_draws_a_baseline_to_the_panels_last_step(tmp_path, monkeypatch):
+    """A baseline measured beside a shorter run is held at its value across the panel: it does not learn."""
+    import matplotlib.axes
+
+    from sb3_rd2.compare import plot_panels
+
+    def rows(algo, steps, rate):
+        return [{"algo": algo, "seed": 0, "timesteps": float(t), "mean_return": -1.0, "success_rate": rate} for t in steps]
+
+    drawn = {}
+    plot = matplotlib.axes.Axes.plot
+
+    def recording_plot(self, x, y, **kwargs):
+        drawn.setdefault(kwargs["label"], []).append((list(x), list(y)))
+        return plot(self, x, y, **kwargs)
+
+    monkeypatch.setattr(matplotlib.axes.Axes, "plot", recording_plot)
+    panel = rows("rd2", (10, 20, 30, 40), 0.5) + rows("scripted", (0, 20), 0.8) + rows("open-loop", (0, 40), 0.0)
+    plot_panels([("A", panel)], tmp_path / "lc.png")
+    assert drawn["scripted"][1] == ([0.0, 20.0, 40.0], [0.8, 0.8, 0.8])  # the success panel: held to 40
+    assert drawn["open-loop"][1] == ([0.0, 40.0], [0.0, 0.0])  # already spans it: unchanged
+    assert drawn["rd2"][1][0] == [10.0, 20.0, 30.0, 40.0]  # a learner is drawn where it was evaluated only
+
+
 def test_workers_end_when_the_command_that_started_them_is_killed(tmp_path):
     """A killed `rd2 compare` must not leave its workers training into the run folders."""
     import os
