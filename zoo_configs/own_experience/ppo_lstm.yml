@@ -56,6 +56,7 @@ rd2_envs/LapJoint-L4-v0:
   callback:
     - sb3_rd2.common.curriculum.StartRangeCallback:
         lateral_mm: [1.0, 8.0]
+        yaw_deg: [0.0, 5.0]     # as RD2's measured L4 entry
 rd2_envs/LapJoint-L5-v0:
   <<: *peg_own_experience
   n_timesteps: !!float 4e5

@@ -3,10 +3,11 @@
 # python -m sb3_rd2.zoo train --algo rd2 --env rd2_envs/PegInHole-L2-v0 --conf-file zoo_configs/own_experience/rd2.yml
 # rd2 pbt --algo rd2 --env rd2_envs/PegInHole-L2-v0 --config zoo_configs/own_experience/rd2.yml ...
 # rd2 compare --env rd2_envs/PegInHole-L2-v0 --config-dir zoo_configs/own_experience --algos rd2 apex_ddpg ...
-# The first three entries are measured (benchmarks/RESULTS.md: PegInHole-L2 in "The asymmetric critic with the
-# restoring force", PegInHole-L3 and LapJoint-L2 in "The recipe as a config ... from own experience" and "The lap
-# joint at 400 000 steps"); every entry differs from the first only in the training starts and the budget. The
-# reward, the observation the actor reads and the action stay the paper's.
+# The first four entries are measured (benchmarks/RESULTS.md: PegInHole-L2 in "The asymmetric critic with the
+# restoring force", PegInHole-L3 and LapJoint-L2 in "The recipe as a config ... from own experience", "Level 3 of
+# the peg at 800 000 steps" and "The lap joint at 400 000 steps", LapJoint-L4 in "LapJoint-L4 from the L2
+# policies"); every entry differs from the first only in the training starts and the budget. The reward, the
+# observation the actor reads and the action stay the paper's.
 rd2_envs/PegInHole-L2-v0: &peg_own_experience
   n_timesteps: !!float 2e5      # where every seed had a policy at 0.19-0.76 over 100 fresh episodes
   policy: LSTMPolicy
@@ -45,10 +46,24 @@ rd2_envs/PegInHole-L3-v0:
 rd2_envs/LapJoint-L2-v0:
   <<: *peg_own_experience
   n_timesteps: !!float 4e5      # 0.87 pooled at 4e5 over 3 x 100 fresh episodes, two seeds 1.00 (0.68 at 2.5e5)
-  buffer_size: 400000
+  buffer_size: 1000000          # the measured runs': it also holds the LapJoint-L4 continuation below
   callback:
     - sb3_rd2.common.curriculum.StartRangeCallback:
         lateral_mm: [1.0, 4.0]  # the level's 2-4 mm and the nearer ones
+
+# A continuation, not a run from scratch: the LapJoint-L2 entry's run goes on at level 4 with its replay,
+#   rd2 train --algo rd2 --env rd2_envs/LapJoint-L4-v0 --config zoo_configs/own_experience/rd2.yml \
+#     -i L2_RUN/checkpoint/model.zip
+# 0.59 pooled over 3 x 100 fresh L4 episodes (0.43 for the L2 policies unchanged), the scripted controller 0.60 on
+# the same episodes; at L2 0.94 and at L3 0.72 (RESULTS.md "LapJoint-L4 from the L2 policies").
+rd2_envs/LapJoint-L4-v0:
+  <<: *peg_own_experience
+  n_timesteps: !!float 2e5
+  buffer_size: 1000000
+  callback:
+    - sb3_rd2.common.curriculum.StartRangeCallback:
+        lateral_mm: [1.0, 8.0]  # the level's 4-8 mm and the nearer ones
+        yaw_deg: [0.0, 5.0]     # the level's 2.5-5 deg and the nearer ones (the L2 runs trained on 0-1 deg)
 
 # Not measured yet: the remaining levels with the rule of the measured entries, training starts from the near
 # offsets to the level's far edge (peg from 3 mm, lap joint from 1 mm); the level's tilt and yaw stay.
@@ -73,13 +88,6 @@ rd2_envs/LapJoint-L3-v0:
   callback:
     - sb3_rd2.common.curriculum.StartRangeCallback:
         lateral_mm: [1.0, 6.0]
-rd2_envs/LapJoint-L4-v0:
-  <<: *peg_own_experience
-  n_timesteps: !!float 4e5
-  buffer_size: 400000
-  callback:
-    - sb3_rd2.common.curriculum.StartRangeCallback:
-        lateral_mm: [1.0, 8.0]
 rd2_envs/LapJoint-L5-v0:
   <<: *peg_own_experience
   n_timesteps: !!float 4e5
