@@ -306,7 +306,8 @@ def plot_panels(
 
     metrics = [("mean_return", "mean evaluation return"), ("success_rate", "evaluation success rate")]
     colours = curve_colours([row["algo"] for _title, rows in panels for row in rows], plt.rcParams)
-    figure, grid = plt.subplots(len(panels), 2, figsize=(12, 4.5 * len(panels)), squeeze=False)
+    # constrained layout keeps the figure's title clear of the first row's titles at any number of rows
+    figure, grid = plt.subplots(len(panels), 2, figsize=(12, 4.5 * len(panels)), squeeze=False, layout="constrained")
     for axes, (title, rows) in zip(grid, panels, strict=True):
         last_step = max((row["timesteps"] for row in rows), default=0.0)
         for axis, (metric, label) in zip(axes, metrics, strict=True):
@@ -331,7 +332,6 @@ def plot_panels(
         axes[0].legend()
     names = ", ".join(title for title, _rows in panels)
     figure.suptitle(suptitle(names) if suptitle else names)
-    figure.tight_layout()
     figure.savefig(path, dpi=120)
     plt.close(figure)
 

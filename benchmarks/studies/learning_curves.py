@@ -113,7 +113,8 @@ def main() -> None:
                   f"{len(finals)} seeds, at {steps} steps")  # fmt: skip
         if args.by_step:
             print(by_step_table(rows))
-    plot_panels(panels, args.out, "{}: mean over seeds, 95 % confidence band".format)
+    # each panel has its title; the figure's says what the lines and bands are (the titles joined overflow it)
+    plot_panels(panels, args.out, lambda _titles: "Evaluation during training: mean over seeds, 95 % confidence band")
     print(f"wrote {args.out}")
 
 
