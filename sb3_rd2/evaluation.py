@@ -623,6 +623,30 @@ def csv_text(cells: Iterable[Cell]) -> str:
     return text.getvalue()
 
 
+def read_results(csv_path: str | os.PathLike[str], policy: str | None = None) -> list[Cell]:
+    """The cells of a CSV that :func:`write_results` wrote (the derived columns are recomputed, not read).
+
+    :param csv_path: a ``<stem>.csv`` of ``rd2 evaluate`` or ``rd2 demo``
+    :param policy: a name for the learned policy's cells (``rd2 evaluate`` names a run folder's model ``model``);
+        the baselines keep theirs
+    """
+    fields = {field.name: field.type for field in dataclasses.fields(Cell)}
+    cells = []
+    with open(csv_path, newline="") as file:
+        for row in csv.DictReader(file):
+            missing = sorted(set(fields) - set(row))
+            if missing:
+                raise ValueError(f"{csv_path}: not a results CSV of rd2 evaluate, it lacks {', '.join(missing)}")
+            values: dict[str, Any] = {}
+            for name, kind in fields.items():
+                text = row[name]
+                values[name] = int(text) if kind == "int" else float(text) if kind == "float" else text
+            if policy is not None and values["policy"] not in BASELINES:
+                values["policy"] = policy
+            cells.append(Cell(**values))
+    return cells
+
+
 def write_results(cells: Sequence[Cell], out_dir: str | os.PathLike[str], stem: str = "transfer") -> tuple[Path, Path]:
     """Write ``<stem>.md`` and ``<stem>.csv`` into ``out_dir``; return their paths."""
     out = Path(out_dir)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 import math
 
 import numpy as np
@@ -42,6 +43,25 @@ def test_csv_rows_carry_the_interval(tmp_path):
     assert float(rows[0]["success_rate"]) == pytest.approx(0.9)
     assert float(rows[0]["wilson_low"]) < 0.9 < float(rows[0]["wilson_high"])
     assert "UR10" in md_path.read_text()
+
+
+def test_results_read_back_as_the_cells_that_were_written_with_the_learned_policy_renamed(tmp_path):
+    cells = [cell("ur10", "rot-5deg", 9, policy="model"), cell("ur10", "rot-5deg", 0, policy="open-loop")]
+    cells[0].mean_insertion_steps = 123.5
+    _, csv_path = evaluation.write_results(cells, tmp_path)
+    read = evaluation.read_results(csv_path)
+    assert read[0] == cells[0] and math.isnan(read[1].mean_insertion_steps)  # NaN: no success to time
+    assert dataclasses.replace(read[1], mean_insertion_steps=0.0) == dataclasses.replace(cells[1], mean_insertion_steps=0.0)
+    renamed = evaluation.read_results(csv_path, policy="rd2_lap_joint")
+    assert [c.policy for c in renamed] == ["rd2_lap_joint", "open-loop"]
+    assert renamed[0].successes == 9 and renamed[0].mean_insertion_s == cells[0].mean_insertion_s
+
+
+def test_reading_a_csv_that_is_not_a_results_table_names_what_it_lacks(tmp_path):
+    path = tmp_path / "curves.csv"
+    path.write_text("timesteps,success\n100,0.5\n")
+    with pytest.raises(ValueError, match=r"lacks .*successes"):
+        evaluation.read_results(path)
 
 
 def test_fixed_offset_conditions_have_the_stated_size_and_random_signs():
