@@ -631,14 +631,18 @@ def read_results(csv_path: str | os.PathLike[str], policy: str | None = None) ->
         the baselines keep theirs
     """
     fields = {field.name: field.type for field in dataclasses.fields(Cell)}
+    # the columns added later (stops, exits, insertion time) take their defaults in older files
+    required = {field.name for field in dataclasses.fields(Cell) if field.default is dataclasses.MISSING}
     cells = []
     with open(csv_path, newline="") as file:
         for row in csv.DictReader(file):
-            missing = sorted(set(fields) - set(row))
+            missing = sorted(required - set(row))
             if missing:
                 raise ValueError(f"{csv_path}: not a results CSV of rd2 evaluate, it lacks {', '.join(missing)}")
             values: dict[str, Any] = {}
             for name, kind in fields.items():
+                if name not in row:
+                    continue
                 text = row[name]
                 values[name] = int(text) if kind == "int" else float(text) if kind == "float" else text
             if policy is not None and values["policy"] not in BASELINES:

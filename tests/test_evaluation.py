@@ -57,6 +57,16 @@ def test_results_read_back_as_the_cells_that_were_written_with_the_learned_polic
     assert renamed[0].successes == 9 and renamed[0].mean_insertion_s == cells[0].mean_insertion_s
 
 
+def test_results_written_before_the_later_columns_read_with_their_defaults(tmp_path):
+    path = tmp_path / "old.csv"
+    path.write_text(
+        "policy,task,level,robot,condition,episodes,successes,success_rate,wilson_low,wilson_high,mean_length,"
+        "mean_return,sim_errors,seconds\nscripted,lap-joint,2,robotless,nominal,100,95,0.95,0.89,0.98,120.0,-80.0,0,9.5\n"
+    )
+    (read,) = evaluation.read_results(path)
+    assert read.successes == 95 and read.protective_stops == 0 and math.isnan(read.mean_insertion_steps)
+
+
 def test_reading_a_csv_that_is_not_a_results_table_names_what_it_lacks(tmp_path):
     path = tmp_path / "curves.csv"
     path.write_text("timesteps,success\n100,0.5\n")

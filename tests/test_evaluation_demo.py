@@ -47,7 +47,7 @@ def test_demo_without_shipped_policies_runs_the_scripted_controller_and_says_so(
 
 
 def test_demo_uses_a_shipped_policy_when_there_is_one(recorded, monkeypatch, tmp_path, capsys):
-    shipped = tmp_path / "rd2_lap_joint_L2.zip"
+    shipped = tmp_path / "rd2_lap_joint_L5.zip"
     shipped.write_bytes(b"")
     monkeypatch.setattr(demo, "shipped_policy", lambda task: str(shipped) if task == "lap-joint" else None)
     assert main(["demo", "--episodes", "10", "--out", str(tmp_path)]) == 0

@@ -35,7 +35,7 @@ SETTINGS = (
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--model", default="sb3_rd2/policies/rd2_lap_joint_L2.zip")
+    parser.add_argument("--model", default="sb3_rd2/policies/rd2_lap_joint_L5.zip")
     parser.add_argument("--task", default="lap-joint", choices=sorted(TASK_IDS))
     parser.add_argument("--level", type=int, default=2)
     parser.add_argument("--episodes", type=int, default=30)

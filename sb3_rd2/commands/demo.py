@@ -1,6 +1,6 @@
 """``rd2 demo`` (``make demo``): the paper's transfer tables from the shipped policies, or from the scripted controller.
 
-For each task it looks for a shipped RD2 policy in ``sb3_rd2/policies/`` (``rd2_lap_joint_L2.zip``,
+For each task it looks for a shipped RD2 policy in ``sb3_rd2/policies/`` (``rd2_lap_joint_L5.zip``,
 ``rd2_peg_in_hole_L3.zip``) and rolls it out on robotless, Panda, UR10 and KR60 under the conditions of the
 paper's Table II (lap joint: nominal, 3 mm offset, 5 deg rotation) or Table III (peg in hole: nominal, 20 % F/T
 noise, 20 % friction noise), from the starts of level 2, where the best open-loop policy fails. Every cell is
@@ -8,8 +8,8 @@ shown beside the open-loop baseline and the scripted force-guided controller on 
 shipped policy it runs the two baselines alone, with few episodes, and says so.
 
 Both policies were learned robotless from their own experience, without demonstrations, on the current env: the
-lap-joint policy at level 2, the peg-in-hole policy at level 3 (each with its observation statistics beside it,
-``<stem>_vecnormalize.pkl``). A policy of an older env would be marked stale (``SHIPPED_STALE``) beside its
+lap-joint policy at levels 2, 4 and 5 in turn, the peg-in-hole policy at level 3 (``SHIPPED_TRAINING``; each with
+its observation statistics beside it, ``<stem>_vecnormalize.pkl``). A policy of an older env would be marked stale (``SHIPPED_STALE``) beside its
 numbers.
 """
 
@@ -24,9 +24,15 @@ from rd2_envs.tasks import LapJoint, PegInHole
 HELP = "run the shipped policies (or the scripted controller) on robotless + three arms; print Tables II and III"
 
 #: task -> file name of its shipped policy in sb3_rd2/policies/
-SHIPPED = {LapJoint.label: "rd2_lap_joint_L2.zip", PegInHole.label: "rd2_peg_in_hole_L3.zip"}
-#: task -> the level its shipped policy was trained at (robotless)
-SHIPPED_LEVEL = {LapJoint.label: 2, PegInHole.label: 3}
+SHIPPED = {LapJoint.label: "rd2_lap_joint_L5.zip", PegInHole.label: "rd2_peg_in_hole_L3.zip"}
+#: task -> the last level its shipped policy was trained at (robotless); the file is named after it
+SHIPPED_LEVEL = {LapJoint.label: 5, PegInHole.label: 3}
+#: task -> how its shipped policy was trained (benchmarks/RESULTS.md has the runs and their commands)
+SHIPPED_TRAINING = {
+    LapJoint.label: "at levels 2, 4 and 5 in turn (400 000, 200 000 and 100 000 steps, each stage from the last "
+    "one's checkpoint and replay)",
+    PegInHole.label: "at level 3 (800 000 steps)",
+}
 #: task -> whether its shipped policy predates the 0.2 environments (contact starts, seated success, the wrist sensor)
 SHIPPED_STALE = {LapJoint.label: False, PegInHole.label: False}
 #: task -> the level whose starts the tables use: the first one that the open-loop baseline fails
@@ -74,7 +80,7 @@ def run(args: argparse.Namespace) -> int:
         else:
             print(
                 f"rd2 demo: running the shipped policy {model}, {episodes} episode(s) per cell, beside the open-loop "
-                f"baseline and the scripted controller. It was trained robotless at level {SHIPPED_LEVEL[task]}"
+                f"baseline and the scripted controller. It was trained robotless {SHIPPED_TRAINING[task]}"
                 + (
                     " of the environments before 0.2 (free-space starts, old levels and success test, ideal sensor): "
                     "STALE until retrained, not a result."
