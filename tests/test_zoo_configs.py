@@ -98,6 +98,7 @@ MEASURED_OWN_EXPERIENCE = {
     "rd2_envs/PegInHole-L3-v0": "ablation_peginhole_l3_v04_cs_l2_normobs_800k",
     "rd2_envs/LapJoint-L2-v0": "ablation_lapjoint_l2_v04_cs_l2_normobs_250k",
     "rd2_envs/LapJoint-L4-v0": "lapjoint_l4_from_l2_400k",  # continued from the L2 runs (rd2 train -i)
+    "rd2_envs/LapJoint-L5-v0": "lapjoint_l5_from_l4",  # continued from the L4 continuation
 }
 
 

@@ -3,10 +3,10 @@
 # python -m sb3_rd2.zoo train --algo rd2 --env rd2_envs/PegInHole-L2-v0 --conf-file zoo_configs/own_experience/rd2.yml
 # rd2 pbt --algo rd2 --env rd2_envs/PegInHole-L2-v0 --config zoo_configs/own_experience/rd2.yml ...
 # rd2 compare --env rd2_envs/PegInHole-L2-v0 --config-dir zoo_configs/own_experience --algos rd2 apex_ddpg ...
-# The first four entries are measured (benchmarks/RESULTS.md: PegInHole-L2 in "The asymmetric critic with the
+# The first five entries are measured (benchmarks/RESULTS.md: PegInHole-L2 in "The asymmetric critic with the
 # restoring force", PegInHole-L3 and LapJoint-L2 in "The recipe as a config ... from own experience", "Level 3 of
 # the peg at 800 000 steps" and "The lap joint at 400 000 steps", LapJoint-L4 in "LapJoint-L4 from the L2
-# policies"); every entry differs from the first only in the training starts and the budget. The reward, the
+# policies", LapJoint-L5 in "LapJoint-L5 from the L4 continuation"); every entry differs from the first only in the training starts and the budget. The reward, the
 # observation the actor reads and the action stay the paper's.
 rd2_envs/PegInHole-L2-v0: &peg_own_experience
   n_timesteps: !!float 2e5      # where every seed had a policy at 0.19-0.76 over 100 fresh episodes
@@ -65,6 +65,18 @@ rd2_envs/LapJoint-L4-v0:
         lateral_mm: [1.0, 8.0]  # the level's 4-8 mm and the nearer ones
         yaw_deg: [0.0, 5.0]     # the level's 2.5-5 deg and the nearer ones (the L2 runs trained on 0-1 deg)
 
+# The LapJoint-L4 entry's run goes on at level 5 the same way (-i L4_RUN/checkpoint/model.zip): 0.44 pooled over
+# 3 x 100 fresh L5 episodes, seed 2 0.89 (sb3_rd2/policies/rd2_lap_joint_L5.zip), the scripted controller 0.46
+# (RESULTS.md "LapJoint-L5 from the L4 continuation").
+rd2_envs/LapJoint-L5-v0:
+  <<: *peg_own_experience
+  n_timesteps: !!float 1e5
+  buffer_size: 1000000
+  callback:
+    - sb3_rd2.common.curriculum.StartRangeCallback:
+        lateral_mm: [1.0, 12.0] # the level's 6-12 mm and the nearer ones
+        yaw_deg: [0.0, 8.0]     # the level's 3-8 deg and the nearer ones
+
 # Not measured yet: the remaining levels with the rule of the measured entries, training starts from the near
 # offsets to the level's far edge (peg from 3 mm, lap joint from 1 mm); the level's tilt and yaw stay.
 rd2_envs/PegInHole-L4-v0:
@@ -88,10 +100,3 @@ rd2_envs/LapJoint-L3-v0:
   callback:
     - sb3_rd2.common.curriculum.StartRangeCallback:
         lateral_mm: [1.0, 6.0]
-rd2_envs/LapJoint-L5-v0:
-  <<: *peg_own_experience
-  n_timesteps: !!float 4e5
-  buffer_size: 400000
-  callback:
-    - sb3_rd2.common.curriculum.StartRangeCallback:
-        lateral_mm: [1.0, 12.0]
