@@ -316,3 +316,22 @@ def test_of_two_copies_of_a_segment_the_completed_else_the_first_trains() -> Non
     assert superseded_by([*others, first, done], first) is done  # a finished copy wins whatever its number
     failed = _segment(7, TrialState.FAIL)
     assert superseded_by([*others, failed, second], second) is None  # a retry of a failed segment is no copy
+
+
+def test_progress_prints_each_completed_segment_once_with_its_member_steps_and_copy(capsys) -> None:
+    from sb3_rd2.pbt.coordinator import report_progress
+
+    config = _config()
+    copied = _trial(2, 1, 1, -40.0, success=0.6)
+    copied.set_user_attr("exploited_from", 0)
+    trials = [_trial(0, 0, 0, -50.0, success=0.2), _trial(1, 1, 0, -90.0), copied]
+    running = optuna.trial.create_trial(state=TrialState.RUNNING, user_attrs={"member": 0, "generation": 1})
+    reported = {0}  # shown before
+    report_progress(config, [*trials, running], reported)
+    lines = capsys.readouterr().out.splitlines()
+    assert lines == [
+        "rd2 pbt: member 1 at 100 / 300 steps, return -90.0",
+        "rd2 pbt: member 1 at 200 / 300 steps, return -40.0, success 0.60 (this segment started from member 0's model)",
+    ]
+    report_progress(config, trials, reported)
+    assert capsys.readouterr().out == ""

@@ -11,18 +11,19 @@ import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
 import optuna
-from optuna.trial import TrialState
+from optuna.trial import FrozenTrial, TrialState
 
 from sb3_rd2.algorithms import get_algorithm
 from sb3_rd2.pbt.population import (
     CONFIG_ATTR,
     PBTConfig,
     all_members_done,
+    completed,
     first_segment_attrs,
     is_member_done,
     latest_per_member,
@@ -172,8 +173,36 @@ def prepare_study(storage_url: str, study_name: str, options: Mapping[str, Any])
     return config, True
 
 
+def segment_line(trial: FrozenTrial, budget: int) -> str:
+    """One progress line for a completed segment: the member, its steps of the budget, its evaluation, the copy it
+    started from."""
+    attrs = trial.user_attrs
+    line = (
+        f"rd2 pbt: member {attrs['member']} at {attrs['member_steps_end']} / {budget} steps, return {attrs['mean_return']:.1f}"
+    )
+    if attrs.get("success_rate") is not None:
+        line += f", success {attrs['success_rate']:.2f}"
+    if attrs.get("exploited_from") is not None:
+        line += f" (this segment started from member {attrs['exploited_from']}'s model)"
+    return line
+
+
+def report_progress(config: PBTConfig, trials: Sequence[FrozenTrial], reported: set[int]) -> None:
+    """Print a line for every segment completed since the last call (``reported`` holds the trial numbers shown)."""
+    for trial in sorted(completed(trials), key=lambda trial: trial.number):
+        if trial.number not in reported:
+            reported.add(trial.number)
+            print(segment_line(trial, config.budget), flush=True)
+
+
 def supervise_workers(
-    storage_url: str, study_name: str, config: PBTConfig, study: optuna.Study, workers: int, poll_interval: float = 0.5
+    storage_url: str,
+    study_name: str,
+    config: PBTConfig,
+    study: optuna.Study,
+    workers: int,
+    poll_interval: float = 0.5,
+    progress_interval: float | None = None,
 ) -> tuple[list[int], int]:
     """Run ``workers`` worker processes until all exit; restart one killed by a signal while work remains.
 
@@ -184,6 +213,7 @@ def supervise_workers(
     after the grace period (when a killed segment has been failed and re-queued) the supervisor repairs the
     study, so that the population finishes without a rerun.
 
+    :param progress_interval: seconds between progress reports (a line per completed segment); ``None``: none
     :return: the exit codes of all worker processes, and how many were restarted
     """
     command = [sys.executable, "-m", "sb3_rd2.cli", "pbt", "worker", "--storage", storage_url, "--study", study_name]
@@ -194,8 +224,13 @@ def supervise_workers(
     restarts = 0
     settle = stall_seconds(config) / 2
     repair_at: float | None = None
+    reported = {trial.number for trial in completed(study.get_trials())}  # a resumed study's earlier segments
+    report_at = time.monotonic()
     while running:
         time.sleep(poll_interval)
+        if progress_interval is not None and time.monotonic() >= report_at:
+            report_at = time.monotonic() + progress_interval
+            report_progress(config, study.get_trials(), reported)
         for process in [process for process in running if process.poll() is not None]:
             running.remove(process)
             codes.append(process.returncode)
@@ -230,7 +265,9 @@ def run_pbt(storage_url: str, study_name: str, options: Mapping[str, Any], worke
         repaired = repair(study, config)
         if verbose:
             print(f"rd2 pbt: resuming study {study_name!r}" + (f"; re-queued members {repaired}" if repaired else ""))
-    codes, restarts = supervise_workers(storage_url, study_name, config, study, workers)
+    codes, restarts = supervise_workers(
+        storage_url, study_name, config, study, workers, progress_interval=10.0 if verbose else None
+    )
     if any(code != 0 for code in codes) and verbose:
         print(f"rd2 pbt: worker exit codes {codes}, {restarts} restarted (a killed worker loses at most its segment)")
     trials = study.get_trials()
