@@ -13,7 +13,7 @@ Then the population's best model and every seed's final model are rolled out ove
 (``--episodes``, episode seeds 0 ..), which neither training nor the selecting evaluations used, with the open-loop
 and scripted baselines on the same episodes. Both halves resume: run the same command again after a stop. Outputs
 in ``--out``: ``seeds/`` (curves, plot, table), ``pbt/`` (best model, lineage, score and hyperparameter plots),
-``fresh.md`` (the table printed at the end).
+``fresh/`` (each model's cells, which a rerun reuses), ``fresh.md`` (the table printed at the end).
 
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/studies/pbt_against_seeds.py --env rd2_envs/PegInHole-L2-v0 \\
         --population 4 --budget 100000 --workers 2 --out runs/pbt_against_seeds/PegInHole-L2
@@ -28,7 +28,7 @@ import sys
 
 from sb3_rd2.common.stats import wilson_interval
 from sb3_rd2.compare import compare
-from sb3_rd2.evaluation import Cell, evaluate_transfer
+from sb3_rd2.evaluation import Cell, evaluate_transfer, read_results, write_results
 from sb3_rd2.pbt.coordinator import run_pbt
 from sb3_rd2.training.run_dir import RunDir
 
@@ -104,11 +104,18 @@ def main(argv: list[str] | None = None) -> int:
     ]
     seed_cells: list[Cell] = []
     baselines: list[Cell] = []
+    fresh_dir = args.out / "fresh"
     for label, model in models.items():
-        cells = evaluate_transfer(
-            model, task, robots=["robotless"], episodes=args.episodes, level=level, algo="rd2",
-            baselines=label == "PBT, best member",
-        )  # fmt: skip
+        # each model's cells are kept, so that a stopped run resumes its evaluations too
+        cells_csv = fresh_dir / f"{label.replace(',', '').replace(' ', '_')}.csv"
+        if cells_csv.is_file():
+            cells = read_results(cells_csv)
+        else:
+            cells = evaluate_transfer(
+                model, task, robots=["robotless"], episodes=args.episodes, level=level, algo="rd2",
+                baselines=label == "PBT, best member",
+            )  # fmt: skip
+            write_results(cells, fresh_dir, stem=cells_csv.stem)
         learned = [cell for cell in cells if cell.policy not in ("open-loop", "scripted")]
         baselines += [cell for cell in cells if cell.policy in ("open-loop", "scripted")]
         if label.startswith("seed"):
