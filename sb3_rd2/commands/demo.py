@@ -9,8 +9,8 @@ shipped policy it runs the two baselines alone, with few episodes, and says so.
 
 Both policies were learned robotless from their own experience, without demonstrations, on the current env: the
 lap-joint policy at levels 2, 4 and 5 in turn, the peg-in-hole policy at level 3 (``SHIPPED_TRAINING``; each with
-its observation statistics beside it, ``<stem>_vecnormalize.pkl``). A policy of an older env would be marked stale (``SHIPPED_STALE``) beside its
-numbers.
+its observation statistics beside it, ``<stem>_vecnormalize.pkl``). A policy of an older env would be marked
+stale (``SHIPPED_STALE``) beside its numbers.
 """
 
 from __future__ import annotations
