@@ -28,7 +28,7 @@ import sys
 
 from sb3_rd2.common.stats import wilson_interval
 from sb3_rd2.compare import compare
-from sb3_rd2.evaluation import Cell, evaluate_transfer, read_results, write_results
+from sb3_rd2.evaluation import BASELINES, Cell, evaluate_transfer, read_results, write_results
 from sb3_rd2.pbt.coordinator import run_pbt
 from sb3_rd2.training.run_dir import RunDir
 
@@ -116,8 +116,8 @@ def main(argv: list[str] | None = None) -> int:
                 baselines=label == "PBT, best member",
             )  # fmt: skip
             write_results(cells, fresh_dir, stem=cells_csv.stem)
-        learned = [cell for cell in cells if cell.policy not in ("open-loop", "scripted")]
-        baselines += [cell for cell in cells if cell.policy in ("open-loop", "scripted")]
+        learned = [cell for cell in cells if cell.policy not in BASELINES]
+        baselines += [cell for cell in cells if cell.policy in BASELINES]
         if label.startswith("seed"):
             seed_cells += learned
         lines.append(fresh_row(label, learned))

@@ -22,12 +22,6 @@ from rd2_envs.units import MAX_LINEAR_SPEED
 from sb3_rd2.evaluation import CONDITIONS, load_policy, make_env
 
 
-def admittance_of(env) -> Admittance | None:
-    """The arm cell's admittance loop (``None`` on the robotless drive)."""
-    mount = env.unwrapped.mount
-    return next((value for value in vars(mount).values() if isinstance(value, Admittance)), None)
-
-
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--model", default="sb3_rd2/policies/rd2_lap_joint_L5.zip")
@@ -55,7 +49,7 @@ def main(argv: list[str] | None = None) -> None:
             end = "stop" if "protective_stop" in info else "seated" if info.get("is_success") else "not seated"
             peak = int(np.argmax(forces))
             recent = press[max(0, peak - 4) : peak + 1]
-            loop = admittance_of(env)
+            loop: Admittance | None = getattr(env.unwrapped.mount, "admittance", None)  # None: the drive
             if loop is None:
                 damping, bound = "-", "-"
             else:
