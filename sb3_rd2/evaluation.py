@@ -30,7 +30,9 @@ Conditions (:data:`CONDITIONS`) map onto the environment's randomisation keyword
   ``payload-error-20``: the controller and the F/T gravity compensation believe the tool 20 % heavier than it is
   (see :class:`rd2_envs.mounts.arm.ArmMount`); ``arm-coupled-admittance``: the cell's admittance yields to a
   contact wrench with the training drive's whole stiffness matrix, torque-to-sideways coupling included
-  (:class:`rd2_envs.mounts.arm.Admittance`).
+  (:class:`rd2_envs.mounts.arm.Admittance`); ``arm-rated-speed``: the cell slows the policy's twist so that a held
+  press, ``K lead + D v``, stays within 80 % of the contact force limit (:data:`RATED_PRESS`; only the KR60's
+  pressing axis is slowed, to about 13.5 mm/s).
 
 Episodes are seeded: every cell uses the episode seeds ``seed, seed + 1, ...`` (the same starts on every
 robot), so robots are compared on the same draws. A learned policy is reported beside two baselines evaluated on
@@ -55,6 +57,7 @@ from typing import Any
 
 import numpy as np
 
+from rd2_envs.assembly_env import CONTACT_FORCE_LIMIT
 from rd2_envs.robots import ROBOTS as ROBOT_SPECS
 from rd2_envs.tasks import TASKS, LapJoint, PegInHole
 from rd2_envs.units import CONTROL_HZ
@@ -127,6 +130,10 @@ class Condition:
         return {"linear_offset": linear, "angular_offset": angular}
 
 
+#: the held press (N) the ``arm-rated-speed`` cells stay within: 80 % of the protective stop's force, the margin for
+#: the landing transient above the static press
+RATED_PRESS = 0.8 * CONTACT_FORCE_LIMIT
+
 CONDITIONS: dict[str, Condition] = {
     c.name: c
     for c in (
@@ -155,6 +162,9 @@ CONDITIONS: dict[str, Condition] = {
             "coupled admittance",
             {"mount_kwargs": {"admittance_coupling": True}},
             arm_only=True,
+        ),
+        Condition(
+            "arm-rated-speed", "speed within force rating", {"mount_kwargs": {"rated_press": RATED_PRESS}}, arm_only=True
         ),
     )
 }

@@ -11,6 +11,8 @@ Tolerances (stated here; the same scenarios are measured by benchmarks/bench_tra
 
 from __future__ import annotations
 
+import math
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -82,6 +84,7 @@ def test_unknown_robot_is_a_clear_error():
         ({"robot": "kr60", "arm_gain_scale": 0.0}, "arm_gain_scale must be > 0"),
         ({"robot": "panda", "arm_extra_latency": 0.5}, "arm_extra_latency must be an int >= 0"),
         ({"robot": "ur10", "payload_mass_error": -1.0}, "payload_mass_error must be > -1"),
+        ({"robot": "kr60", "mount_kwargs": {"rated_press": 0.0}}, r"rated_press must be None or > 0 \(N\)"),
         ({"arm_torque_scale": 0.0}, r"\['arm_torque_scale'\] apply to arm mounts only"),
     ],
 )
@@ -438,3 +441,45 @@ def test_the_coupled_admittance_yields_to_a_torque_as_the_drive_does():
     diagonal, _ = _held_yield(False, torque)
     assert np.allclose(np.diag(stiffness), [1e4, 1e4, 2e4, 600.0, 600.0, 50.0])
     assert abs(diagonal[0]) < 1e-6 and diagonal[4] == pytest.approx(-0.3 / 600.0, rel=1e-3), diagonal
+
+
+def _held_press(rated_press: float | None, command: np.ndarray) -> tuple[float, object]:
+    """The steady force of a piece pressed down at ``command`` onto a stiff surface (1e6 N/m at z = 0) through an
+    admittance behind a stiff arm (its damping ``D_z`` 32 000 N s/m), the piece following the cell's twist."""
+    from rd2_envs.mounts.arm import Admittance
+
+    period = 0.004
+    inertia = np.diag([1.5, 1.5, 1.5, 2e-2, 2e-2, 1e-2])  # 1.5 kg, centre of mass at the piece centre
+    loop = Admittance(0.05, np.array([2e6, 2e6, 2e6, 1e4, 1e4, 1e4]), inertia, period, 2 * period, rated_press=rated_press)
+    R, p = np.eye(3), np.array([0.0, 0.0, 1e-3])
+    loop.reset(R, p)
+    force = 0.0
+    for _ in range(5000):  # 20 s: the landing is over and the press settled
+        force = max(0.0, -1e6 * p[2])
+        V = loop.twist(command, R, p, np.array([0.0, 0.0, force, 0.0, 0.0, 0.0]))
+        p = p + V[:3] * period
+    return force, loop
+
+
+def test_a_rated_cell_slows_the_twist_so_a_held_press_stays_within_its_rating():
+    """Unrated, a held press is the drive's spring plus ``D`` times the commanded speed; rated at 400 N the cell
+    slows the command so the press settles at the rating, and a free move keeps its direction."""
+    from rd2_envs.units import MAX_LINEAR_SPEED
+
+    down = np.array([0.0, 0.0, -MAX_LINEAR_SPEED, 0.0, 0.0, 0.0])
+    unrated, loop = _held_press(None, down)
+    spring = loop.stiffness[2] * loop.max_lead[2]
+    assert loop.damping[2] == pytest.approx(32000.0)
+    assert unrated == pytest.approx(spring + loop.damping[2] * MAX_LINEAR_SPEED, rel=0.02)  # about 690 N
+    rated, rated_loop = _held_press(400.0, down)
+    assert rated == pytest.approx(400.0, rel=0.02)
+    assert rated_loop.max_speed[2] == pytest.approx((400.0 - spring) / 32000.0)
+    diagonal = np.array([0.01, 0.0, -MAX_LINEAR_SPEED, 0.0, 0.0, math.radians(2.0)])
+    rated_loop.reset(np.eye(3), np.zeros(3))
+    rated_loop.twist(diagonal, np.eye(3), np.zeros(3), np.zeros(6))  # free space: the target moves by the command
+    R_t, p_t = rated_loop.target
+    scale = rated_loop.max_speed[2] / MAX_LINEAR_SPEED
+    np.testing.assert_allclose(p_t / 0.004, diagonal[:3] * scale, rtol=1e-9)
+    np.testing.assert_allclose(R_t, rotvec_to_matrix(diagonal[3:] * scale * 0.004), atol=1e-12)
+    with pytest.raises(ValueError, match="rated_press"):
+        _held_press(40.0, down)  # below the drive's own 50 N spring press

@@ -29,12 +29,13 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--level", type=int, default=2)
     parser.add_argument("--robots", nargs="+", default=["robotless", "panda", "ur10", "kr60"])
     parser.add_argument("--episodes", type=int, default=3, help="episode seeds 0 ..")
+    parser.add_argument("--condition", default="nominal", choices=sorted(CONDITIONS), help="e.g. arm-rated-speed")
     args = parser.parse_args(argv)
 
     print("| mount | seed | end (step) | peak force (N) | a_z, 5 steps to the peak | D_z (N s/m) | K lead + D v_z (N) |")
     print("|---|---|---|---|---|---|---|")
     for robot in args.robots:
-        env = make_env(args.task, robot, args.level, CONDITIONS["nominal"])
+        env = make_env(args.task, robot, args.level, CONDITIONS[args.condition])
         policy = load_policy(args.model, env)
         for seed in range(args.episodes):
             obs, _ = env.reset(seed=seed)
@@ -54,6 +55,8 @@ def main(argv: list[str] | None = None) -> None:
                 damping, bound = "-", "-"
             else:
                 speed = abs(float(np.mean(recent))) * MAX_LINEAR_SPEED
+                if loop.max_speed is not None:  # the rated cell slows the twist (z binds on every arm it slows)
+                    speed = min(speed, float(loop.max_speed[2]))
                 damping = f"{loop.damping[2]:.0f}"
                 bound = f"{loop.stiffness[2] * loop.max_lead[2] + loop.damping[2] * speed:.0f}"
             commands = ", ".join(f"{value:+.2f}" for value in recent)

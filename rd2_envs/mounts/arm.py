@@ -105,7 +105,12 @@ class Admittance:
       accelerates it, cannot drive the loop, and the explicit update does not overshoot.
 
     The price of a stiff arm behind a slow interface is damping: the piece lands on a surface with about ``D`` times
-    its speed more force than on the training drive (``benchmarks/bench_tracking.py`` measures it).
+    its speed more force than on the training drive (``benchmarks/bench_tracking.py`` measures it), and a piece held
+    against a surface presses with ``K lead + D v`` at the commanded speed ``v`` (``benchmarks/studies/press_force.py``).
+    With ``rated_press`` the cell slows the policy's twist, keeping its direction, so that no tool axis moves faster
+    than ``(rated_press - K lead) / D``: a held press then stays within ``rated_press`` whatever the command. It reads
+    no force, so it adds no feedback path behind the delay; on the KR60 it caps the pressing axis at about 13.5 mm/s
+    for 400 N, on the Panda and the UR10 it is above the policy's top speed (20 mm/s) and changes nothing.
 
     :param time_constant: ``tau`` (s): how fast the loop yields to a wrench and pulls the error in.
     :param arm_stiffness: the arm's stiffness at the piece per tool axis (N/m, Nm/rad), from its joint servo.
@@ -115,6 +120,8 @@ class Admittance:
     :param margin: the safety factor on the stiffness bound.
     :param coupling: map the wrench through ``diag(k) K^-1`` (the drive's whole matrix); ``False``: its per-axis
         stiffness alone (no torque-to-sideways yield).
+    :param rated_press: the largest held press (N) the cell may command: it bounds the speed per tool axis to
+        ``(rated_press - K lead) / D``; ``None``: no bound (the twist is the policy's).
     """
 
     def __init__(
@@ -126,6 +133,7 @@ class Admittance:
         delay: float,
         margin: float = 2.0,
         coupling: bool = False,
+        rated_press: float | None = None,
     ) -> None:
         if min(time_constant, period, delay, margin) <= 0:
             values = (time_constant, period, delay, margin)
@@ -150,6 +158,15 @@ class Admittance:
         self._turn_w = np.zeros(3)
         self.max_lead = drive.max_lead.copy()
         self.max_lead_angle = drive.max_lead_angle
+        #: the fastest each tool axis may move (m/s) so that a held press stays within ``rated_press``
+        self.max_speed: FloatArray | None = None
+        if rated_press is not None:
+            spring = self.stiffness[:3] * self.max_lead
+            if not rated_press > spring.max():
+                raise ValueError(
+                    f"admittance rated_press must be > the drive's spring press ({spring.max():g} N), got {rated_press}"
+                )
+            self.max_speed = (float(rated_press) - spring) / self.damping[:3]
         self.target: Transform = (np.eye(3), np.zeros(3))
         self.velocity = np.zeros(6)  # u, tool axes
 
@@ -165,6 +182,10 @@ class Admittance:
         :param R: rotation, :param p: position of the piece by forward kinematics.
         :param h_tool: measured external wrench on the tool, tool axes, torque about the piece centre.
         """
+        if self.max_speed is not None:
+            excess = float(np.max(np.abs(R.T @ V_policy[:3]) / self.max_speed))
+            if excess > 1.0:
+                V_policy = V_policy / excess
         w = V_policy[3:]
         if self._turn is None or not np.array_equal(w, self._turn_w):  # the same for every tick of a command
             self._turn, self._turn_w = rotvec_to_matrix(w * self.period), w.copy()
@@ -201,6 +222,9 @@ class ArmMount(Mount):
     :param admittance_coupling: the cell's admittance yields with the training drive's whole stiffness matrix
         (see :class:`Admittance`); ``None``: the robot's controller default (``ControllerSpec.admittance_coupling``;
         the ``arm-coupled-admittance`` evaluation condition turns it on for every arm).
+    :param rated_press: the largest held press (N) the cell commands: it slows the twist so that ``K lead + D v``
+        stays within it (see :class:`Admittance`); ``None``: no bound, the cells' default (the ``arm-rated-speed``
+        evaluation condition sets it to 80 % of the env's contact force limit).
     """
 
     name = "arm"
@@ -216,6 +240,7 @@ class ArmMount(Mount):
         damping: float = 0.02,
         ik_tolerance: float = 1e-4,
         admittance_coupling: bool | None = None,
+        rated_press: float | None = None,
     ) -> None:
         super().__init__()
         self.spec: RobotSpec = get_robot(robot if robot is not None else self.robot)
@@ -238,6 +263,8 @@ class ArmMount(Mount):
         self.ik_tolerance = float(ik_tolerance)
         coupling = self.controller.admittance_coupling if admittance_coupling is None else admittance_coupling
         self.admittance_coupling = bool(coupling)
+        _check(rated_press is None or rated_press > 0, "rated_press", rated_press, "None or > 0 (N)")
+        self.rated_press = None if rated_press is None else float(rated_press)
         self.arm: ArmKinematics | None = None
         self.arm_body = -1
         self.mounting = -1  # the fixed constraint between flange and tool: the F/T sensor's joint
@@ -306,6 +333,7 @@ class ArmMount(Mount):
             period,
             delay,
             coupling=self.admittance_coupling,
+            rated_press=self.rated_press,
         )
         self.reset(piece_pose)
 
