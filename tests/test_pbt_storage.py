@@ -129,6 +129,23 @@ def test_existing_study_with_other_configuration(tmp_path: pathlib.Path, capsys)
     assert "no study 'other'" in capsys.readouterr().err
 
 
+def test_a_study_resumes_with_its_config_from_another_checkout(tmp_path: pathlib.Path, capsys) -> None:
+    """The same hyperparameter file at another path (a moved or second clone) resumes the study from there; a file
+    with other contents is another configuration."""
+    first, second = tmp_path / "clone_a" / "ddpg.yml", tmp_path / "clone_b" / "ddpg.yml"
+    for path in (first, second):
+        path.parent.mkdir()
+        path.write_text("Pendulum-v1:\n  policy: MlpPolicy\n  learning_starts: 50\n")
+    assert main(_pbt(tmp_path, "--study", "s", "--config", str(first))) == 1  # created, not trained (--workers 0)
+    capsys.readouterr()
+    assert main(_pbt(tmp_path, "--study", "s", "--config", str(second))) == 1
+    study = optuna.load_study(study_name="s", storage=f"sqlite:///{tmp_path / 'pbt.db'}")
+    assert study.user_attrs["pbt_config"]["config"] == str(second.resolve())
+    first.write_text("Pendulum-v1:\n  policy: MlpPolicy\n  learning_starts: 60\n")
+    assert main(_pbt(tmp_path, "--study", "s", "--config", str(first))) == 2
+    assert "exists with another configuration (config: stored" in capsys.readouterr().err
+
+
 @pytest.mark.parametrize("backend", BACKENDS)
 def test_a_lease_without_a_live_worker_is_requeued(backend: str, tmp_path: pathlib.Path) -> None:
     """A worker that dies right after leasing (no beat of its own) still loses its segment to the retry."""

@@ -130,6 +130,14 @@ def _differences(stored: Mapping[str, Any], given: Mapping[str, Any]) -> list[st
     return [f"{key}: stored {stored.get(key)!r}, given {value!r}" for key, value in given.items() if stored.get(key) != value]
 
 
+def _same_bytes(first: str | None, second: str) -> bool:
+    """Whether both files exist and hold the same bytes."""
+    try:
+        return first is not None and pathlib.Path(first).read_bytes() == pathlib.Path(second).read_bytes()
+    except OSError:
+        return False
+
+
 def prepare_study(storage_url: str, study_name: str, options: Mapping[str, Any]) -> tuple[PBTConfig, bool]:
     """Create the study from ``options``, or check ``options`` against an existing one (resume).
 
@@ -139,7 +147,8 @@ def prepare_study(storage_url: str, study_name: str, options: Mapping[str, Any])
         ``population``, ``budget`` and ``checkpoint_dir`` are required
     :return: the configuration and whether the study was created now
     :raises ValueError: for bad options, an unreachable storage, an unwritable directory, or options that
-        contradict the existing study
+        contradict the existing study (a ``config`` at another path with the same contents is the same: the
+        study then reads it from the given path)
     """
     options = {key: value for key, value in options.items() if value is not None}
     storage = open_storage(storage_url)
@@ -152,6 +161,12 @@ def prepare_study(storage_url: str, study_name: str, options: Mapping[str, Any])
         for key in ("checkpoint_dir", "config"):
             if key in options:
                 options[key] = str(pathlib.Path(options[key]).resolve())
+        if options.get("config", stored.get("config")) != stored.get("config") and _same_bytes(
+            stored.get("config"), options["config"]
+        ):
+            # the same file in another checkout (a moved or second clone): resume, and the workers read this one
+            stored = {**stored, "config": options["config"]}
+            study.set_user_attr(CONFIG_ATTR, stored)
         conflicts = _differences(stored, options)
         if conflicts:
             raise ValueError(f"study {study_name!r} exists with another configuration ({'; '.join(conflicts)})")
