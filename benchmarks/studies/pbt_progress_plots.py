@@ -6,7 +6,7 @@ workers.
 
     .venv/bin/python benchmarks/studies/pbt_progress_plots.py \\
         --storage sqlite:///runs/pbt_against_seeds/PegInHole-L2/pbt.db --study pbt \\
-        --out benchmarks/results/pbt_against_seeds_peginhole_l2/pbt_partial
+        --out runs/pbt_progress
 """
 
 from __future__ import annotations
