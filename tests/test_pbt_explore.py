@@ -197,6 +197,23 @@ def test_success_rate_ranks_before_return() -> None:
     assert best_trial(trials).user_attrs["member"] == 1
 
 
+def test_the_best_member_is_chosen_on_its_lineages_last_ready_points() -> None:
+    """One ready point's few episodes are noise: member 1 assembled at its two ready points before the last, member 0
+    never, but its last return is the better one."""
+    trials = [
+        _trial(0, 0, 0, -900.0, 0.0),
+        _trial(1, 1, 0, -570.0, 0.6),
+        _trial(2, 0, 1, -890.0, 0.0, parent=0),
+        _trial(3, 1, 1, -790.0, 0.2, parent=1),
+        _trial(4, 0, 2, -899.0, 0.0, parent=2),
+        _trial(5, 1, 2, -959.0, 0.0, parent=3),
+    ]
+    assert best_trial(trials).number == 5
+    assert best_trial(trials, window=1).number == 4  # the latest score alone
+    with pytest.raises(ValueError, match="window must be an int >= 1"):
+        best_trial(trials, window=0)
+
+
 def test_top_member_drawn_from_the_top_quantile() -> None:
     trials = [_trial(i, i, 0, float(i)) for i in range(8)]
     config = _config(population=8, quantile=0.25)

@@ -329,12 +329,33 @@ def needed_checkpoints(trials: Sequence[FrozenTrial]) -> set[str]:
     return {str(path) for path in files if path is not None}
 
 
-def best_trial(trials: Sequence[FrozenTrial]) -> FrozenTrial:
-    """The member with the best latest score: its latest completed segment."""
+#: ready points of a model's lineage whose scores are averaged to choose the best member: one ready point's few
+#: episodes rank members by noise (benchmarks/RESULTS.md, "PBT against independent seeds on PegInHole-L2": the
+#: member with the best last return assembled 0 of 100 fresh episodes, the one with successes at the two ready
+#: points before it 23)
+BEST_WINDOW = 3
+
+
+def best_trial(trials: Sequence[FrozenTrial], window: int = BEST_WINDOW) -> FrozenTrial:
+    """The member whose latest model scores best, averaged over the last ``window`` segments of its lineage (the
+    evaluations of the model and of the ancestors it was trained from): its latest completed segment.
+
+    :param trials: the study's trials
+    :param window: ready points averaged, at least 1 (1: the latest score alone)
+    """
+    if window < 1:
+        raise ValueError(f"window must be an int >= 1, got {window!r}")
     latest = latest_per_member(trials)
     if not latest:
         raise ValueError("no segment has completed yet")
-    return max(latest.values(), key=lambda trial: (score(trial), trial.user_attrs["member_steps_end"]))
+    done = completed(trials)
+
+    def smoothed(trial: FrozenTrial) -> tuple[float, float, int]:
+        recent = np.array([score(segment) for segment in lineage(done, trial)[-window:]])
+        success, returns = recent.mean(axis=0)
+        return (float(success), float(returns), trial.user_attrs["member_steps_end"])
+
+    return max(latest.values(), key=smoothed)
 
 
 def lineage(trials: Sequence[FrozenTrial], last: FrozenTrial) -> list[FrozenTrial]:

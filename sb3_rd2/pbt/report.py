@@ -1,7 +1,8 @@
 """What a finished population leaves behind: the best model, its hyperparameter schedule, plots.
 
 ``<checkpoint_dir>/``
-    ``best_model.zip``       the best member's latest checkpoint
+    ``best_model.zip``       the best member's latest checkpoint (scores averaged over its lineage's last
+                             ready points: :func:`~sb3_rd2.pbt.population.best_trial`)
     ``vecnormalize.pkl``     its VecNormalize statistics, when the entry sets ``normalize`` (``rd2 evaluate``
                              and :func:`sb3_rd2.evaluation.load_policy` read them from beside the model)
     ``best_lineage.json``    the segments that produced it, oldest first, with their hyperparameters (the workers
