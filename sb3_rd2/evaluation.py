@@ -32,7 +32,10 @@ Conditions (:data:`CONDITIONS`) map onto the environment's randomisation keyword
   contact wrench with the training drive's whole stiffness matrix, torque-to-sideways coupling included
   (:class:`rd2_envs.mounts.arm.Admittance`); ``arm-rated-speed``: the cell slows the policy's twist so that a held
   press, ``K lead + D v``, stays within 80 % of the contact force limit (:data:`RATED_PRESS`; only the KR60's
-  pressing axis is slowed, to about 13.5 mm/s).
+  pressing axis is slowed, to about 13.5 mm/s); ``kr60-compliant-wrist`` (the KR60 alone): the tool hangs on a
+  passive compliance device between flange and tool instead of being bolted (``ArmMount(wrist_frequency=...)``,
+  :data:`WRIST_FREQUENCY`), so the cell's admittance needs a twelfth of the damping and a held press stays near the
+  training drive's.
 
 Episodes are seeded: every cell uses the episode seeds ``seed, seed + 1, ...`` (the same starts on every
 robot), so robots are compared on the same draws. A learned policy is reported beside two baselines evaluated on
@@ -58,6 +61,7 @@ from typing import Any
 import numpy as np
 
 from rd2_envs.assembly_env import CONTACT_FORCE_LIMIT
+from rd2_envs.mounts.arm import WRIST_ROBOTS
 from rd2_envs.robots import ROBOTS as ROBOT_SPECS
 from rd2_envs.tasks import TASKS, LapJoint, PegInHole
 from rd2_envs.units import CONTROL_HZ
@@ -107,6 +111,7 @@ class Condition:
     :param rotation_deg: fixed rotation about the task z axis (deg, sign drawn per episode); ``None`` keeps the
         level's random start.
     :param arm_only: the condition changes the arm's controller, so it has no robotless cell.
+    :param robots: the only mounts the condition applies to (``None``: every mount, every arm with ``arm_only``).
     """
 
     name: str
@@ -115,6 +120,13 @@ class Condition:
     offset_mm: float | None = None
     rotation_deg: float | None = None
     arm_only: bool = False
+    robots: tuple[str, ...] | None = None
+
+    def applies_to(self, robot: str) -> bool:
+        """Whether the condition has a cell on ``robot``."""
+        if self.robots is not None:
+            return robot in self.robots
+        return robot != "robotless" or not self.arm_only
 
     def reset_options(self, rng: np.random.Generator) -> dict[str, Any] | None:
         """Reset options of one episode (``None``: the level's own random start)."""
@@ -133,6 +145,9 @@ class Condition:
 #: the held press (N) the ``arm-rated-speed`` cells stay within: 80 % of the protective stop's force, the margin for
 #: the landing transient above the static press
 RATED_PRESS = 0.8 * CONTACT_FORCE_LIMIT
+#: the ``kr60-compliant-wrist`` device's natural frequency with the tool (rad/s): it sags by ``g / w^2`` = 0.7 mm
+#: under the tool's weight and its mode is resolved at the KR60's physics rate (``w dt`` = 0.24 at 500 Hz)
+WRIST_FREQUENCY = 120.0
 
 CONDITIONS: dict[str, Condition] = {
     c.name: c
@@ -162,6 +177,13 @@ CONDITIONS: dict[str, Condition] = {
             "coupled admittance",
             {"mount_kwargs": {"admittance_coupling": True}},
             arm_only=True,
+        ),
+        Condition(
+            "kr60-compliant-wrist",
+            "compliant wrist",
+            {"mount_kwargs": {"wrist_frequency": WRIST_FREQUENCY}},
+            arm_only=True,
+            robots=WRIST_ROBOTS,
         ),
         Condition(
             "arm-rated-speed", "speed within force rating", {"mount_kwargs": {"rated_press": RATED_PRESS}}, arm_only=True
@@ -531,7 +553,7 @@ def evaluate_transfer(
         CellJob(m, algo if m == model else None, task, level, r, c, episodes, seed)
         for r in robots
         for c in conditions
-        if r != "robotless" or not CONDITIONS[c].arm_only
+        if CONDITIONS[c].applies_to(r)
         for m in models
     ]
     cells: list[Cell] = []
@@ -604,9 +626,7 @@ def markdown_table(cells: Iterable[Cell], title: str | None = None, metric: str 
     lines.append("|---|" + "---|" * len(columns))
     for robot in robots:
         entries = [
-            entry(by_key[robot, c, p])
-            if (robot, c, p) in by_key
-            else ("n/a" if robot == "robotless" and CONDITIONS[c].arm_only else "")
+            entry(by_key[robot, c, p]) if (robot, c, p) in by_key else ("" if CONDITIONS[c].applies_to(robot) else "n/a")
             for c, p in columns
         ]
         lines.append(f"| {ROBOT_TITLES.get(robot, robot)} | " + " | ".join(entries) + " |")

@@ -222,6 +222,10 @@ def test_pushing_an_arm_link_moves_the_piece(arm_env):
 
 def test_a_known_load_on_the_piece_is_read_through_the_flange(env):
     """A force off the piece centre (so also a torque) is read in the robotless sensor frame on every mount."""
+    _check_a_known_load(env)
+
+
+def _check_a_known_load(env) -> None:
     env.reset(seed=0, options={"linear_offset": [0.0, 0.0, 0.03], "angular_offset": [0.0, 0.0, 0.0]})
     client, tool = env.client, env.tool
     force, arm = np.array([5.0, -3.0, 20.0]), np.array([0.01, 0.02, 0.0])
@@ -483,3 +487,56 @@ def test_a_rated_cell_slows_the_twist_so_a_held_press_stays_within_its_rating():
     np.testing.assert_allclose(R_t, rotvec_to_matrix(diagonal[3:] * scale * 0.004), atol=1e-12)
     with pytest.raises(ValueError, match="rated_press"):
         _held_press(40.0, down)  # below the drive's own 50 N spring press
+
+
+@pytest.fixture(scope="module")
+def wrist_env():
+    e = make("kr60", mount_kwargs={"wrist_frequency": 120.0})
+    yield e
+    e.close()
+
+
+def test_a_compliant_wrist_carries_the_tool_on_its_spring(wrist_env):
+    """On the KR60 behind a compliant wrist the tool sags by ``g / w^2`` and reads zero at rest, a known load is
+    read through the device, and the cell's admittance needs a twelfth of the bolted cell's damping."""
+    env, mount = wrist_env, wrist_env.mount
+    assert mount.mounting == -1 and mount.wrist_stiffness is not None
+    env.reset(seed=0, options={"linear_offset": [0.0, 0.0, 0.01], "angular_offset": [0.0, 0.0, 0.0]})
+    info = hold(env, HOLD, 10)
+    assert np.abs(info["wrench"][:3]).max() < 0.05 and np.abs(info["wrench"][3:]).max() < 0.005
+    assert mount.mounting_error()[0] == pytest.approx(9.81 / 120.0**2, rel=0.05)  # the sag, 0.7 mm
+    bolted = make("kr60").mount
+    try:
+        assert mount.admittance.damping[2] < bolted.admittance.damping[2] / 10
+    finally:
+        bolted.close()
+    _check_a_known_load(env)
+
+
+def test_a_compliant_wrist_holds_the_kr60s_press_near_the_drives():
+    """Pressing down at 90 % of the top speed from the guarded approach onto the fixture (6 mm off the joint in x and
+    y): bolted, the KR60's cell presses with its damping times the speed and stops on the 500 N limit; behind the
+    wrist it presses with less than 150 N."""
+    peaks = {}
+    for name, kwargs in (("bolted", {}), ("wrist", {"mount_kwargs": {"wrist_frequency": 120.0}})):
+        env = make("kr60", guarded_approach=True, workspace=(0.04, 0.07), **kwargs)
+        try:
+            env.reset(seed=0, options={"linear_offset": [0.006, 0.006, 0.0], "angular_offset": [0.0, 0.0, 0.0]})
+            peak = 0.0
+            for _ in range(25):
+                _, _, terminated, truncated, info = env.step(np.array([0, 0, -0.9, 0, 0, 0], dtype=np.float32))
+                peak = max(peak, float(np.linalg.norm(info["wrench"][:3])))
+                if terminated or truncated:
+                    break
+            peaks[name] = (peak, "protective_stop" in info)
+        finally:
+            env.close()
+    assert peaks["bolted"][1] and peaks["bolted"][0] > 500.0, peaks
+    assert not peaks["wrist"][1] and peaks["wrist"][0] < 150.0, peaks
+
+
+def test_the_compliant_wrist_is_for_the_kr60_alone():
+    with pytest.raises(ValueError, match="wrist_frequency is supported on kr60 only, got robot 'ur10'"):
+        make("ur10", mount_kwargs={"wrist_frequency": 120.0})
+    with pytest.raises(ValueError, match=r"wrist_frequency must be None or > 0 \(rad/s\)"):
+        make("kr60", mount_kwargs={"wrist_frequency": -1.0})

@@ -92,7 +92,9 @@ def test_fixed_offset_conditions_have_the_stated_size_and_random_signs():
 def test_every_condition_is_accepted_by_the_environment(name):
     pytest.importorskip("pybullet")
     condition = CONDITIONS[name]
-    env = evaluation.make_env("lap-joint", "ur10" if condition.arm_only else "robotless", 1, condition)
+    robot = condition.robots[0] if condition.robots else "ur10" if condition.arm_only else "robotless"
+    assert condition.applies_to(robot)
+    env = evaluation.make_env("lap-joint", robot, 1, condition)
     try:
         obs, _ = env.reset(seed=1, options=condition.reset_options(np.random.default_rng(1)))
         assert obs.shape == (6,) and np.isfinite(obs).all()

@@ -62,6 +62,8 @@ Transform = tuple[FloatArray, FloatArray]
 
 #: the training drive, whose compliance the cells' admittance loops reproduce
 _TRAINING_DRIVE = RobotlessMount()
+#: the arms whose cell can mount the tool through a compliant wrist (``ArmMount(wrist_frequency=...)``)
+WRIST_ROBOTS = ("kr60",)
 
 
 def _small_rotvec(R: FloatArray) -> FloatArray:
@@ -122,6 +124,9 @@ class Admittance:
         stiffness alone (no torque-to-sideways yield).
     :param rated_press: the largest held press (N) the cell may command: it bounds the speed per tool axis to
         ``(rated_press - K lead) / D``; ``None``: no bound (the twist is the policy's).
+    :param structure_frequency: the lowest mode between the arm and the sensor (rad/s; a compliant wrist's), or
+        ``None`` for a bolted tool: the loop's bandwidth ``D / M`` stays below it by ``2 margin``, because the
+        sensor reads that mode's inertial force while the loop accelerates the arm.
     """
 
     def __init__(
@@ -134,6 +139,7 @@ class Admittance:
         margin: float = 2.0,
         coupling: bool = False,
         rated_press: float | None = None,
+        structure_frequency: float | None = None,
     ) -> None:
         if min(time_constant, period, delay, margin) <= 0:
             values = (time_constant, period, delay, margin)
@@ -152,6 +158,8 @@ class Admittance:
             self.wrench_map = self.stiffness[:, None] * np.linalg.inv(matrix)
         self.damping = np.maximum(self.stiffness * float(time_constant), margin * np.asarray(arm_stiffness) * delay)
         self.mass = np.maximum(2.0 * np.diag(tool_inertia), self.damping * period)
+        if structure_frequency is not None:
+            self.mass = np.maximum(self.mass, 2.0 * margin * self.damping / float(structure_frequency))
         self.period = float(period)
         self._gain = self.period / self.mass
         self._turn: FloatArray | None = None  # rotation of the target per tick under the current command
@@ -225,6 +233,11 @@ class ArmMount(Mount):
     :param rated_press: the largest held press (N) the cell commands: it slows the twist so that ``K lead + D v``
         stays within it (see :class:`Admittance`); ``None``: no bound, the cells' default (the ``arm-rated-speed``
         evaluation condition sets it to 80 % of the env's contact force limit).
+    :param wrist_frequency: mount the tool through a passive compliance device (a remote-centre-compliance wrist)
+        instead of bolting it: a spring-damper between the flange and the tool whose six modes with the tool sit at
+        this natural frequency (rad/s; stiffness ``M w^2``, critically damped), the sensor on the flange side
+        reading the device's load. The arm's stiffness at the piece is then the series of the servo's and the
+        device's, and the cell's admittance damping falls with it (see :class:`Admittance`). ``None``: bolted.
     """
 
     name = "arm"
@@ -241,6 +254,7 @@ class ArmMount(Mount):
         ik_tolerance: float = 1e-4,
         admittance_coupling: bool | None = None,
         rated_press: float | None = None,
+        wrist_frequency: float | None = None,
     ) -> None:
         super().__init__()
         self.spec: RobotSpec = get_robot(robot if robot is not None else self.robot)
@@ -265,6 +279,17 @@ class ArmMount(Mount):
         self.admittance_coupling = bool(coupling)
         _check(rated_press is None or rated_press > 0, "rated_press", rated_press, "None or > 0 (N)")
         self.rated_press = None if rated_press is None else float(rated_press)
+        _check(wrist_frequency is None or wrist_frequency > 0, "wrist_frequency", wrist_frequency, "None or > 0 (rad/s)")
+        if wrist_frequency is not None and self.spec.name not in WRIST_ROBOTS:
+            raise ValueError(
+                f"wrist_frequency is supported on {', '.join(WRIST_ROBOTS)} only, got robot {self.spec.name!r}: the"
+                " Panda's and the UR10's joint servos ring on their last links without the tool's inertia"
+            )
+        self.wrist_frequency = None if wrist_frequency is None else float(wrist_frequency)
+        #: the compliant wrist's stiffness and damping, 6x6 at the flange origin in flange axes (``None``: bolted)
+        self.wrist_stiffness: FloatArray | None = None
+        self._wrist_damping = np.zeros((6, 6))
+        self._wrist_load = np.zeros(6)  # the device's load on the flange at the last physics step
         self.arm: ArmKinematics | None = None
         self.arm_body = -1
         self.mounting = -1  # the fixed constraint between flange and tool: the F/T sensor's joint
@@ -315,13 +340,15 @@ class ArmMount(Mount):
                 client.setCollisionFilterPair(self.arm_body, tool.body, arm_link, tool_link, 0)
         self._set_physics_rate(client)
         self._place_tool()
-        self.mounting = self._attach(client, tool)
         inertia, J_piece, tool_inertia = self._inertia_at_rest()
+        self.mounting = -1 if self.wrist_frequency is not None else self._attach(client, tool)
         stiffness, damping = servo_gains(self.controller, inertia, self.gain_scale)
         self.servo = JointServo(stiffness, damping, self.arm.max_torque * self.arm_torque_scale)
         # the admittance is tuned to the arm with its nominal gains: the gains conditions change the arm, not the cell
         nominal = servo_gains(self.controller, inertia)[0]
         compliance = J_piece @ np.diag(1.0 / nominal) @ J_piece.T
+        if self.wrist_stiffness is not None:  # the device in series with the arm
+            compliance = compliance + self._wrist_compliance_at_piece()
         period = 1.0 / self.controller.rate_hz
         delay = (1 + self.controller.latency_cycles) * period
         #: the arm's stiffness at the piece per tool axis (N/m, Nm/rad) from its servo's nominal gains
@@ -334,6 +361,7 @@ class ArmMount(Mount):
             delay,
             coupling=self.admittance_coupling,
             rated_press=self.rated_press,
+            structure_frequency=self.wrist_frequency,
         )
         self.reset(piece_pose)
 
@@ -428,11 +456,27 @@ class ArmMount(Mount):
         B = np.kron(np.eye(2), R_wt)
         J = self.arm.jacobian()
         # each joint's inertia with the other joints free, 1 / (M^-1)_ii: the mode the servo's damping acts on
-        inertia = 1.0 / np.diag(np.linalg.inv(M + J.T @ (B @ M_tool @ B.T) @ J))
+        # behind a compliant wrist the tool hangs on the device's spring: the servo drives the links alone
+        carried = np.zeros_like(M) if self.wrist_frequency is not None else J.T @ (B @ M_tool @ B.T) @ J
+        inertia = 1.0 / np.diag(np.linalg.inv(M + carried))
         R_piece, p_piece = _compose((R_f, p_f), self.flange_T_piece)
         J_piece = np.vstack([J[:3] - skew(p_piece - p_f) @ J[3:], J[3:]])
         tool_inertia = spatial_inertia(self.client, self.tool.body, self._base_p_piece)
+        if self.wrist_frequency is not None:
+            B_f = np.kron(np.eye(2), self._base_T_flange[0])  # flange axes -> tool base axes
+            M_flange = B_f.T @ M_tool @ B_f  # the tool's inertia at the flange origin, flange axes
+            self.wrist_stiffness = M_flange * self.wrist_frequency**2
+            self._wrist_damping = 2.0 * M_flange * self.wrist_frequency
         return inertia, np.kron(np.eye(2), R_piece.T) @ J_piece, tool_inertia
+
+    def _wrist_compliance_at_piece(self) -> FloatArray:
+        """The wrist's compliance carried from the flange origin to the piece centre, in tool axes."""
+        assert self.wrist_stiffness is not None
+        R_fp, r_f = self.flange_T_piece
+        # a small deflection (d, theta) at the flange moves the piece centre by d + theta x r
+        carry = np.block([[np.eye(3), -skew(r_f)], [np.zeros((3, 3)), np.eye(3)]])
+        T = np.kron(np.eye(2), R_fp.T) @ carry
+        return T @ np.linalg.inv(self.wrist_stiffness) @ T.T
 
     # --- episode ----------------------------------------------------------------------------------------
     def reset(self, piece_pose: Pose) -> None:
@@ -494,6 +538,8 @@ class ArmMount(Mount):
         if self._phase == 0:
             self._tick(q)
         self._phase = (self._phase + 1) % self._steps_per_tick
+        if self.wrist_stiffness is not None:
+            self._apply_wrist()
         tau = self.servo.torques(self.setpoints, q, qdot)
         self.client.setJointMotorControlArray(self.arm_body, self.arm.joints, self.client.TORQUE_CONTROL, forces=tau.tolist())
         self.setpoints.advance(dt)
@@ -516,10 +562,38 @@ class ArmMount(Mount):
         V_flange = np.concatenate([transport_twist(V[:3], V[3:], p_piece, p_f), V[3:]])
         self.setpoints.tick(self._solver.rates(V_flange, q))
 
+    def _apply_wrist(self) -> None:
+        """The compliant wrist for one physics step: its spring-damper wrench on the tool and the reaction on the
+        flange, both at the flange origin; keep the load on the flange for the sensor."""
+        assert self.arm is not None and self.tool is not None and self.wrist_stiffness is not None
+        p_f, R_f, V_f = self.arm.flange_state()
+        pos, quat = self.client.getBasePositionAndOrientation(self.tool.body)
+        lin, ang = (np.asarray(x) for x in self.client.getBaseVelocity(self.tool.body))
+        R_t, p_t = _compose((quat_to_matrix(quat), np.asarray(pos)), self._base_T_flange)  # the tool's mount
+        v_t = lin + cross3(ang, p_t - np.asarray(pos))
+        error = np.concatenate([R_f.T @ (p_f - p_t), R_f.T @ _small_rotvec(R_f @ R_t.T)])
+        rate = np.concatenate([R_f.T @ (V_f[:3] - v_t), R_f.T @ (V_f[3:] - ang)])
+        wrench = self.wrist_stiffness @ error + self._wrist_damping @ rate  # on the tool, at p_t, flange axes
+        force, torque = R_f @ wrench[:3], R_f @ wrench[3:]
+        world = self.client.WORLD_FRAME
+        self.client.applyExternalForce(self.tool.body, -1, force.tolist(), p_t.tolist(), world)
+        self.client.applyExternalTorque(self.tool.body, -1, torque.tolist(), world)
+        self.client.applyExternalForce(self.arm_body, self.arm.flange, (-force).tolist(), p_t.tolist(), world)
+        self.client.applyExternalTorque(self.arm_body, self.arm.flange, (-torque).tolist(), world)
+        # as the bolted mounting's constraint reports it: force in world axes, torque about the flange origin in
+        # flange axes
+        self._wrist_load = np.concatenate([-force, R_f.T @ (cross3(p_t - p_f, -force) - torque)])
+
+    def _mounting_load(self) -> FloatArray:
+        """The load of the tool on the flange at the last physics step (world force, flange-axes torque)."""
+        if self.wrist_stiffness is not None:
+            return self._wrist_load.copy()
+        return np.asarray(self.client.getConstraintState(self.mounting))
+
     # --- sensing ----------------------------------------------------------------------------------------
     def sense(self) -> None:
         """One sample of the mounting joint's reaction (the load of the tool on the flange)."""
-        load = np.asarray(self.client.getConstraintState(self.mounting))
+        load = self._mounting_load()
         self._load_sum += load
         self._tick_sum += load
         self._samples += 1
@@ -544,8 +618,7 @@ class ArmMount(Mount):
         """The gravity-compensated reading of the last physics step in the flange frame *a* (torque about its origin)."""
         assert self.arm is not None
         _, R_wf = self.arm.flange_pose()
-        load = np.asarray(self.client.getConstraintState(self.mounting))
-        return self._flange_reading(load, R_wf)
+        return self._flange_reading(self._mounting_load(), R_wf)
 
     def wrench(self) -> FloatArray:
         """Mean compensated reading over this control step, robotless sensor frame (see :meth:`Mount.wrench`)."""
