@@ -4,6 +4,9 @@
   fixed to the flange by a fixed constraint solved with the contacts (no force limit that a load could reach), so
   the piece goes where the arm's joints put it, and its weight, inertia and contact forces load the arm's joints.
   The arm's links collide with the fixture; arm and tool do not collide with each other (they are bolted together).
+  On the KR60 the tool may instead hang on a passive compliance device (``wrist_frequency``, the
+  ``kr60-compliant-wrist`` evaluation condition): a spring-damper between flange and tool, as heavy arms carry
+  insertion tools, and the sensor reads the device's load on the flange.
 - **The arm is driven as its real controller drives it** (:mod:`rd2_envs.robots.controllers` documents the rates,
   latencies, gains and limits and their sources): at the robot interface's rate the cell adds its admittance loop
   (:class:`Admittance`) to the policy's twist at the piece, carries the twist to the flange
