@@ -63,6 +63,7 @@ from rd2_envs.tasks import Task, make_task
 from rd2_envs.tasks.base import magnitude_range
 from rd2_envs.tool import Tool, build_tool
 from rd2_envs.units import (
+    CONTACT_FORCE_LIMIT,
     CONTROL_HZ,
     FORCE_SCALE,
     MAX_ANGULAR_SPEED,
@@ -96,11 +97,6 @@ SENSOR_BIAS = (2.0, 0.2)
 TARE_READINGS = 5
 #: a wrench above this (N or Nm) means the solver exploded
 WRENCH_LIMIT = 1e4
-#: contact force (N) at the sensor that stops the attempt: the rated force of a wrist F/T sensor of the class the
-#: tasks assume (ATI Mini45: 580 N along z, 290 N sideways; the limit sits between), above which its reading is no
-#: longer valid and a cell's protective stop ends the motion. Nominal insertions stay below 50 N robotless and
-#: peak at about 200 N on the KR60; the limp KR60's 485 kg of links fall onto the piece with about 1 800 N.
-CONTACT_FORCE_LIMIT = 500.0
 #: the search region about the goal: leaving it ends the attempt (``workspace``): lateral distance from the
 #: goal's axis (m), 40 mm (the peg's plate ends 50 mm from the hole, the peg is 10 mm wide: beyond it the peg slides
 #: off the plate), and height above the goal (m), 70 mm. Every level's start lies within 14 mm laterally and 35 mm

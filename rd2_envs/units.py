@@ -26,9 +26,15 @@ FORCE_SCALE = 25.0
 TORQUE_SCALE = 2.5
 #: the scaled observation is clipped to +-OBS_LIMIT (a reading that large is a collision, not a measurement)
 OBS_LIMIT = 10.0
+#: contact force (N) at the sensor that stops the attempt: the rated force of a wrist F/T sensor of the class the
+#: tasks assume (ATI Mini45: 580 N along z, 290 N sideways; the limit sits between), above which its reading is no
+#: longer valid and a cell's protective stop ends the motion. Nominal insertions stay below 50 N robotless and
+#: peak at about 200 N on the KR60; the limp KR60's 485 kg of links fall onto the piece with about 1 800 N.
+CONTACT_FORCE_LIMIT = 500.0
 
 
 __all__ = [
+    "CONTACT_FORCE_LIMIT",
     "CONTROL_HZ",
     "FORCE_SCALE",
     "MAX_ANGULAR_SPEED",

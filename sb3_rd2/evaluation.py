@@ -60,11 +60,10 @@ from typing import Any
 
 import numpy as np
 
-from rd2_envs.assembly_env import CONTACT_FORCE_LIMIT
-from rd2_envs.mounts.arm import WRIST_ROBOTS
 from rd2_envs.robots import ROBOTS as ROBOT_SPECS
+from rd2_envs.robots.controllers import WRIST_ROBOTS
 from rd2_envs.tasks import TASKS, LapJoint, PegInHole
-from rd2_envs.units import CONTROL_HZ
+from rd2_envs.units import CONTACT_FORCE_LIMIT, CONTROL_HZ
 from sb3_rd2.common.stats import wilson_interval
 
 #: mounts in the paper's order, robotless first (the arms from ``rd2_envs.robots.ROBOTS``)
@@ -250,8 +249,50 @@ def check_names(task: str, robots: Sequence[str], conditions: Sequence[str]) -> 
         if robot not in ROBOTS:
             raise ValueError(f"robot must be one of {list(ROBOTS)}, got {robot!r}")
     for condition in conditions:
-        if condition not in CONDITIONS:
-            raise ValueError(f"condition must be one of {list(CONDITIONS)}, got {condition!r}")
+        get_condition(condition)
+
+
+def get_condition(name: str) -> Condition:
+    """The condition ``name``: one of :data:`CONDITIONS`, or several joined by ``+`` (``kr60-compliant-wrist+rot-5deg``),
+    which apply together: their environment options merged, a start offset or rotation from whichever sets it, no
+    robotless cell if any is an arm condition, the mounts all of them apply to.
+
+    :raises ValueError: for an unknown name, or parts that set the same option
+    """
+    if name in CONDITIONS:
+        return CONDITIONS[name]
+    parts = name.split("+")
+    unknown = [part for part in parts if part not in CONDITIONS]
+    if unknown or len(parts) < 2:
+        raise ValueError(f"condition must be one of {list(CONDITIONS)} or several joined by '+', got {name!r}")
+    env_kwargs: dict[str, Any] = {}
+    mount_kwargs: dict[str, Any] = {}
+    fields: dict[str, Any] = {}
+    robots: set[str] | None = None
+    for part in (CONDITIONS[part] for part in parts):
+        options = dict(part.env_kwargs)
+        for target, values in ((mount_kwargs, options.pop("mount_kwargs", {})), (env_kwargs, options)):
+            for key, value in values.items():
+                if key in target:
+                    raise ValueError(f"condition {name!r}: more than one part sets {key!r}")
+                target[key] = value
+        for key in ("offset_mm", "rotation_deg"):
+            if getattr(part, key) is not None:
+                if key in fields:
+                    raise ValueError(f"condition {name!r}: more than one part sets {key!r}")
+                fields[key] = getattr(part, key)
+        if part.robots is not None:
+            robots = set(part.robots) if robots is None else robots & set(part.robots)
+    if mount_kwargs:
+        env_kwargs["mount_kwargs"] = mount_kwargs
+    return Condition(
+        name,
+        " + ".join(CONDITIONS[part].title for part in parts),
+        env_kwargs,
+        arm_only=any(CONDITIONS[part].arm_only for part in parts),
+        robots=None if robots is None else tuple(sorted(robots)),
+        **fields,
+    )
 
 
 # --- policies ---------------------------------------------------------------------------------------------------
@@ -475,7 +516,7 @@ class CellJob:
 
 def evaluate_cell(job: CellJob) -> Cell:
     """Evaluate one (robot, condition) in a fresh environment (the entry point of each worker)."""
-    condition = CONDITIONS[job.condition]
+    condition = get_condition(job.condition)
     started = time.perf_counter()
     env = make_env(job.task, job.robot, job.level, condition)
     try:
@@ -553,7 +594,7 @@ def evaluate_transfer(
         CellJob(m, algo if m == model else None, task, level, r, c, episodes, seed)
         for r in robots
         for c in conditions
-        if CONDITIONS[c].applies_to(r)
+        if get_condition(c).applies_to(r)
         for m in models
     ]
     cells: list[Cell] = []
@@ -621,12 +662,12 @@ def markdown_table(cells: Iterable[Cell], title: str | None = None, metric: str 
     lines = []
     if title:
         lines += [f"**{title}**", ""]
-    headers = [CONDITIONS[c].title + (f": {p}" if len(policies) > 1 else "") for c, p in columns]
+    headers = [get_condition(c).title + (f": {p}" if len(policies) > 1 else "") for c, p in columns]
     lines.append("| Robots | " + " | ".join(headers) + " |")
     lines.append("|---|" + "---|" * len(columns))
     for robot in robots:
         entries = [
-            entry(by_key[robot, c, p]) if (robot, c, p) in by_key else ("" if CONDITIONS[c].applies_to(robot) else "n/a")
+            entry(by_key[robot, c, p]) if (robot, c, p) in by_key else ("" if get_condition(c).applies_to(robot) else "n/a")
             for c, p in columns
         ]
         lines.append(f"| {ROBOT_TITLES.get(robot, robot)} | " + " | ".join(entries) + " |")

@@ -102,6 +102,25 @@ def test_every_condition_is_accepted_by_the_environment(name):
         env.close()
 
 
+def test_conditions_joined_by_plus_apply_together():
+    combined = evaluation.get_condition("kr60-compliant-wrist+rot-5deg")
+    assert combined.rotation_deg == 5.0 and combined.arm_only and combined.robots == ("kr60",)
+    assert combined.env_kwargs == {"mount_kwargs": {"wrist_frequency": evaluation.WRIST_FREQUENCY}}
+    assert combined.applies_to("kr60") and not combined.applies_to("ur10") and not combined.applies_to("robotless")
+    assert combined.title == "compliant wrist + 5 deg around Z"
+    noisy = evaluation.get_condition("ft-noise-20+friction-noise-20+offset-3mm")
+    assert noisy.env_kwargs == {"ft_noise": 0.2, "friction_noise": 0.2} and noisy.offset_mm == 3.0
+    assert noisy.applies_to("robotless")
+    both = evaluation.get_condition("arm-coupled-admittance+arm-rated-speed")
+    assert both.env_kwargs["mount_kwargs"] == {"admittance_coupling": True, "rated_press": evaluation.RATED_PRESS}
+    with pytest.raises(ValueError, match="more than one part sets 'ft_noise'"):
+        evaluation.get_condition("ft-noise-20+ft-noise-40")
+    with pytest.raises(ValueError, match="more than one part sets 'offset_mm'"):
+        evaluation.get_condition("offset-3mm+offset-5mm")
+    with pytest.raises(ValueError, match=r"several joined by '\+', got 'nominal\+wet'"):
+        evaluation.get_condition("nominal+wet")
+
+
 def test_bad_names_are_clear_errors():
     with pytest.raises(ValueError, match="robot must be one of"):
         evaluation.evaluate_transfer("scripted", "lap-joint", robots=["ur5"])

@@ -52,7 +52,8 @@ def test_console_script_is_installed() -> None:
 
 
 def test_registration_does_not_import_pybullet_or_torch() -> None:
-    code = "import sys, rd2_envs, sb3_rd2; print('pybullet' in sys.modules, 'torch' in sys.modules)"
+    # sb3_rd2.evaluation too: the CLI reads its condition and robot names to build every parser
+    code = "import sys, rd2_envs, sb3_rd2, sb3_rd2.evaluation; print('pybullet' in sys.modules, 'torch' in sys.modules)"
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert result.stdout.split() == ["False", "False"]
 

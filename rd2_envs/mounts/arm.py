@@ -44,7 +44,14 @@ import numpy as np
 
 from rd2_envs.mounts.base import Mount, Pose
 from rd2_envs.mounts.robotless import RobotlessMount, drive_stiffness, spatial_inertia
-from rd2_envs.robots.controllers import CONTROLLERS, ControllerSpec, JointServo, JointSetpoints, servo_gains
+from rd2_envs.robots.controllers import (
+    CONTROLLERS,
+    WRIST_ROBOTS,
+    ControllerSpec,
+    JointServo,
+    JointSetpoints,
+    servo_gains,
+)
 from rd2_envs.robots.kinematics import ArmKinematics, RateSolver, pose_error
 from rd2_envs.robots.specs import ROBOTS, RobotSpec, get_robot, rest_array
 from rd2_envs.spatial import (
@@ -65,8 +72,6 @@ Transform = tuple[FloatArray, FloatArray]
 
 #: the training drive, whose compliance the cells' admittance loops reproduce
 _TRAINING_DRIVE = RobotlessMount()
-#: the arms whose cell can mount the tool through a compliant wrist (``ArmMount(wrist_frequency=...)``)
-WRIST_ROBOTS = ("kr60",)
 
 
 def _small_rotvec(R: FloatArray) -> FloatArray:

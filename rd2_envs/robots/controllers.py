@@ -89,6 +89,10 @@ class ControllerSpec:
     admittance_coupling: bool = False
 
 
+#: the arms whose cell can mount the tool through a compliant wrist (``ArmMount(wrist_frequency=...)``): the Panda's
+#: and the UR10's joint servos ring on their light last links once the tool's inertia is off the flange
+WRIST_ROBOTS = ("kr60",)
+
 CONTROLLERS: dict[str, ControllerSpec] = {
     "panda": ControllerSpec(
         interface="libfranka Cartesian velocity, internal joint impedance",
@@ -204,4 +208,4 @@ def servo_gains(spec: ControllerSpec, inertia: FloatArray, gain_scale: float = 1
     return gain_scale * stiffness, gain_scale * damping
 
 
-__all__ = ["CONTROLLERS", "ControllerSpec", "JointServo", "JointSetpoints", "servo_gains"]
+__all__ = ["CONTROLLERS", "WRIST_ROBOTS", "ControllerSpec", "JointServo", "JointSetpoints", "servo_gains"]

@@ -8,6 +8,17 @@ import sys
 HELP = "evaluate a policy (or the scripted controller) on robotless + arms under the paper's conditions"
 
 
+def _condition(name: str) -> str:
+    """A ``--conditions`` value, checked as it is parsed (one line of error for a bad one)."""
+    from sb3_rd2.evaluation import get_condition
+
+    try:
+        get_condition(name)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+    return name
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Register the arguments of ``rd2 evaluate`` (choices are listed without importing pybullet or torch)."""
     from sb3_rd2.algorithms import ALGORITHMS
@@ -21,8 +32,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "for a zip outside a run folder)")  # fmt: skip
     parser.add_argument("--robots", nargs="+", choices=list(ROBOTS), default=list(ROBOTS), metavar="ROBOT",
                         help=f"mounts, from {' '.join(ROBOTS)} (default: all)")  # fmt: skip
-    parser.add_argument("--conditions", nargs="+", choices=list(CONDITIONS), default=["nominal"], metavar="CONDITION",
-                        help=f"from {' '.join(CONDITIONS)} (default: nominal)")  # fmt: skip
+    parser.add_argument("--conditions", nargs="+", type=_condition, default=["nominal"], metavar="CONDITION",
+                        help=f"from {' '.join(CONDITIONS)}, or several joined by '+' to apply together "
+                             "(kr60-compliant-wrist+rot-5deg) (default: nominal)")  # fmt: skip
     parser.add_argument("--episodes", type=int, default=100, help="episodes per robot and condition (default 100)")
     parser.add_argument(
         "--level",
