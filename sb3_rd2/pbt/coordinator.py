@@ -161,11 +161,10 @@ def prepare_study(storage_url: str, study_name: str, options: Mapping[str, Any])
         for key in ("checkpoint_dir", "config"):
             if key in options:
                 options[key] = str(pathlib.Path(options[key]).resolve())
-        if options.get("config", stored.get("config")) != stored.get("config") and _same_bytes(
-            stored.get("config"), options["config"]
-        ):
+        given = options.get("config")
+        if given is not None and given != stored.get("config") and _same_bytes(stored.get("config"), given):
             # the same file in another checkout (a moved or second clone): resume, and the workers read this one
-            stored = {**stored, "config": options["config"]}
+            stored = {**stored, "config": given}
             study.set_user_attr(CONFIG_ATTR, stored)
         conflicts = _differences(stored, options)
         if conflicts:
