@@ -184,6 +184,11 @@ def test_pbt_survives_a_killed_worker(backend: str, tmp_path: pathlib.Path) -> N
     assert POPULATION <= sum(trial.state == TrialState.COMPLETE for trial in trials) <= POPULATION * GENERATIONS
     check_lineage(trials)
     check_no_member_trained_twice_at_once(trials)
+    # Progress: one line per completed segment, the last ones included (they finish after the last periodic report).
+    progress = [line for line in output.splitlines() if line.startswith("rd2 pbt: member ")]
+    complete = [trial for trial in trials if trial.state == TrialState.COMPLETE]
+    assert len(progress) == len(complete), output
+    assert sum(f"at {GENERATIONS * SEGMENT} / {GENERATIONS * SEGMENT} steps" in line for line in progress) == POPULATION
 
     lineage = json.loads((checkpoint_dir / "best_lineage.json").read_text())
     segments = lineage["segments"]

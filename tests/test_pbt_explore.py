@@ -352,3 +352,37 @@ def test_progress_prints_each_completed_segment_once_with_its_member_steps_and_c
     ]
     report_progress(config, trials, reported)
     assert capsys.readouterr().out == ""
+
+
+def test_the_supervisor_reports_the_segments_that_complete_after_its_last_periodic_report(monkeypatch, capsys) -> None:
+    from sb3_rd2.pbt import coordinator
+
+    config = _config(population=2, budget=200)
+    trials = [_trial(0, 0, 0, -50.0), _trial(1, 1, 0, -60.0), _trial(2, 1, 1, -30.0, parent=1)]  # member 1 is done
+
+    class Study:
+        def get_trials(self) -> list:
+            return list(trials)
+
+    class LastSegmentWorker:
+        """Completes the member's last segment, then exits: after the one periodic report, which comes first."""
+
+        returncode = 0
+
+        def __init__(self, command: list[str]) -> None:
+            self.polls = 0
+
+        def poll(self) -> int | None:
+            self.polls += 1
+            if self.polls == 1:
+                trials.append(_trial(3, 0, 1, -20.0, success=1.0, parent=0))
+                return 0
+            return None
+
+    monkeypatch.setattr(coordinator.subprocess, "Popen", LastSegmentWorker)
+    codes, restarts = coordinator.supervise_workers(
+        "sqlite://", "study", config, Study(), workers=1, poll_interval=0.0, progress_interval=3600.0
+    )
+    assert (codes, restarts) == ([0], 0)
+    # segment 0 was there before the supervisor started; segment 1 completed after its periodic report
+    assert capsys.readouterr().out.splitlines() == ["rd2 pbt: member 0 at 200 / 200 steps, return -20.0, success 1.00"]

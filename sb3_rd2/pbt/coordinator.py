@@ -258,6 +258,8 @@ def supervise_workers(
             repaired = repair(study, config, settle_seconds=settle)
             if repaired:
                 print(f"rd2 pbt: re-queued members {repaired} (their worker was killed between two segments)")
+    if progress_interval is not None:  # the segments that completed after the last periodic report
+        report_progress(config, study.get_trials(), reported)
     return codes, restarts
 
 
