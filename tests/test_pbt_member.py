@@ -91,3 +91,15 @@ def test_a_segment_keeps_the_entrys_normalisation_and_wrappers(tmp_path: pathlib
     assert paths["vec_normalize"] == paths["best_model"].parent / "vecnormalize.pkl"
     policy = load_policy(str(paths["best_model"]), env=None, algo="ppo_lstm")
     assert isinstance(policy, NormalizedPolicy) and policy.statistics.obs_rms.count == env.obs_rms.count
+
+
+def test_the_soft_target_space_keeps_the_entrys_target_updates(tmp_path: pathlib.Path) -> None:
+    entry = read_zoo_config(default_config_path("rd2"), ENV_ID)
+    params = sample(get_space("rd2_soft_targets"), np.random.default_rng(0))
+    assert "target_update_interval" not in params
+    options = dict(algo="rd2", env_id=ENV_ID, population=2, budget=1000, checkpoint_dir=str(tmp_path))
+    soft = member_spec(PBTConfig(**options, space="rd2_soft_targets"), params)
+    assert soft.hyperparams.get("tau") == entry.get("tau") and soft.hyperparams["n_step"] == params["n_step"]
+    assert soft.hyperparams.get("target_update_interval") == entry.get("target_update_interval")
+    hard = member_spec(PBTConfig(**options), params)
+    assert hard.hyperparams["tau"] == 1.0  # the rd2 space copies the targets

@@ -4,8 +4,9 @@ Two ways to spend ``population x budget`` env steps on one zoo entry (``--config
 no-demonstration recipe ``zoo_configs/own_experience``):
 
 - ``rd2 pbt``: a population of ``--population`` members of ``--budget`` steps each, the paper's mutable
-  hyperparameters (``sb3_rd2.pbt.space``, the ``rd2`` space: gradient steps, sequence length, hard target updates
-  every so many updates, n-step, iteration length), exploit and explore at every ready point;
+  hyperparameters (``sb3_rd2.pbt.space``, ``--space``, by default the ``rd2`` space: gradient steps, sequence
+  length, hard target updates every so many updates, n-step, iteration length; ``rd2_soft_targets`` keeps the
+  entry's soft target updates, as the seeds train them), exploit and explore at every ready point;
 - ``rd2 compare``: ``--population`` independent seeds of ``--budget`` steps each with the entry's fixed values,
   beside the open-loop and scripted baselines.
 
@@ -62,6 +63,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--workers", type=int, default=2, help="processes for each half")
     parser.add_argument("--ready-every", type=int, default=10, help="iterations per PBT segment")
     parser.add_argument("--pbt-eval-episodes", type=int, default=5, help="episodes per PBT ready point")
+    parser.add_argument(
+        "--space", help="the population's space (default rd2; rd2_soft_targets: the entry's soft target updates)"
+    )
     parser.add_argument("--eval-freq", type=int, default=25_000, help="the seeds' evaluations")
     parser.add_argument("--eval-episodes", type=int, default=20, help="the seeds' evaluations")
     parser.add_argument("--episodes", type=int, default=100, help="fresh episodes per final model")
@@ -86,7 +90,7 @@ def main(argv: list[str] | None = None) -> int:
     options = {
         "algo": "rd2", "env_id": args.env, "population": args.population, "budget": args.budget,
         "checkpoint_dir": str(args.out / "pbt"), "config": str(config), "ready_every": args.ready_every,
-        "eval_episodes": args.pbt_eval_episodes, "algo_kwargs": args.algo_kwargs,
+        "eval_episodes": args.pbt_eval_episodes, "algo_kwargs": args.algo_kwargs, "space": args.space,
     }  # fmt: skip
     if run_pbt(f"sqlite:///{(args.out / 'pbt.db').resolve()}", "pbt", options, workers=args.workers) != 0:
         return 1

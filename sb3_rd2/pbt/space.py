@@ -18,6 +18,9 @@ n-step                         ``n_step`` 3..8                     ``n_step`` 2.
 minimal iteration time         ``iteration_steps`` 3000..6000      ``iteration_steps`` 300..600
 =============================  =================================  ==========================================
 
+``rd2_soft_targets`` is the ``rd2`` space without the target update: the zoo entry's soft updates (``tau``) stay,
+as independent seeds of the same entry train them, so that a population and the seeds differ in the mutation alone.
+
 The paper trained for about 10^7 steps on 8 GPU learners; the ``rd2`` scale keeps the ratios (updates per
 step, target updates per run, windows per episode of a few hundred steps) for runs of about 10^5 steps on a
 CPU. "Minimal iteration time" (30..60 s, Ray's ``min_iter_time_s``) sets how long a member trains between two
@@ -154,23 +157,21 @@ _RD2_PAPER: dict[str, Dimension] = {
     "iteration_steps": Choice((3000, 4000, 5000, 6000)),
 }
 
+_RD2: dict[str, Dimension] = {
+    "gradient_steps": IntRange(1, 6),
+    "sequence_length": Choice((8, 16, 32, 64)),
+    "target_update_interval": Choice((250, 500, 750, 1000)),
+    "n_step": IntRange(2, 6),
+    "iteration_steps": Choice((300, 400, 500, 600)),
+}
+
 #: The mutable hyperparameters per space name; a space named like an algorithm is that algorithm's default.
 SPACES: dict[str, Space] = {
-    "rd2": {
-        "gradient_steps": IntRange(1, 6),
-        "sequence_length": Choice((8, 16, 32, 64)),
-        "target_update_interval": Choice((250, 500, 750, 1000)),
-        "n_step": IntRange(2, 6),
-        "iteration_steps": Choice((300, 400, 500, 600)),
-    },
+    "rd2": _RD2,
     "rd2_paper": _RD2_PAPER,
+    "rd2_soft_targets": {key: value for key, value in _RD2.items() if key != "target_update_interval"},
     # Ape-X DDPG is RD2 without recurrence: the same knobs, no sequence length.
-    "apex_ddpg": {
-        "gradient_steps": IntRange(1, 6),
-        "target_update_interval": Choice((250, 500, 750, 1000)),
-        "n_step": IntRange(2, 6),
-        "iteration_steps": Choice((300, 400, 500, 600)),
-    },
+    "apex_ddpg": {key: value for key, value in _RD2.items() if key != "sequence_length"},
     "ddpg": {
         "learning_rate": FloatRange(1e-4, 3e-3, log=True),
         "tau": FloatRange(1e-3, 5e-2, log=True),
