@@ -1,7 +1,7 @@
 # RecurrentPPO (LSTM-PPO) from its own experience, on the terms of zoo_configs/own_experience/rd2.yml where PPO
 # can take them: the same training starts and normalised observations. Not the critic state: RecurrentPPO's
 # actor and critic read the same observation, and the pose would give the actor what the task hides from it.
-# The values of zoo_configs/ppo_lstm.yml otherwise. Not measured yet on these terms.
+# The values of zoo_configs/ppo_lstm.yml otherwise. Measured on PegInHole-L3 and LapJoint-L2 (below).
 rd2_envs/PegInHole-L2-v0: &peg_own_experience
   n_timesteps: !!float 2e5
   policy: MlpLstmPolicy
@@ -25,7 +25,7 @@ rd2_envs/PegInHole-L3-v0:         # the same training starts as own_experience/r
 
 rd2_envs/LapJoint-L2-v0:          # the same training starts as own_experience/rd2.yml's entry
   <<: *peg_own_experience
-  n_timesteps: !!float 4e5
+  n_timesteps: !!float 4e5         # RD2's budget (measured to 2e5: 0.00 over 3 x 100 fresh episodes, RD2 0.37)
   callback:
     - sb3_rd2.common.curriculum.StartRangeCallback:
         lateral_mm: [1.0, 4.0]
