@@ -33,7 +33,7 @@ rd2_envs/PegInHole-L3-v0:         # the same terms as own_experience/rd2.yml's e
 
 rd2_envs/LapJoint-L2-v0:          # the same terms as own_experience/rd2.yml's entry
   <<: *peg_own_experience
-  n_timesteps: !!float 4e5         # RD2's budget (measured to 2e5: 0.31 over 3 x 100 fresh episodes, RD2 0.37)
+  n_timesteps: !!float 4e5         # RD2's budget (measured: 0.95 over 3 x 100 fresh episodes, RD2 0.87; at L3-L5 0.42 / 0.16 / 0.02, RD2 0.66 / 0.43 / 0.23)
   buffer_size: 400000
   callback:
     - sb3_rd2.common.curriculum.StartRangeCallback:
