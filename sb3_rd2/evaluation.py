@@ -48,6 +48,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import hashlib
 import io
 import json
 import math
@@ -553,6 +554,91 @@ def task_of_model(model: str) -> str | None:
     return next((cls.label for cls in TASKS.values() if env_id.startswith("rd2_envs/") and cls.id_name == name), None)
 
 
+#: the package whose files decide what an episode does; its source is part of every stored cell's key
+PHYSICS_PACKAGE = "rd2_envs"
+
+
+def _file_digest(path: str | os.PathLike[str]) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as file:
+        for block in iter(lambda: file.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def physics_digest() -> str:
+    """SHA-256 over the files of :data:`PHYSICS_PACKAGE` (source, robot models, baselines), names and bytes: a stored
+    cell is reused only by the environment code that produced it."""
+    import rd2_envs
+
+    root = Path(rd2_envs.__file__).parent
+    digest = hashlib.sha256()
+    for path in sorted(p for p in root.rglob("*") if p.is_file() and "__pycache__" not in p.parts):
+        digest.update(path.relative_to(root).as_posix().encode() + b"\0" + _file_digest(path).encode())
+    return digest.hexdigest()
+
+
+def cell_key(job: CellJob, physics: str) -> str:
+    """What decides a cell's episodes, hashed: the policy (a zip's bytes and its VecNormalize statistics', or the
+    baseline's name), the algorithm, task, level, robot, condition, episode count, first seed and ``physics``
+    (:func:`physics_digest`)."""
+    if job.model in BASELINES:
+        policy = job.model
+    else:
+        from sb3_rd2.training.run_dir import vec_normalize_file
+
+        statistics = vec_normalize_file(job.model)
+        policy = _file_digest(job.model) + ("" if statistics is None else "+" + _file_digest(statistics))
+    fields = [policy, job.algo or "", job.task, job.level, job.robot, job.condition, job.episodes, job.seed, physics]
+    return hashlib.sha256(json.dumps(fields).encode()).hexdigest()
+
+
+class CellStore:
+    """Finished cells kept on disk, one JSON file each, so that a long evaluation (``rd2 demo --episodes 100`` runs
+    for hours on the arms) resumes where it stopped: a cell whose key (:func:`cell_key`) matches a stored one is read,
+    not rolled out again. Files are written atomically (:func:`sb3_rd2.common.checkpoint.atomic_write`); one that
+    cannot be read, or whose key does not match its contents, is ignored and rolled out again.
+
+    :param directory: where the cell files live (``<out>/cells`` for ``rd2 evaluate`` and ``rd2 demo``)
+    :param reuse: read stored cells; ``False`` rolls every cell out again and overwrites its file
+    """
+
+    def __init__(self, directory: str | os.PathLike[str], reuse: bool = True) -> None:
+        self.directory = Path(directory)
+        self.reuse = reuse
+        self.physics = physics_digest()
+        #: how many cells :meth:`load` has found
+        self.reused = 0
+
+    def path(self, job: CellJob) -> Path:
+        """The file of ``job``'s cell: readable names, then the first 16 hex digits of its key."""
+        key = cell_key(job, self.physics)[:16]
+        name = "__".join((policy_name(job.model), job.robot, job.condition.replace("+", "_"), key))
+        return self.directory / f"{name}.json"
+
+    def load(self, job: CellJob) -> Cell | None:
+        """The stored cell of ``job``, or ``None`` (always ``None`` when not :attr:`reuse`)."""
+        if not self.reuse:
+            return None
+        path = self.path(job)
+        try:
+            record = json.loads(path.read_text())
+            if record["key"] != cell_key(job, self.physics):
+                return None
+            cell = Cell(**record["cell"])
+        except (OSError, ValueError, KeyError, TypeError):
+            return None
+        self.reused += 1
+        return cell
+
+    def save(self, job: CellJob, cell: Cell) -> Path:
+        """Store ``cell`` as ``job``'s, atomically."""
+        from sb3_rd2.common.checkpoint import atomic_write
+
+        text = json.dumps({"key": cell_key(job, self.physics), "cell": dataclasses.asdict(cell)}, indent=1) + "\n"
+        return atomic_write(self.path(job), lambda file: file.write(text.encode()))
+
+
 def evaluate_transfer(
     model: str,
     task: str,
@@ -565,6 +651,7 @@ def evaluate_transfer(
     jobs: int = 1,
     on_cell: Callable[[Cell], None] | None = None,
     baselines: bool = True,
+    store: CellStore | None = None,
 ) -> list[Cell]:
     """Evaluate ``model`` on every (robot, condition), and the :data:`BASELINES` on the same episodes.
 
@@ -577,8 +664,10 @@ def evaluate_transfer(
     :param seed: episode seeds are ``seed .. seed + episodes - 1`` in every cell.
     :param algo: the algorithm that saved the zip (``None``: detected).
     :param jobs: worker processes (cells run in parallel; 1 runs them here).
-    :param on_cell: called with each finished cell (progress output).
+    :param on_cell: called with each finished cell (progress output), a stored one included, in the order they finish.
     :param baselines: also evaluate the :data:`BASELINES` (those that are not ``model``) on the same cells.
+    :param store: where finished cells are kept: each is saved as it finishes, and a stored cell is reused instead of
+        rolled out again (``None``: nothing is kept).
     :return: the cells, robots-major in the order given, ``model`` first in each (robot, condition); no robotless
         cell for an arm-only condition.
     """
@@ -597,22 +686,34 @@ def evaluate_transfer(
         if get_condition(c).applies_to(r)
         for m in models
     ]
-    cells: list[Cell] = []
-    if jobs == 1:
-        for job in cell_jobs:
-            cells.append(evaluate_cell(job))
-            if on_cell is not None:
-                on_cell(cells[-1])
-        return cells
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
+    cells: dict[int, Cell] = {}
 
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
-        for cell in pool.map(evaluate_cell, cell_jobs):
-            cells.append(cell)
-            if on_cell is not None:
-                on_cell(cell)
-    return cells
+    def finish(index: int, cell: Cell, stored: bool = False) -> None:
+        if store is not None and not stored:
+            store.save(cell_jobs[index], cell)
+        cells[index] = cell
+        if on_cell is not None:
+            on_cell(cell)
+
+    pending = []
+    for index, job in enumerate(cell_jobs):
+        stored_cell = None if store is None else store.load(job)
+        if stored_cell is None:
+            pending.append(index)
+        else:
+            finish(index, stored_cell, stored=True)
+    if jobs == 1:
+        for index in pending:
+            finish(index, evaluate_cell(cell_jobs[index]))
+    elif pending:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+
+        with ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
+            futures = {pool.submit(evaluate_cell, cell_jobs[index]): index for index in pending}
+            for future in as_completed(futures):
+                finish(futures[future], future.result())
+    return [cells[index] for index in range(len(cell_jobs))]
 
 
 # --- tables -----------------------------------------------------------------------------------------------------

@@ -14,10 +14,10 @@ def recorded(monkeypatch):
     """Replace the rollouts by a record of what the demo asked for (the rollouts are tested elsewhere)."""
     calls = []
 
-    def fake_evaluate(model, task, robots, conditions, episodes, level, jobs, on_cell):
+    def fake_evaluate(model, task, robots, conditions, episodes, level, jobs, on_cell, store):
         calls.append(
             {"model": model, "task": task, "robots": tuple(robots), "conditions": conditions, "episodes": episodes,
-             "level": level}
+             "level": level, "store": store.directory}
         )  # fmt: skip
         return [
             evaluation.Cell(m, task, level, r, c, episodes, episodes, 30.0, 60.0, 0, 0.1)

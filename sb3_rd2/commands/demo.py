@@ -20,6 +20,7 @@ import os
 import time
 
 from rd2_envs.tasks import LapJoint, PegInHole
+from sb3_rd2.commands.evaluate import add_rerun_argument, print_reused
 
 HELP = "run the shipped policies (or the scripted controller) on robotless + three arms; print Tables II and III"
 
@@ -44,6 +45,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--episodes", type=int, default=10, help="episodes per robot and condition (default 10, the paper's)")
     parser.add_argument("--jobs", type=int, default=2, help="parallel worker processes (default 2)")
     parser.add_argument("--out", default="runs/demo", help="where the tables are written (default runs/demo)")
+    add_rerun_argument(parser)
 
 
 def shipped_policy(task: str) -> str | None:
@@ -60,6 +62,7 @@ def run(args: argparse.Namespace) -> int:
         PAPER_TABLES,
         ROBOTS,
         SCRIPTED,
+        CellStore,
         evaluate_transfer,
         print_progress,
         result_tables,
@@ -89,10 +92,12 @@ def run(args: argparse.Namespace) -> int:
                 )
             )
         level = TABLE_LEVEL[task]
+        store = CellStore(os.path.join(args.out, "cells"), reuse=not args.rerun)
         cells = evaluate_transfer(
             model, task=task, robots=ROBOTS, conditions=conditions, episodes=episodes, level=level, jobs=args.jobs,
-            on_cell=print_progress,
+            on_cell=print_progress, store=store,
         )  # fmt: skip
+        print_reused("demo", store)
         stale = " (stale policy)" if model != SCRIPTED and SHIPPED_STALE[task] else ""
         title = f"Table {number} ({task}, level {level} starts): {os.path.basename(model)}{stale} on four mounts"
         print(result_tables(cells, title=title))

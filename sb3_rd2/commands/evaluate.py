@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
+from typing import Any
 
 HELP = "evaluate a policy (or the scripted controller) on robotless + arms under the paper's conditions"
 
@@ -49,12 +51,27 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-baselines", action="store_true",
                         help="skip the open-loop and scripted baselines on the same episodes")  # fmt: skip
     parser.add_argument("--out", default=None, help="output folder (default: runs/evaluate/<task>)")
+    add_rerun_argument(parser)
+
+
+def add_rerun_argument(parser: argparse.ArgumentParser) -> None:
+    """``--rerun``: roll out every cell again instead of reusing those stored in ``<out>/cells``."""
+    parser.add_argument("--rerun", action="store_true",
+                        help="roll out every cell again; by default a cell already stored in OUT/cells for the same "
+                             "policy file, settings and environment code is reused, so a stopped run resumes")  # fmt: skip
+
+
+def print_reused(command: str, store: Any) -> None:
+    """Say how many cells ``store`` (a :class:`~sb3_rd2.evaluation.CellStore`) gave instead of rollouts."""
+    if store.reused:
+        print(f"rd2 {command}: {store.reused} cell(s) read from {store.directory}, not rolled out again (--rerun does)")
 
 
 def run(args: argparse.Namespace) -> int:
     """Run ``rd2 evaluate``: print one line per finished cell, then the table; write it as markdown and CSV."""
     from sb3_rd2.evaluation import (
         TASK_IDS,
+        CellStore,
         evaluate_transfer,
         policy_name,
         print_progress,
@@ -78,18 +95,21 @@ def run(args: argparse.Namespace) -> int:
         )
         return 2
     args.task = args.task or recorded
+    out = args.out or f"runs/evaluate/{args.task}"
+    store = CellStore(os.path.join(out, "cells"), reuse=not args.rerun)
     try:
         cells = evaluate_transfer(
             args.model, task=args.task, robots=args.robots, conditions=args.conditions, episodes=args.episodes,
             level=args.level, seed=args.seed, algo=args.algo, jobs=args.jobs, on_cell=print_progress,
-            baselines=not args.no_baselines,
+            baselines=not args.no_baselines, store=store,
         )  # fmt: skip
     except ValueError as error:
         print(f"rd2 evaluate: error: {error}", file=sys.stderr)
         return 2
+    print_reused("evaluate", store)
     print()
     print(result_tables(cells, title=f"{args.model} on {args.task}"))
     stem = f"transfer_{policy_name(args.model)}_L{args.level}"
-    md_path, csv_path = write_results(cells, args.out or f"runs/evaluate/{args.task}", stem=stem)
+    md_path, csv_path = write_results(cells, out, stem=stem)
     print(f"rd2 evaluate: wrote {md_path} and {csv_path}")
     return 0
