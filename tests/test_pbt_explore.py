@@ -210,8 +210,9 @@ def test_the_best_member_is_chosen_on_its_lineages_last_ready_points() -> None:
     ]
     assert best_trial(trials).number == 5
     assert best_trial(trials, window=1).number == 4  # the latest score alone
-    with pytest.raises(ValueError, match="window must be an int >= 1"):
-        best_trial(trials, window=0)
+    for bad in (0, 1.5):
+        with pytest.raises(ValueError, match="window must be an integer >= 1"):
+            best_trial(trials, window=bad)
 
 
 def test_top_member_drawn_from_the_top_quantile() -> None:

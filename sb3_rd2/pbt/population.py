@@ -343,8 +343,7 @@ def best_trial(trials: Sequence[FrozenTrial], window: int = BEST_WINDOW) -> Froz
     :param trials: the study's trials
     :param window: ready points averaged, at least 1 (1: the latest score alone)
     """
-    if window < 1:
-        raise ValueError(f"window must be an int >= 1, got {window!r}")
+    check_int("window", window)
     latest = latest_per_member(trials)
     if not latest:
         raise ValueError("no segment has completed yet")

@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from sb3_rd2.algorithms import get_algorithm
+from sb3_rd2.common.validation import check_int
 from sb3_rd2.training.entry import (
     check_env_id,
     check_hyperparams,
@@ -114,7 +115,6 @@ def prepare_run(
     :raises ValueError: for any bad input, before anything is built
     """
     from sb3_rd2.common.checkpoint import check_model_archive
-    from sb3_rd2.common.validation import check_int
 
     algo_class = get_algorithm(algo)
     if vec_env not in VEC_ENVS:
@@ -167,9 +167,7 @@ def check_entry(algo: str, algo_class: type, entry: dict[str, Any], source: str)
     """
     check_hyperparams(algo, algo_class, entry, source)
     check_values(entry, source)
-    n_envs = entry.get("n_envs", 1)
-    if isinstance(n_envs, bool) or not isinstance(n_envs, int) or n_envs < 1:
-        raise ValueError(f"{source}: n_envs must be an int >= 1, got {n_envs!r}")
+    check_int(f"{source}: n_envs", entry.get("n_envs", 1))
     check_policy_kwargs(algo_class, entry, source)
 
 
