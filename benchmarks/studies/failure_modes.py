@@ -16,6 +16,10 @@ A second table says where the seated episodes' time goes: the steps before the p
 (below the task's ``entry_height``: the search) and after (the insertion), the mean magnitude of the action per
 twist axis in each phase (normalised, 0 .. 1), and the mean downward command while inserting.
 
+``--condition`` rolls out under one of ``rd2 evaluate``'s conditions, on the same episodes as its cell of that
+level; the table then also gives each class's mean friction coefficient of the episode, as a multiple of the
+task's (``friction-noise-20`` draws it per episode).
+
 Command (the shipped peg policy, the scripted controller and the open-loop plan on 40 level-3 episodes):
 
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/studies/failure_modes.py sb3_rd2/policies/rd2_peg_in_hole_L3.zip \\
@@ -34,7 +38,7 @@ import numpy as np
 import rd2_envs  # noqa: F401  (registers the ids)
 from rd2_envs.scripted import run_episode
 from rd2_envs.spatial import quat_angle
-from sb3_rd2.evaluation import PolicyController, load_policy
+from sb3_rd2.evaluation import PolicyController, get_condition, load_policy
 
 CLASSES = (
     "seated",
@@ -86,16 +90,21 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=40)
     parser.add_argument("--seed", type=int, default=0, help="first episode seed")
     parser.add_argument("--near-mm", type=float, default=3.0, help="'near' radius about the goal's axis (mm)")
+    parser.add_argument("--condition", default="nominal", help="an rd2 evaluate condition (default nominal)")
     args = parser.parse_args()
-    env = gym.make(args.env)
-    print(f"{args.env}, episode seeds {args.seed}-{args.seed + args.episodes - 1}")
-    print("| policy | " + " | ".join(CLASSES) + " | steps to seat | jammed: height above seat, tilt |")
-    print("|---|" + "---|" * (len(CLASSES) + 2))
+    condition = get_condition(args.condition)
+    env = gym.make(args.env, **condition.env_kwargs)
+    print(f"{args.env}, {args.condition}, episode seeds {args.seed}-{args.seed + args.episodes - 1}")
+    print("| policy | " + " | ".join(CLASSES) + " | steps to seat | jammed: height above seat, tilt | "
+          "friction (x the task's), " + ", ".join(CLASSES) + " |")  # fmt: skip
+    print("|---|" + "---|" * (len(CLASSES) + 3))
     entry_height = env.unwrapped.task.entry_height
     phases: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
     for name in args.policies:
         controller = PolicyController(load_policy(name, env))
         ends: dict[str, list[tuple[int, float, float, float]]] = collections.defaultdict(list)
+        frictions: dict[str, list[float]] = collections.defaultdict(list)
+        rng = np.random.default_rng(args.seed)  # the condition's draws, as rd2 evaluate makes them
         for i in range(args.episodes):
             actions: list[np.ndarray] = []
             entered: list[bool] = []
@@ -106,9 +115,10 @@ def main() -> None:
                 actions.append(np.asarray(action, dtype=float).ravel())
                 entered.append(piece_state(env)[1] < entry_height)
 
-            end = run_episode(env, controller, args.seed + i, on_step=record)
+            end = run_episode(env, controller, args.seed + i, condition.reset_options(rng), on_step=record)
             kind, lateral_mm, height_mm, angle_deg = classify(env, end, args.near_mm)
             ends[kind].append((end["steps"], lateral_mm, height_mm, angle_deg))
+            frictions[kind].append(env.unwrapped.friction / env.unwrapped.task.friction)
             if kind == "seated":
                 phases.setdefault(name, []).append((np.array(actions), np.array(entered)))
         seated = [steps for steps, *_ in ends["seated"]]
@@ -118,7 +128,8 @@ def main() -> None:
         )
         counts = " | ".join(str(len(ends[kind])) for kind in CLASSES)
         steps = f"{np.mean(seated):.0f}" if seated else "-"
-        print(f"| {name} | {counts} | {steps} | {jam_text} |", flush=True)
+        friction = ", ".join(f"{np.mean(frictions[kind]):.2f}" if frictions[kind] else "-" for kind in CLASSES)
+        print(f"| {name} | {counts} | {steps} | {jam_text} | {friction} |", flush=True)
     print("\nWhere the seated episodes' time goes: steps before and after the piece enters the fit, and the mean")
     print("magnitude of the action per axis (normalised) in each phase\n")
     print("| policy | seated | steps searching | steps inserting | mean abs action searching (" + ", ".join(AXES) + ") | "
