@@ -63,6 +63,7 @@ from rd2_envs.tasks import Task, make_task
 from rd2_envs.tasks.base import magnitude_range
 from rd2_envs.tool import Tool, build_tool
 from rd2_envs.units import (
+    CONTACT_BREAKING_THRESHOLD,
     CONTACT_FORCE_LIMIT,
     CONTROL_HZ,
     FORCE_SCALE,
@@ -304,7 +305,11 @@ class AssemblyEnv(gym.Env):
         client.setGravity(0.0, 0.0, -9.81)
         # deterministicOverlappingPairs: the same seed and actions give the same contacts (seeded determinism)
         client.setPhysicsEngineParameter(
-            fixedTimeStep=PHYSICS_DT, numSubSteps=0, numSolverIterations=SOLVER_ITERATIONS, deterministicOverlappingPairs=1
+            fixedTimeStep=PHYSICS_DT,
+            numSubSteps=0,
+            numSolverIterations=SOLVER_ITERATIONS,
+            deterministicOverlappingPairs=1,
+            contactBreakingThreshold=CONTACT_BREAKING_THRESHOLD,
         )
         # the client id bound positionally, once: this runs every physics substep
         self._step_physics = functools.partial(pybullet.stepSimulation, client._client)

@@ -16,6 +16,13 @@ SUBSTEPS = 20
 PHYSICS_DT = 1.0 / (CONTROL_HZ * SUBSTEPS)
 #: solver iterations per physics step (PyBullet default 50): 20 converged in the insertion probes, faster
 SOLVER_ITERATIONS = 20
+#: distance (m) beyond which Bullet drops a cached contact point; its default, 0.02, is sized for metre-scale scenes.
+#: With it a lap-joint piece slid off the fixture's edge stayed held up by the edge's old contact points, and how long
+#: depended on how the boxes' bounding boxes lay in the world (which Bullet also extends by this distance): turning
+#: the whole assembly 2-45 degrees about the vertical took the scripted controller from 28 to 11-17 of 30 level-2
+#: starts. At 1 mm (25 substeps of travel at full speed, half the lap joint's clearance) every yaw gives 20 of 20
+#: (benchmarks/studies/world_yaw.py).
+CONTACT_BREAKING_THRESHOLD = 0.001
 #: maximum speed of the piece centre (m/s): 2 cm/s, the quasi-static range of force-guided assembly
 MAX_LINEAR_SPEED = 0.02
 #: maximum angular speed (rad/s): 5 deg/s, a level-5 tilt is undone in about a second

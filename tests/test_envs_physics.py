@@ -263,3 +263,21 @@ def test_scripted_controller_solves_level_1(task):
         assert not any("sim_error" in r for r in results)
     finally:
         env.close()
+
+
+def test_the_lap_joint_assembles_alike_whichever_way_the_assembly_faces_in_the_world():
+    """Turning the whole assembly about the vertical changes nothing physical (gravity is along it; the twist and
+    the reading turn with it), so the scripted controller seats the same starts at every world yaw. With Bullet's
+    default contact breaking distance (2 cm) a piece slid off the fixture's edge stayed held up by the edge's old
+    contact points whenever the boxes lay off the world axes: 28 of 30 level-2 starts at 0 deg, 11-17 at 2-45 deg."""
+    counts = {}
+    for yaw_deg in (0.0, 30.0):
+        q = matrix_to_quat(rotvec_to_matrix(np.radians([0.0, 0.0, yaw_deg])))
+        env = AssemblyEnv(task="lap_joint", level=2, target_orientation=tuple(q))
+        try:
+            controller = ScriptedController.for_env(env)
+            counts[yaw_deg] = sum(bool(run_episode(env, controller, seed).get("is_success")) for seed in range(12))
+        finally:
+            env.close()
+    assert counts[0.0] >= 10, counts
+    assert abs(counts[30.0] - counts[0.0]) <= 1, counts
