@@ -567,22 +567,30 @@ def _file_digest(path: str | os.PathLike[str]) -> str:
 
 
 def physics_digest() -> str:
-    """SHA-256 over the files of :data:`PHYSICS_PACKAGE` (source, robot models, baselines), names and bytes: a stored
-    cell is reused only by the environment code that produced it."""
+    """SHA-256 over the files of :data:`PHYSICS_PACKAGE` (source and robot models), names and bytes: a stored cell is
+    reused only by the environment code that produced it. The open-loop plans' file is left out: an open-loop cell's
+    key has its own level's plan instead (:func:`cell_key`), so a new search does not void the other cells."""
     import rd2_envs
+    from rd2_envs.open_loop import BASELINES_PATH
 
     root = Path(rd2_envs.__file__).parent
     digest = hashlib.sha256()
     for path in sorted(p for p in root.rglob("*") if p.is_file() and "__pycache__" not in p.parts):
-        digest.update(path.relative_to(root).as_posix().encode() + b"\0" + _file_digest(path).encode())
+        if path.resolve() != BASELINES_PATH.resolve():
+            digest.update(path.relative_to(root).as_posix().encode() + b"\0" + _file_digest(path).encode())
     return digest.hexdigest()
 
 
 def cell_key(job: CellJob, physics: str) -> str:
-    """What decides a cell's episodes, hashed: the policy (a zip's bytes and its VecNormalize statistics', or the
-    baseline's name), the algorithm, task, level, robot, condition, episode count, first seed and ``physics``
-    (:func:`physics_digest`)."""
-    if job.model in BASELINES:
+    """What decides a cell's episodes, hashed: the policy (a zip's bytes and its VecNormalize statistics', the
+    level's open-loop plan, or the scripted controller's name), the algorithm, task, level, robot, condition, episode
+    count, first seed and ``physics`` (:func:`physics_digest`)."""
+    if job.model == OPEN_LOOP:
+        from rd2_envs.open_loop import best_open_loop
+
+        plan = best_open_loop(TASK_IDS[job.task].replace("-v0", f"-L{job.level}-v0"))
+        policy = json.dumps([job.model, plan.to_json()])
+    elif job.model in BASELINES:
         policy = job.model
     else:
         from sb3_rd2.training.run_dir import vec_normalize_file

@@ -155,3 +155,21 @@ def test_rd2_evaluate_resumes_from_its_out_folder_and_says_so(rollouts, tmp_path
     assert f"2 cell(s) read from {tmp_path / 'cells'}" in capsys.readouterr().out
     assert main([*args, "--rerun"]) == 0
     assert len(rollouts) == 4, "--rerun rolls every cell out again"
+
+
+def test_a_new_open_loop_search_voids_only_that_levels_open_loop_cells(rollouts, monkeypatch, tmp_path):
+    from rd2_envs import open_loop
+
+    plans = tmp_path / "open_loop_baselines.json"
+    plans.write_text(open_loop.BASELINES_PATH.read_text())
+    monkeypatch.setattr(open_loop, "BASELINES_PATH", plans)
+    monkeypatch.setattr(open_loop.best_open_loop, "__defaults__", (plans,))
+    store_dir = tmp_path / "cells"
+    evaluate(CellStore(store_dir))
+    entries = json.loads(plans.read_text())
+    entries["rd2_envs/PegInHole-L2-v0"]["best"] = {"actions": [[0.0, 0.0, -1.0, 0.0, 0.0, 0.0]], "segment_steps": 400}
+    plans.write_text(json.dumps(entries))
+    rollouts.clear()
+    store = CellStore(store_dir)
+    evaluate(store)
+    assert store.reused == 2 and [job.model for job in rollouts] == ["open-loop", "open-loop"]
