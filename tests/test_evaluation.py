@@ -219,13 +219,13 @@ def test_rd2_evaluate_end_to_end(saved_model, tmp_path, capsys):
     out = capsys.readouterr().out
     assert "| Robotless |" in out and "| UR10 |" in out and "20 % F/T noise: ddpg_lap" in out
     assert "nominal: open-loop" in out and "nominal: scripted" in out
-    rows = list(csv.DictReader((tmp_path / "transfer_ddpg_lap_L2.csv").open()))
+    rows = list(csv.DictReader((tmp_path / "transfer_ddpg_lap_lap-joint_L2.csv").open()))
     assert [(r["policy"], r["robot"], r["condition"]) for r in rows[:3]] == [
         ("ddpg_lap", "robotless", "nominal"), ("open-loop", "robotless", "nominal"), ("scripted", "robotless", "nominal"),
     ]  # fmt: skip
     assert len(rows) == 12
     assert all(int(r["episodes"]) == 2 and 0 <= int(r["successes"]) <= 2 for r in rows)
-    assert (tmp_path / "transfer_ddpg_lap_L2.md").read_text().count("|") > 10
+    assert (tmp_path / "transfer_ddpg_lap_lap-joint_L2.md").read_text().count("|") > 10
 
 
 def test_scripted_policy_is_the_scripted_controller_behind_predict():

@@ -167,9 +167,20 @@ def test_a_new_open_loop_search_voids_only_that_levels_open_loop_cells(rollouts,
     store_dir = tmp_path / "cells"
     evaluate(CellStore(store_dir))
     entries = json.loads(plans.read_text())
-    entries["rd2_envs/PegInHole-L2-v0"]["best"] = {"actions": [[0.0, 0.0, -1.0, 0.0, 0.0, 0.0]], "segment_steps": 400}
+    old = entries["rd2_envs/PegInHole-L2-v0"]["best"]
+    entries["rd2_envs/PegInHole-L2-v0"]["best"] = {"actions": [[0.123, 0.0, -1.0, 0.0, 0.0, 0.0]], "segment_steps": 7}
+    assert entries["rd2_envs/PegInHole-L2-v0"]["best"] != old
     plans.write_text(json.dumps(entries))
     rollouts.clear()
     store = CellStore(store_dir)
     evaluate(store)
     assert store.reused == 2 and [job.model for job in rollouts] == ["open-loop", "open-loop"]
+
+
+def test_rd2_evaluate_names_its_tables_after_the_task_too(rollouts, tmp_path):
+    for task in ("lap-joint", "peg-in-hole"):
+        assert main(["evaluate", "scripted", "--task", task, "--robots", "robotless", "--episodes", "2",
+                     "--no-baselines", "--out", str(tmp_path)]) == 0  # fmt: skip
+    tasks = {path.name: {row.split(",")[1] for row in path.read_text().splitlines()[1:]} for path in tmp_path.glob("*.csv")}
+    expected = {"transfer_scripted_lap-joint_L2.csv": {"lap-joint"}, "transfer_scripted_peg-in-hole_L2.csv": {"peg-in-hole"}}
+    assert tasks == expected

@@ -109,7 +109,7 @@ def run(args: argparse.Namespace) -> int:
     print_reused("evaluate", store)
     print()
     print(result_tables(cells, title=f"{args.model} on {args.task}"))
-    stem = f"transfer_{policy_name(args.model)}_L{args.level}"
+    stem = f"transfer_{policy_name(args.model)}_{args.task}_L{args.level}"  # a baseline runs on either task
     md_path, csv_path = write_results(cells, out, stem=stem)
     print(f"rd2 evaluate: wrote {md_path} and {csv_path}")
     return 0
