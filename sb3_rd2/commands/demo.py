@@ -88,7 +88,9 @@ def run(args: argparse.Namespace) -> int:
                     " of the environments before 0.2 (free-space starts, old levels and success test, ideal sensor): "
                     "STALE until retrained, not a result."
                     if SHIPPED_STALE[task]
-                    else " of the current environments, from its own experience (no demonstrations)."
+                    else " of the current environments, from its own experience (no demonstrations), before rd2_envs"
+                    " 0.5 made Bullet drop contact points beyond 1 mm (it kept them to 2 cm); the tables below are on"
+                    " the current physics."
                 )
             )
         level = TABLE_LEVEL[task]
