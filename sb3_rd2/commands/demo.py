@@ -89,7 +89,7 @@ def run(args: argparse.Namespace) -> int:
                     "STALE until retrained, not a result."
                     if SHIPPED_STALE[task]
                     else " of the current environments, from its own experience (no demonstrations), before rd2_envs"
-                    " 0.5 made Bullet drop contact points beyond 1 mm (it kept them to 2 cm); the tables below are on"
+                    " 0.6 made Bullet drop contact points beyond 1 mm (it kept them to 2 cm); the tables below are on"
                     " the current physics."
                 )
             )
