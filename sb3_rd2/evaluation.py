@@ -554,10 +554,6 @@ def task_of_model(model: str) -> str | None:
     return next((cls.label for cls in TASKS.values() if env_id.startswith("rd2_envs/") and cls.id_name == name), None)
 
 
-#: the package whose files decide what an episode does; its source is part of every stored cell's key
-PHYSICS_PACKAGE = "rd2_envs"
-
-
 def _file_digest(path: str | os.PathLike[str]) -> str:
     digest = hashlib.sha256()
     with open(path, "rb") as file:
@@ -567,8 +563,8 @@ def _file_digest(path: str | os.PathLike[str]) -> str:
 
 
 def physics_digest() -> str:
-    """SHA-256 over the files of :data:`PHYSICS_PACKAGE` (source and robot models), names and bytes: a stored cell is
-    reused only by the environment code that produced it. The open-loop plans' file is left out: an open-loop cell's
+    """SHA-256 over the files of ``rd2_envs`` (source and robot models), names and bytes: a stored cell is reused only
+    by the environment code that produced it. The open-loop plans' file is left out: an open-loop cell's
     key has its own level's plan instead (:func:`cell_key`), so a new search does not void the other cells."""
     import rd2_envs
     from rd2_envs.open_loop import BASELINES_PATH
@@ -617,11 +613,17 @@ class CellStore:
         self.physics = physics_digest()
         #: how many cells :meth:`load` has found
         self.reused = 0
+        self._keys: dict[CellJob, str] = {}
+
+    def key(self, job: CellJob) -> str:
+        """:func:`cell_key` of ``job`` (hashed once per job: it reads the policy file)."""
+        if job not in self._keys:
+            self._keys[job] = cell_key(job, self.physics)
+        return self._keys[job]
 
     def path(self, job: CellJob) -> Path:
         """The file of ``job``'s cell: readable names, then the first 16 hex digits of its key."""
-        key = cell_key(job, self.physics)[:16]
-        name = "__".join((policy_name(job.model), job.robot, job.condition.replace("+", "_"), key))
+        name = "__".join((policy_name(job.model), job.robot, job.condition.replace("+", "_"), self.key(job)[:16]))
         return self.directory / f"{name}.json"
 
     def load(self, job: CellJob) -> Cell | None:
@@ -631,7 +633,7 @@ class CellStore:
         path = self.path(job)
         try:
             record = json.loads(path.read_text())
-            if record["key"] != cell_key(job, self.physics):
+            if record["key"] != self.key(job):
                 return None
             cell = Cell(**record["cell"])
         except (OSError, ValueError, KeyError, TypeError):
@@ -643,7 +645,7 @@ class CellStore:
         """Store ``cell`` as ``job``'s, atomically."""
         from sb3_rd2.common.checkpoint import atomic_write
 
-        text = json.dumps({"key": cell_key(job, self.physics), "cell": dataclasses.asdict(cell)}, indent=1) + "\n"
+        text = json.dumps({"key": self.key(job), "cell": dataclasses.asdict(cell)}, indent=1) + "\n"
         return atomic_write(self.path(job), lambda file: file.write(text.encode()))
 
 
