@@ -69,8 +69,10 @@ from sb3_rd2.common.stats import wilson_interval
 
 #: mounts in the paper's order, robotless first (the arms from ``rd2_envs.robots.ROBOTS``)
 ROBOTS = ("robotless", *ROBOT_SPECS)
-#: CLI task names -> environment ids (from the task classes, ``rd2_envs.tasks.TASKS``)
-TASK_IDS = {cls.label: f"rd2_envs/{cls.id_name}-v0" for cls in TASKS.values()}
+#: CLI task names -> task classes (``rd2_envs.tasks.TASKS``)
+TASK_CLASSES = {cls.label: cls for cls in TASKS.values()}
+#: CLI task names -> environment ids
+TASK_IDS = {label: f"rd2_envs/{cls.id_name}-v0" for label, cls in TASK_CLASSES.items()}
 #: the scripted force-guided controller of :mod:`rd2_envs.scripted` as a MODEL
 SCRIPTED = "scripted"
 #: the best open-loop plan of the level (:func:`rd2_envs.open_loop.best_open_loop`) as a MODEL
@@ -398,7 +400,12 @@ def level_env_id(env: Any) -> str:
 
     unwrapped = env.unwrapped
     names = {task: name for name, task in TASKS.items()}
-    return f"rd2_envs/{names[unwrapped.task.name]}-L{unwrapped.level}-v0"
+    return task_level_id(names[unwrapped.task.name], unwrapped.level)
+
+
+def task_level_id(name: str, level: int) -> str:
+    """The registered id of task ``name`` (an ``rd2_envs.TASKS`` key) at ``level``, as ``rd2_envs`` registers it."""
+    return f"rd2_envs/{name}-L{level}-v0"
 
 
 def load_policy(model: str, env: Any, algo: str | None = None) -> Any:
@@ -555,7 +562,7 @@ def task_of_model(model: str) -> str | None:
 
 
 def _file_digest(path: str | os.PathLike[str]) -> str:
-    digest = hashlib.sha256()
+    digest = hashlib.sha256()  # hashlib.file_digest needs Python 3.11; the package supports 3.10
     with open(path, "rb") as file:
         for block in iter(lambda: file.read(1 << 20), b""):
             digest.update(block)
@@ -584,7 +591,7 @@ def cell_key(job: CellJob, physics: str) -> str:
     if job.model == OPEN_LOOP:
         from rd2_envs.open_loop import best_open_loop
 
-        plan = best_open_loop(TASK_IDS[job.task].replace("-v0", f"-L{job.level}-v0"))
+        plan = best_open_loop(task_level_id(TASK_CLASSES[job.task].id_name, job.level))
         policy = json.dumps([job.model, plan.to_json()])
     elif job.model in BASELINES:
         policy = job.model

@@ -5,7 +5,10 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-from typing import Any
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from sb3_rd2.evaluation import CellStore
 
 HELP = "evaluate a policy (or the scripted controller) on robotless + arms under the paper's conditions"
 
@@ -61,8 +64,8 @@ def add_rerun_argument(parser: argparse.ArgumentParser) -> None:
                              "policy file, settings and environment code is reused, so a stopped run resumes")  # fmt: skip
 
 
-def print_reused(command: str, store: Any) -> None:
-    """Say how many cells ``store`` (a :class:`~sb3_rd2.evaluation.CellStore`) gave instead of rollouts."""
+def print_reused(command: str, store: CellStore) -> None:
+    """Say how many cells ``store`` gave instead of rollouts."""
     if store.reused:
         print(f"rd2 {command}: {store.reused} cell(s) read from {store.directory}, not rolled out again (--rerun does)")
 
