@@ -1,0 +1,65 @@
+#!/usr/bin/env bash
+# A task's own-experience chain, 3 seeds, with its replay carried from stage to stage (rd2_ablation.py's arms of
+# the zoo_configs/own_experience/rd2.yml entries):
+#   lap-joint:   400 000 steps at level 2, then 200 000 at level 4, then 100 000 at level 5
+#   peg-in-hole: 800 000 steps at level 3, then 100 000 at level 5
+# After each stage every seed's final model is evaluated over the same 100 fresh robotless episodes (seeds 0-99) of
+# levels 2-5; the scripted and open-loop figures on those episodes are in benchmarks/results/levels_contact_breaking_1mm/.
+#
+# Every step resumes: rd2_ablation.py skips finished runs and continues from a run's checkpoint, rd2 evaluate reuses
+# its stored cells. So the same command picks the chain up where it stopped.
+#
+#   OMP_NUM_THREADS=1 bash benchmarks/studies/own_experience_chain.sh TASK RUNS_DIR RESULTS_DIR [STAGES...]
+#
+# TASK is lap-joint or peg-in-hole; STAGES default to the task's whole chain; PYTHON defaults to .venv/bin/python.
+set -euo pipefail
+TASK=${1:?TASK (lap-joint or peg-in-hole)}
+RUNS=${2:?RUNS_DIR}
+RESULTS=${3:?RESULTS_DIR}
+shift 3
+PYTHON=${PYTHON:-.venv/bin/python}
+BASE='"buffer_size": 1000000, "action_l2_weight": 0.1, "normalize": "dict(norm_obs=True, norm_reward=False)"'
+starts() {  # $1: lateral range, $2: yaw range or empty
+  echo "\"callback\": [{\"sb3_rd2.common.curriculum.StartRangeCallback\": {\"lateral_mm\": $1${2:+, \"yaw_deg\": $2}}}]"
+}
+case $TASK in
+  lap-joint) ENV=LapJoint; ARM=lap-edge-ln-critic-state; CHAIN="L2 L4 L5" ;;
+  peg-in-hole) ENV=PegInHole; ARM=edge-ln-critic-state; CHAIN="L3 L5" ;;
+  *) echo "TASK must be lap-joint or peg-in-hole, got '$TASK'" >&2; exit 2 ;;
+esac
+STAGES=${*:-$CHAIN}
+mkdir -p "$RESULTS"
+
+evaluate_stage() {  # $1: stage name
+  for level in 2 3 4 5; do
+    for seed in 0 1 2; do
+      "$PYTHON" -m sb3_rd2.cli evaluate "$RUNS/$1/rd2-$ARM/seed_$seed/model.zip" --task "$TASK" --robots robotless \
+        --conditions nominal --episodes 100 --level "$level" --no-baselines --jobs 1 \
+        --out "$RESULTS/$1_seed_$seed"
+    done
+  done
+}
+
+for stage in $STAGES; do
+  case $TASK:$stage in
+    lap-joint:L2) steps=400000; set_json="{$BASE}" ;;  # the arm's own starts: 1-4 mm
+    lap-joint:L4) steps=200000; set_json="{$BASE, $(starts '[1.0, 8.0]' '[0.0, 5.0]')}" ;;
+    lap-joint:L5) steps=100000; set_json="{$BASE, $(starts '[1.0, 12.0]' '[0.0, 8.0]')}" ;;
+    peg-in-hole:L3) steps=800000; set_json="{$BASE, $(starts '[3.0, 10.0]')}" ;;
+    peg-in-hole:L5) steps=100000; set_json="{$BASE, $(starts '[3.0, 14.0]')}" ;;
+    *) echo "unknown stage $stage for $TASK (allowed: $CHAIN)" >&2; exit 2 ;;
+  esac
+  # every stage after the first continues the one before it in the chain
+  from=""
+  for s in $CHAIN; do
+    [[ $s == "$stage" ]] && break
+    from="$RUNS/$s/{label}/seed_{seed}/checkpoint/model.zip"
+  done
+  echo "== $(date -u +%FT%TZ) stage $stage: $ENV-$stage-v0, $steps steps${from:+, from $from}"
+  "$PYTHON" benchmarks/studies/rd2_ablation.py --env "rd2_envs/$ENV-$stage-v0" --seeds 3 --jobs 3 --timesteps "$steps" \
+    --eval-freq 25000 --eval-episodes 20 --arms "$ARM" --set "$set_json" \
+    ${from:+--trained-agent "$from"} --out "$RUNS/$stage"
+  echo "== $(date -u +%FT%TZ) stage $stage trained; evaluating"
+  evaluate_stage "$stage"
+done
+echo "== $(date -u +%FT%TZ) done"
