@@ -244,6 +244,39 @@ class Cell:
         return {key: values[key] for key in CSV_COLUMNS}
 
 
+def pool_cells(cells: Sequence[Cell], policy: str | None = None) -> Cell:
+    """One cell over the episodes of several of the same task, level, robot and condition (the seeds of a learner).
+
+    Counts add up; the means are weighted by the episodes they average over (the insertion time by the successes).
+
+    :param policy: the pooled cell's name; by default the cells' one name
+    :raises ValueError: for no cells, or cells of different task, level, robot or condition
+    """
+    if not cells:
+        raise ValueError("cells must hold at least one cell to pool")
+    keys = {(c.task, c.level, c.robot, c.condition) for c in cells}
+    if len(keys) > 1:
+        raise ValueError(f"cells must share task, level, robot and condition to be pooled, got {sorted(keys)}")
+    names = list(dict.fromkeys(c.policy for c in cells))
+    if policy is None and len(names) > 1:
+        raise ValueError(f"policy must name the pool of cells of several policies {names}")
+    episodes = sum(c.episodes for c in cells)
+    successes = sum(c.successes for c in cells)
+    seated = [c for c in cells if c.successes]
+    first = cells[0]
+    return Cell(
+        policy=policy or names[0], task=first.task, level=first.level, robot=first.robot, condition=first.condition,
+        episodes=episodes, successes=successes,
+        mean_length=sum(c.mean_length * c.episodes for c in cells) / episodes,
+        mean_return=sum(c.mean_return * c.episodes for c in cells) / episodes,
+        sim_errors=sum(c.sim_errors for c in cells), seconds=sum(c.seconds for c in cells),
+        protective_stops=sum(c.protective_stops for c in cells), workspace_exits=sum(c.workspace_exits for c in cells),
+        mean_insertion_steps=(
+            sum(c.mean_insertion_steps * c.successes for c in seated) / successes if successes else math.nan
+        ),
+    )  # fmt: skip
+
+
 def check_names(task: str, robots: Sequence[str], conditions: Sequence[str]) -> None:
     """Raise a ``ValueError`` naming the allowed values for an unknown task, robot or condition."""
     if task not in TASK_IDS:

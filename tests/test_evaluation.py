@@ -277,3 +277,29 @@ def test_the_insertion_time_table_shows_seconds_and_a_dash_where_nothing_assembl
     assert float(timed.row()["mean_insertion_s"]) == pytest.approx(150.0 / CONTROL_HZ)
     with pytest.raises(ValueError, match="metric must be one of"):
         markdown_table([timed], metric="speed")
+
+
+def test_pooled_seeds_add_their_counts_and_weight_their_means():
+    seed_0 = Cell("model", "lap-joint", 4, "robotless", "nominal", 100, 30, 300.0, -900.0, 0, 10.0,
+                  protective_stops=1, workspace_exits=2, mean_insertion_steps=200.0)  # fmt: skip
+    seed_1 = Cell("model", "lap-joint", 4, "robotless", "nominal", 50, 10, 150.0, -300.0, 1, 5.0,
+                  workspace_exits=1, mean_insertion_steps=100.0)  # fmt: skip
+    none_seated = Cell("model", "lap-joint", 4, "robotless", "nominal", 50, 0, 400.0, -1000.0, 0, 6.0)
+    pooled = evaluation.pool_cells([seed_0, seed_1, none_seated], policy="RD2, 3 seeds")
+    assert (pooled.policy, pooled.episodes, pooled.successes) == ("RD2, 3 seeds", 200, 40)
+    assert pooled.interval == evaluation.wilson_interval(40, 200)
+    assert pooled.mean_insertion_steps == pytest.approx((30 * 200 + 10 * 100) / 40), "a seat counts once, NaN none"
+    assert pooled.mean_length == pytest.approx((100 * 300 + 50 * 150 + 50 * 400) / 200)
+    assert (pooled.sim_errors, pooled.protective_stops, pooled.workspace_exits, pooled.seconds) == (1, 1, 3, 21.0)
+    assert evaluation.pool_cells([seed_0, seed_1]).policy == "model", "one name needs no new one"
+    assert math.isnan(evaluation.pool_cells([none_seated]).mean_insertion_steps)
+
+
+def test_pooling_cells_of_different_levels_or_names_is_a_clear_error():
+    seed_0 = Cell("a", "lap-joint", 4, "robotless", "nominal", 10, 3, 30.0, -9.0, 0, 1.0)
+    with pytest.raises(ValueError, match="share task, level, robot and condition"):
+        evaluation.pool_cells([seed_0, dataclasses.replace(seed_0, level=5)])
+    with pytest.raises(ValueError, match="policy must name"):
+        evaluation.pool_cells([seed_0, dataclasses.replace(seed_0, policy="b")])
+    with pytest.raises(ValueError, match="at least one cell"):
+        evaluation.pool_cells([])

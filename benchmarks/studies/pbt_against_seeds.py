@@ -27,9 +27,8 @@ import json
 import pathlib
 import sys
 
-from sb3_rd2.common.stats import wilson_interval
 from sb3_rd2.compare import compare
-from sb3_rd2.evaluation import BASELINES, Cell, evaluate_transfer, read_results, write_results
+from sb3_rd2.evaluation import BASELINES, Cell, evaluate_transfer, pool_cells, read_results, write_results
 from sb3_rd2.pbt.coordinator import run_pbt
 from sb3_rd2.training.run_dir import RunDir
 
@@ -47,11 +46,11 @@ def task_and_level(env_id: str) -> tuple[str, int]:
 
 def fresh_row(label: str, cells: list[Cell]) -> str:
     """One table row: the policy's success over its cells' episodes, pooled, with the Wilson interval."""
-    successes = sum(cell.successes for cell in cells)
-    episodes = sum(cell.episodes for cell in cells)
-    low, high = wilson_interval(successes, episodes)
+    pooled = pool_cells(cells, policy=label)
+    low, high = pooled.interval
     per_cell = ", ".join(f"{cell.success_rate:.2f}" for cell in cells)
-    return f"| {label} | {successes / episodes:.2f} [{low:.2f}-{high:.2f}] | {successes} / {episodes} | {per_cell} |"
+    counts = f"{pooled.successes} / {pooled.episodes}"
+    return f"| {label} | {pooled.success_rate:.2f} [{low:.2f}-{high:.2f}] | {counts} | {per_cell} |"
 
 
 def main(argv: list[str] | None = None) -> int:
