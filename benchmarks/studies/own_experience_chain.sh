@@ -11,7 +11,8 @@
 #
 #   OMP_NUM_THREADS=1 bash benchmarks/studies/own_experience_chain.sh TASK RUNS_DIR RESULTS_DIR [STAGES...]
 #
-# TASK is lap-joint or peg-in-hole; STAGES default to the task's whole chain; PYTHON defaults to .venv/bin/python.
+# TASK is lap-joint or peg-in-hole; STAGES default to the task's whole chain; PYTHON defaults to .venv/bin/python;
+# EVAL_JOBS (default 2) evaluation cells run at a time.
 set -euo pipefail
 TASK=${1:?TASK (lap-joint or peg-in-hole)}
 RUNS=${2:?RUNS_DIR}
@@ -30,14 +31,15 @@ esac
 STAGES=${*:-$CHAIN}
 mkdir -p "$RESULTS"
 
-evaluate_stage() {  # $1: stage name
-  for level in 2 3 4 5; do
-    for seed in 0 1 2; do
-      "$PYTHON" -m sb3_rd2.cli evaluate "$RUNS/$1/rd2-$ARM/seed_$seed/model.zip" --task "$TASK" --robots robotless \
-        --conditions nominal --episodes 100 --level "$level" --no-baselines --jobs 1 \
-        --out "$RESULTS/$1_seed_$seed"
-    done
-  done
+evaluate_cell() {  # $1: stage, $2: level, $3: seed
+  "$PYTHON" -m sb3_rd2.cli evaluate "$RUNS/$1/rd2-$ARM/seed_$3/model.zip" --task "$TASK" --robots robotless \
+    --conditions nominal --episodes 100 --level "$2" --no-baselines --jobs 1 --out "$RESULTS/$1_seed_$3"
+}
+evaluate_stage() {  # $1: stage name; EVAL_JOBS cells at a time (default 2)
+  export -f evaluate_cell
+  export PYTHON RUNS RESULTS TASK ARM
+  for level in 2 3 4 5; do for seed in 0 1 2; do echo "$1 $level $seed"; done; done |
+    xargs -P "${EVAL_JOBS:-2}" -n 3 bash -c 'evaluate_cell "$@"' _
 }
 
 for stage in $STAGES; do
