@@ -3,8 +3,10 @@
 # the zoo_configs/own_experience/rd2.yml entries):
 #   lap-joint:   400 000 steps at level 2, then 200 000 at level 4, then 100 000 at level 5
 #   peg-in-hole: 800 000 steps at level 3, then 100 000 at level 5
-# After each stage every seed's final model is evaluated over the same 100 fresh robotless episodes (seeds 0-99) of
-# levels 2-5; the scripted and open-loop figures on those episodes are in benchmarks/results/levels_contact_breaking_1mm/.
+# After each stage its curves, summary and training successes are copied to RESULTS_DIR/STAGE/, and every seed's
+# final model is evaluated over the same 100 fresh robotless episodes (seeds 0-99) of levels 2-5 (the scripted and
+# open-loop figures on those episodes are in benchmarks/results/levels_contact_breaking_1mm/; seed_pools.py pools
+# them); at the end RESULTS_DIR/learning_curves.png has a panel per stage.
 #
 # Every step resumes: rd2_ablation.py skips finished runs and continues from a run's checkpoint, rd2 evaluate reuses
 # its stored cells. So the same command picks the chain up where it stopped.
@@ -30,6 +32,24 @@ case $TASK in
 esac
 STAGES=${*:-$CHAIN}
 mkdir -p "$RESULTS"
+
+record_stage() {  # $1: stage name; what a commit keeps of the run folder (runs/ is not committed)
+  mkdir -p "$RESULTS/$1"
+  cp "$RUNS/$1"/curves.csv "$RUNS/$1"/curves.png "$RUNS/$1"/summary.md "$RESULTS/$1/" 2>/dev/null || true
+  cp "$RUNS/$1/rd2-$ARM/seed_0/hyperparams.yml" "$RESULTS/$1/rd2_hyperparams.yml" 2>/dev/null || true
+  "$PYTHON" benchmarks/studies/training_successes.py --chunk 50000 "$RUNS/$1/rd2-$ARM"/seed_* \
+    > "$RESULTS/$1/training_successes.txt"
+}
+
+figure() {  # the chain's learning curves, one panel per stage, with the baselines of each
+  local args=() stage c
+  for stage in $CHAIN; do
+    c="$RUNS/$stage/curves.csv"
+    [[ -f $c ]] || continue
+    args+=(--panel "$ENV-$stage" "RD2=rd2-$ARM@$c" "scripted=scripted@$c" "open-loop=open-loop@$c")
+  done
+  [[ ${#args[@]} -gt 0 ]] && "$PYTHON" benchmarks/studies/learning_curves.py --out "$RESULTS/learning_curves.png" "${args[@]}"
+}
 
 evaluate_cell() {  # $1: stage, $2: level, $3: seed
   "$PYTHON" -m sb3_rd2.cli evaluate "$RUNS/$1/rd2-$ARM/seed_$3/model.zip" --task "$TASK" --robots robotless \
@@ -62,6 +82,8 @@ for stage in $STAGES; do
     --eval-freq 25000 --eval-episodes 20 --arms "$ARM" --set "$set_json" \
     ${from:+--trained-agent "$from"} --out "$RUNS/$stage"
   echo "== $(date -u +%FT%TZ) stage $stage trained; evaluating"
+  record_stage "$stage"
   evaluate_stage "$stage"
 done
+figure
 echo "== $(date -u +%FT%TZ) done"
