@@ -90,7 +90,7 @@ def pool_table(task: str, pools: dict[str, list[pathlib.Path]], baseline_dirs: l
             row.append("" if scripted is None else against(cell, scripted))
         row += [rate(scripted) if scripted else "", rate(open_loop) if open_loop else ""]
         lines.append("| " + " | ".join(row) + " |")
-    episodes = sorted({cell.episodes for by_level in pooled.values() for cell, _ in by_level.values()})
+    episodes = sorted({seed.episodes for by_level in pooled.values() for _, seeds in by_level.values() for seed in seeds})
     lines += [
         "",
         f"Robotless, nominal; {'/'.join(map(str, episodes))} episodes per seed, pooled with the Wilson 95 % interval; "
