@@ -370,3 +370,10 @@ def test_a_trained_agent_must_exist_fit_the_env_and_see_the_observations_it_lear
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "trained_agent cannot continue as ddpg on MountainCarContinuous-v0" in err[0], err
     assert not run_dir.exists()
+
+
+def test_the_recorded_entry_holds_the_budget_the_run_trains_for(tmp_path, ddpg_config):
+    config = write_config(tmp_path / "budget.yml", {"Pendulum-v1": {**TINY_DDPG, "n_timesteps": 100000}})
+    spec = prepare_run("ddpg", "Pendulum-v1", tmp_path / "run", config=config, total_timesteps=400)
+    assert spec.total_timesteps == 400 and spec.hyperparams["n_timesteps"] == 400, "not the entry's 100 000"
+    assert prepare_run("ddpg", "Pendulum-v1", tmp_path / "run2", config=config).hyperparams["n_timesteps"] == 100000

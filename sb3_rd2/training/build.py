@@ -136,6 +136,7 @@ def prepare_run(
     budget = total_timesteps if total_timesteps is not None else entry.get("n_timesteps")
     if isinstance(budget, bool) or not isinstance(budget, (int, float)) or budget < 1:
         raise ValueError(f"total_timesteps must be a positive number (or n_timesteps in the config), got {budget!r}")
+    entry["n_timesteps"] = int(budget)  # the run's hyperparams.yml records the budget it trains for
     if trained_agent is not None:
         try:
             trained_agent = check_model_archive(trained_agent)
