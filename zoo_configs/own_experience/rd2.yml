@@ -45,7 +45,8 @@ rd2_envs/PegInHole-L3-v0:
 
 rd2_envs/LapJoint-L2-v0:
   <<: *peg_own_experience
-  n_timesteps: !!float 4e5      # 0.87 pooled at 4e5 over 3 x 100 fresh episodes, two seeds 1.00 (0.68 at 2.5e5)
+  n_timesteps: !!float 4e5      # on rd2_envs 0.6 0.98 pooled at 4e5 over 3 x 100 fresh episodes (0.96-1.00 per seed);
+                                #   before 0.6 0.87 (RESULTS.md "The own-experience chains on 0.6")
   buffer_size: 1000000          # the measured runs': it also holds the LapJoint-L4 continuation below
   callback:
     - sb3_rd2.common.curriculum.StartRangeCallback:
@@ -54,8 +55,9 @@ rd2_envs/LapJoint-L2-v0:
 # A continuation, not a run from scratch: the LapJoint-L2 entry's run goes on at level 4 with its replay,
 #   rd2 train --algo rd2 --env rd2_envs/LapJoint-L4-v0 --config zoo_configs/own_experience/rd2.yml \
 #     -i L2_RUN/checkpoint/model.zip
-# 0.59 pooled over 3 x 100 fresh L4 episodes (0.43 for the L2 policies unchanged), the scripted controller 0.60 on
-# the same episodes; at L2 0.94 and at L3 0.72 (RESULTS.md "LapJoint-L4 from the L2 policies").
+# On rd2_envs 0.6: 0.99 pooled over 3 x 100 fresh L4 episodes (0.52 for the L2 policies unchanged), the scripted
+# controller 0.51 on the same episodes; at L2 1.00, L3 1.00 and L5 0.96 (RESULTS.md "The own-experience chains on
+# 0.6"; before 0.6 0.59 at L4, "LapJoint-L4 from the L2 policies").
 rd2_envs/LapJoint-L4-v0:
   <<: *peg_own_experience
   n_timesteps: !!float 2e5
@@ -65,8 +67,9 @@ rd2_envs/LapJoint-L4-v0:
         lateral_mm: [1.0, 8.0]  # the level's 4-8 mm and the nearer ones
         yaw_deg: [0.0, 5.0]     # the level's 2.5-5 deg and the nearer ones (the L2 runs trained on 0-1 deg)
 
-# The LapJoint-L4 entry's run goes on at level 5 the same way (-i L4_RUN/checkpoint/model.zip): 0.44 pooled over
-# 3 x 100 fresh L5 episodes, seed 2 0.89 (sb3_rd2/policies/rd2_lap_joint_L5.zip), the scripted controller 0.46
+# The LapJoint-L4 entry's run goes on at level 5 the same way (-i L4_RUN/checkpoint/model.zip). On rd2_envs 0.6:
+# 0.94 pooled over 3 x 100 fresh L5 episodes, the scripted controller 0.29 (RESULTS.md "The own-experience chains
+# on 0.6"). Before 0.6: 0.44, seed 2 0.89 (sb3_rd2/policies/rd2_lap_joint_L5.zip), the scripted controller 0.46
 # (RESULTS.md "LapJoint-L5 from the L4 continuation").
 rd2_envs/LapJoint-L5-v0:
   <<: *peg_own_experience
