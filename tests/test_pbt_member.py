@@ -34,8 +34,11 @@ def test_a_pbt_member_is_the_rd2_train_run_of_its_entry(tmp_path: pathlib.Path) 
     config = PBTConfig(algo="rd2", env_id=ENV_ID, population=2, budget=1000, checkpoint_dir=str(tmp_path))
     params = sample(get_space("rd2"), np.random.default_rng(0))
     member = member_spec(config, params)
-    # what `rd2 train --algo rd2 --env ENV_ID --hyperparams ...` runs with the segment's values
-    train = prepare_run("rd2", ENV_ID, tmp_path / "run", hyperparams={**SPACE_DEFAULTS["rd2"], **algorithm_kwargs(params)})
+    # what `rd2 train --algo rd2 --env ENV_ID --timesteps BUDGET --hyperparams ...` runs with the segment's values
+    train = prepare_run(
+        "rd2", ENV_ID, tmp_path / "run", hyperparams={**SPACE_DEFAULTS["rd2"], **algorithm_kwargs(params)},
+        total_timesteps=member.total_timesteps,
+    )  # fmt: skip
     assert member.hyperparams == train.hyperparams
     entry = read_zoo_config(default_config_path("rd2"), ENV_ID)
     for key in ("policy_kwargs", "buffer_size", "n_envs", "monitor_kwargs", "actor_learning_rate", "policy"):
