@@ -7,7 +7,14 @@ import pytest
 
 import rd2_envs  # noqa: F401  (registers the ids)
 from sb3_rd2 import RD2
-from sb3_rd2.commands.demo import SHIPPED, SHIPPED_LEVEL, SHIPPED_STALE, SHIPPED_TRAINING, shipped_policy
+from sb3_rd2.commands.demo import (
+    SHIPPED,
+    SHIPPED_BEFORE_CONTACT_FIX,
+    SHIPPED_LEVEL,
+    SHIPPED_STALE,
+    SHIPPED_TRAINING,
+    shipped_policy,
+)
 
 ENV_IDS = {"peg-in-hole": "rd2_envs/PegInHole-L3-v0", "lap-joint": "rd2_envs/LapJoint-L5-v0"}
 
@@ -19,7 +26,7 @@ def test_every_shipped_file_is_a_known_task():
 
     shipped = {path.name for path in (pathlib.Path(sb3_rd2.__file__).parent / "policies").glob("*.zip")}
     assert shipped <= set(SHIPPED.values())
-    assert set(SHIPPED_STALE) == set(SHIPPED) == set(SHIPPED_LEVEL) == set(SHIPPED_TRAINING)
+    assert set(SHIPPED_STALE) == set(SHIPPED) == set(SHIPPED_LEVEL) == set(SHIPPED_TRAINING) == set(SHIPPED_BEFORE_CONTACT_FIX)
     assert all(SHIPPED[task].endswith(f"_L{SHIPPED_LEVEL[task]}.zip") for task in SHIPPED), "named after the last level"
 
 

@@ -36,6 +36,8 @@ SHIPPED_TRAINING = {
 }
 #: task -> whether its shipped policy predates the 0.2 environments (contact starts, seated success, the wrist sensor)
 SHIPPED_STALE = {LapJoint.label: False, PegInHole.label: False}
+#: task -> whether its shipped policy was trained before rd2_envs 0.6 (Bullet's 2 cm contact breaking distance)
+SHIPPED_BEFORE_CONTACT_FIX = {LapJoint.label: False, PegInHole.label: True}
 #: task -> the level whose starts the tables use: the first one that the open-loop baseline fails
 TABLE_LEVEL = {LapJoint.label: 2, PegInHole.label: 2}
 
@@ -88,9 +90,13 @@ def run(args: argparse.Namespace) -> int:
                     " of the environments before 0.2 (free-space starts, old levels and success test, ideal sensor): "
                     "STALE until retrained, not a result."
                     if SHIPPED_STALE[task]
-                    else " of the current environments, from its own experience (no demonstrations), before rd2_envs"
-                    " 0.6 made Bullet drop contact points beyond 1 mm (it kept them to 2 cm); the tables below are on"
-                    " the current physics."
+                    else " of the current environments, from its own experience (no demonstrations)"
+                    + (
+                        ", before rd2_envs 0.6 made Bullet drop contact points beyond 1 mm (it kept them to 2 cm); the"
+                        " tables below are on the current physics."
+                        if SHIPPED_BEFORE_CONTACT_FIX[task]
+                        else "."
+                    )
                 )
             )
         level = TABLE_LEVEL[task]
