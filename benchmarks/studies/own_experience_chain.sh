@@ -14,14 +14,19 @@
 #   OMP_NUM_THREADS=1 bash benchmarks/studies/own_experience_chain.sh TASK RUNS_DIR RESULTS_DIR [STAGES...]
 #
 # TASK is lap-joint or peg-in-hole; STAGES default to the task's whole chain; PYTHON defaults to .venv/bin/python;
-# EVAL_JOBS (default 2) evaluation cells run at a time.
+# EVAL_JOBS (default 2) evaluation cells run at a time. LEARNER (default rd2) runs the same chain, stages, budgets,
+# training starts and fresh episodes with a peer instead: apex_ddpg (its zoo_configs/own_experience entries, which
+# have RD2's learner options, critic state, action penalty and normalisation) or ppo_lstm (RecurrentPPO, its entries'
+# own learner values; the training starts are the chain's). Give each learner its own RUNS_DIR and RESULTS_DIR.
 set -euo pipefail
 TASK=${1:?TASK (lap-joint or peg-in-hole)}
 RUNS=${2:?RUNS_DIR}
 RESULTS=${3:?RESULTS_DIR}
 shift 3
 PYTHON=${PYTHON:-.venv/bin/python}
-BASE='"buffer_size": 1000000, "action_l2_weight": 0.1, "normalize": "dict(norm_obs=True, norm_reward=False)"'
+LEARNER=${LEARNER:-rd2}
+# the values every off-policy stage sets (RD2's recipe; the replay holds the whole chain); PPO keeps its entry's
+BASE='"buffer_size": 1000000, "action_l2_weight": 0.1, "normalize": "dict(norm_obs=True, norm_reward=False)", '
 starts() {  # $1: lateral range, $2: yaw range or empty
   echo "\"callback\": [{\"sb3_rd2.common.curriculum.StartRangeCallback\": {\"lateral_mm\": $1${2:+, \"yaw_deg\": $2}}}]"
 }
@@ -30,45 +35,52 @@ case $TASK in
   peg-in-hole) ENV=PegInHole; ARM=edge-ln-critic-state; CHAIN="L3 L5" ;;
   *) echo "TASK must be lap-joint or peg-in-hole, got '$TASK'" >&2; exit 2 ;;
 esac
+case $LEARNER in
+  rd2) LABEL=rd2-$ARM ;;
+  apex_ddpg) LABEL=apex_ddpg ;;
+  ppo_lstm) LABEL=ppo_lstm; BASE='' ;;
+  *) echo "LEARNER must be rd2, apex_ddpg or ppo_lstm, got '$LEARNER'" >&2; exit 2 ;;
+esac
 STAGES=${*:-$CHAIN}
 mkdir -p "$RESULTS"
 
 record_stage() {  # $1: stage name; what a commit keeps of the run folder (runs/ is not committed)
   mkdir -p "$RESULTS/$1"
   cp "$RUNS/$1"/curves.csv "$RUNS/$1"/curves.png "$RUNS/$1"/summary.md "$RESULTS/$1/" 2>/dev/null || true
-  cp "$RUNS/$1/rd2-$ARM/seed_0/hyperparams.yml" "$RESULTS/$1/rd2_hyperparams.yml" 2>/dev/null || true
-  "$PYTHON" benchmarks/studies/training_successes.py --chunk 50000 "$RUNS/$1/rd2-$ARM"/seed_* \
+  cp "$RUNS/$1/$LABEL/seed_0/hyperparams.yml" "$RESULTS/$1/${LEARNER}_hyperparams.yml" 2>/dev/null || true
+  "$PYTHON" benchmarks/studies/training_successes.py --chunk 50000 "$RUNS/$1/$LABEL"/seed_* \
     > "$RESULTS/$1/training_successes.txt"
 }
 
-figure() {  # the chain's learning curves, one panel per stage, with the baselines of each
+figure() {  # the chain's learning curves, one panel per stage, with the baselines of each where the stage ran them
   local args=() stage c
   for stage in $CHAIN; do
     c="$RUNS/$stage/curves.csv"
     [[ -f $c ]] || continue
-    args+=(--panel "$ENV-$stage" "RD2=rd2-$ARM@$c" "scripted=scripted@$c" "open-loop=open-loop@$c")
+    args+=(--panel "$ENV-$stage" "$LEARNER=$LABEL@$c")
+    grep -q '^scripted,' "$c" && args+=("scripted=scripted@$c" "open-loop=open-loop@$c")
   done
   [[ ${#args[@]} -gt 0 ]] && "$PYTHON" benchmarks/studies/learning_curves.py --out "$RESULTS/learning_curves.png" "${args[@]}"
 }
 
 evaluate_cell() {  # $1: stage, $2: level, $3: seed
-  "$PYTHON" -m sb3_rd2.cli evaluate "$RUNS/$1/rd2-$ARM/seed_$3/model.zip" --task "$TASK" --robots robotless \
-    --conditions nominal --episodes 100 --level "$2" --no-baselines --jobs 1 --out "$RESULTS/$1_seed_$3"
+  "$PYTHON" -m sb3_rd2.cli evaluate "$RUNS/$1/$LABEL/seed_$3/model.zip" --algo "$LEARNER" --task "$TASK" \
+    --robots robotless --conditions nominal --episodes 100 --level "$2" --no-baselines --jobs 1 --out "$RESULTS/$1_seed_$3"
 }
 evaluate_stage() {  # $1: stage name; EVAL_JOBS cells at a time (default 2)
   export -f evaluate_cell
-  export PYTHON RUNS RESULTS TASK ARM
+  export PYTHON RUNS RESULTS TASK LABEL LEARNER
   for level in 2 3 4 5; do for seed in 0 1 2; do echo "$1 $level $seed"; done; done |
     xargs -P "${EVAL_JOBS:-2}" -n 3 bash -c 'evaluate_cell "$@"' _
 }
 
 for stage in $STAGES; do
   case $TASK:$stage in
-    lap-joint:L2) steps=400000; set_json="{$BASE}" ;;  # the arm's own starts: 1-4 mm
-    lap-joint:L4) steps=200000; set_json="{$BASE, $(starts '[1.0, 8.0]' '[0.0, 5.0]')}" ;;
-    lap-joint:L5) steps=100000; set_json="{$BASE, $(starts '[1.0, 12.0]' '[0.0, 8.0]')}" ;;
-    peg-in-hole:L3) steps=800000; set_json="{$BASE, $(starts '[3.0, 10.0]')}" ;;
-    peg-in-hole:L5) steps=100000; set_json="{$BASE, $(starts '[3.0, 14.0]')}" ;;
+    lap-joint:L2) steps=400000; set_json="{${BASE%, }}" ;;  # the arm's own starts: 1-4 mm
+    lap-joint:L4) steps=200000; set_json="{$BASE$(starts '[1.0, 8.0]' '[0.0, 5.0]')}" ;;
+    lap-joint:L5) steps=100000; set_json="{$BASE$(starts '[1.0, 12.0]' '[0.0, 8.0]')}" ;;
+    peg-in-hole:L3) steps=800000; set_json="{$BASE$(starts '[3.0, 10.0]')}" ;;
+    peg-in-hole:L5) steps=100000; set_json="{$BASE$(starts '[3.0, 14.0]')}" ;;
     *) echo "unknown stage $stage for $TASK (allowed: $CHAIN)" >&2; exit 2 ;;
   esac
   # every stage after the first continues the one before it in the chain
@@ -78,9 +90,15 @@ for stage in $STAGES; do
     from="$RUNS/$s/{label}/seed_{seed}/checkpoint/model.zip"
   done
   echo "== $(date -u +%FT%TZ) stage $stage: $ENV-$stage-v0, $steps steps${from:+, from $from}"
-  "$PYTHON" benchmarks/studies/rd2_ablation.py --env "rd2_envs/$ENV-$stage-v0" --seeds 3 --jobs 3 --timesteps "$steps" \
-    --eval-freq 25000 --eval-episodes 20 --arms "$ARM" --set "$set_json" \
-    ${from:+--trained-agent "$from"} --out "$RUNS/$stage"
+  if [[ $LEARNER == rd2 ]]; then  # with the baselines' curves beside it
+    "$PYTHON" benchmarks/studies/rd2_ablation.py --env "rd2_envs/$ENV-$stage-v0" --seeds 3 --jobs 3 --timesteps "$steps" \
+      --eval-freq 25000 --eval-episodes 20 --arms "$ARM" --set "$set_json" \
+      ${from:+--trained-agent "$from"} --out "$RUNS/$stage"
+  else  # the RD2 chain's stage has the baselines' curves on the same evaluation episodes
+    "$PYTHON" -m sb3_rd2.cli compare --env "rd2_envs/$ENV-$stage-v0" --config-dir zoo_configs/own_experience \
+      --algos "$LEARNER" --seeds 3 --jobs 3 --timesteps "$steps" --eval-freq 25000 --eval-episodes 20 \
+      --hyperparams "$set_json" ${from:+--trained-agent "$from"} --no-baselines --out "$RUNS/$stage"
+  fi
   echo "== $(date -u +%FT%TZ) stage $stage trained; evaluating"
   record_stage "$stage"
   evaluate_stage "$stage"
