@@ -113,6 +113,29 @@ def test_scripted_controller_demonstrates_the_lap_joint_through_subproc_actors()
         env.close()
 
 
+def test_a_controller_demonstrates_to_an_asymmetric_actor_on_what_the_actor_reads() -> None:
+    # critic_state=True appends the true pose to the F/T reading; the scripted controller reads F/T only
+    env = make_vec_env("rd2_envs:rd2_envs/LapJoint-L1-v0", n_envs=1, seed=0, env_kwargs=dict(critic_state=True))
+    model = RD2(
+        "LSTMPolicy", env, sequence_length=8, n_step=2, buffer_size=2000, learning_starts=10,
+        policy_kwargs=dict(TINY, actor_observation_dims=6),
+    )  # fmt: skip
+    controllers = env.env_method("scripted_controller")
+    seen: list[np.ndarray] = []
+
+    def watched(obs: np.ndarray) -> np.ndarray:
+        seen.append(np.array(obs))
+        return controllers[0](obs)
+
+    watched.reset = controllers[0].reset  # type: ignore[attr-defined]
+    summary = add_demonstrations(model, [watched], episodes=1, seed=0)
+    assert summary.success_rate == 1.0
+    assert {o.shape for o in seen} == {(6,)}
+    stored = model.replay_buffer.observations[: summary.steps, 0]
+    assert stored.shape[-1] == 12  # the critics' state is stored beside it
+    np.testing.assert_allclose(stored[:, :6], np.array(seen), atol=1e-6)
+
+
 class Constant:
     """Demonstrates one fixed torque (env units)."""
 

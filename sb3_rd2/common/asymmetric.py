@@ -45,6 +45,12 @@ class AsymmetricObservationMixin:
             return tuple(self.observation_space.shape or ())
         return (self.actor_observation_dims,)
 
+    def actor_observation(self, observation: np.ndarray) -> np.ndarray:
+        """The part of ``observation`` the actor reads: what a deployed policy, or a controller demonstrating to
+        it, is given."""
+        observation = np.asarray(observation)
+        return observation if self.actor_observation_dims is None else observation[..., : self.actor_observation_dims]
+
     def full_observation(self, observation: np.ndarray) -> np.ndarray:
         """``observation``, zero-padded to the observation space where it holds only the actor's features (the
         padding is never read: the actor slices it off)."""

@@ -79,7 +79,8 @@ def add_demonstrations(
     every step in ``model.replay_buffer``.
 
     :param model: an off-policy algorithm with its env set (RD2, ApeXDDPG, or any SB3 off-policy algorithm)
-    :param demonstrators: one controller per env, fed the env's unnormalised observation
+    :param demonstrators: one controller per env, fed the env's unnormalised observation (with an asymmetric
+        policy, ``actor_observation_dims``, the part its actor reads: the F/T reading of a ``critic_state`` env)
     :param episodes: complete episodes to collect (the envs run in parallel; an episode still running when the
         count is reached is stored too and ends as a time-limit truncation)
     :param action_noise: standard deviation of Gaussian noise on the demonstrated action, in units of the
@@ -115,13 +116,15 @@ def add_demonstrations(
     for demonstrator in demonstrators:
         demonstrator.reset()
 
+    # a controller demonstrates to the actor what the actor will read, not the critics' simulator state
+    actor_view = getattr(model.policy, "actor_observation", lambda observation: observation)
     recorder = _Recorder(model.replay_buffer)
     returns: list[float] = []
     successes: list[bool] = []
     running = np.zeros(env.num_envs)
     steps = 0
     while len(returns) < episodes:
-        raw_obs = np.asarray(model._last_original_obs)
+        raw_obs = actor_view(np.asarray(model._last_original_obs))
         actions = np.stack([np.asarray(d(raw_obs[i]), dtype=np.float32) for i, d in enumerate(demonstrators)])
         buffer_actions = model.policy.scale_action(actions)
         if action_noise > 0:
