@@ -201,6 +201,31 @@ def test_demonstrations_accumulate_over_calls() -> None:
     assert set(np.unique(model.demonstration_buffer.actions[:400])) == {-0.5, 0.5}
 
 
+def test_episodes_left_running_by_one_call_end_there_in_the_cloning_buffer_too() -> None:
+    # episodes of 30 and 45 steps: the first call stops at step 30 with the second env's episode running
+    import gymnasium as gym
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    env = DummyVecEnv([lambda steps=steps: gym.make("Pendulum-v1", max_episode_steps=steps) for steps in (30, 45)])
+    model = rd2(env, demonstration_bc_weight=0.1)
+    add_demonstrations(model, [Constant(1.0), Constant(1.0)], episodes=1, seed=0)
+    add_demonstrations(model, [Constant(1.0), Constant(1.0)], episodes=1, seed=1)
+    replay, cloning = model.replay_buffer, model.demonstration_buffer
+    np.testing.assert_array_equal(np.flatnonzero(replay.dones[: replay.pos, 1]), [29, 59])
+    np.testing.assert_array_equal(np.flatnonzero(cloning.dones[:60, 1]), [29, 59])
+    assert cloning.timeouts[29, 1]  # a truncation: its targets bootstrap
+
+
+def test_demonstrations_after_learning_do_not_continue_its_running_episode() -> None:
+    model = rd2(make_vec_env("Pendulum-v1", n_envs=1, seed=0))
+    model.learn(25)  # stops 25 steps into a 200-step episode
+    stored = model.replay_buffer.pos
+    assert not model.replay_buffer.dones[:stored].any()
+    add_demonstrations(model, [Constant(1.0)], episodes=1, seed=0)
+    assert model.replay_buffer.dones[stored - 1, 0]  # the learning episode ends where learning stopped
+    assert np.flatnonzero(model.replay_buffer.dones[:, 0]).tolist() == [stored - 1, stored + 199]
+
+
 def test_bad_behaviour_cloning_settings() -> None:
     env = make_vec_env("Pendulum-v1", n_envs=1, seed=0)
     with pytest.raises(ValueError, match="demonstration_bc_weight"):

@@ -348,14 +348,17 @@ def test_sampling_an_empty_buffer_is_a_clear_error():
         make_buffer().sample(4)
 
 
-@pytest.mark.parametrize("rows_per_call", [1, 7, 50])
-def test_add_rows_leaves_the_buffer_as_add_does(rows_per_call):
-    # episodes of random lengths in 3 columns, across two wraps of the ring
+# the last two: rings of 30 rows and of the smallest, 2 (m + n) = 22, per column, given more rows at once than a block
+# of them holds
+@pytest.mark.parametrize("buffer_size,rows_per_call", [(240, 1), (240, 7), (240, 50), (30 * 3, 32), (22 * 3, 32)])
+def test_add_rows_leaves_the_buffer_as_add_does(buffer_size, rows_per_call):
+    # episodes of random lengths in 3 columns, across wraps of the ring
     rng = np.random.default_rng(0)
     obs_space = spaces.Box(-1, 1, (2,), np.float32)
     act_space = spaces.Box(-1, 1, (1,), np.float32)
     one, many = (
-        RecurrentPrioritizedReplayBuffer(240, obs_space, act_space, n_envs=3, sequence_length=8, n_step=3) for _ in range(2)
+        RecurrentPrioritizedReplayBuffer(buffer_size, obs_space, act_space, n_envs=3, sequence_length=8, n_step=3)
+        for _ in range(2)
     )
     steps = 200
     obs = rng.normal(size=(steps, 3, 2)).astype(np.float32)

@@ -236,16 +236,21 @@ class RecurrentPrioritizedReplayBuffer(ReplayBuffer):
         """
         k = len(dones)
         start = 0
-        while start < k:  # in blocks that end at the end of the ring, where rows wrap to 0
-            count = min(k - start, self.buffer_size - self.pos)
+        while start < k:  # in blocks that end at the end of the ring, where rows wrap to 0, and that it can take
+            count = min(k - start, self.buffer_size - self.pos, self._largest_block())
             block = slice(start, start + count)
             self._add_block(obs[block], next_obs[block], actions[block], rewards[block], dones[block], timeouts[block])
             start += count
 
+    def _largest_block(self) -> int:
+        """The most rows :meth:`_add_block` stores at once: a window it releases must not start in a row the same
+        block overwrites later (one row at a time, as :meth:`add`, always works)."""
+        return max(1, self.buffer_size - 2 * (self.sequence_length + self.n_step))
+
     def _add_block(self, obs, next_obs, actions, rewards, dones, timeouts) -> None:
         count, first_row = len(dones), self.pos
-        if count > self.buffer_size - 2 * (self.sequence_length + self.n_step):
-            raise ValueError(f"add_rows takes at most buffer_size - 2 (m + n) rows at once, got {count}")
+        if count > self._largest_block():
+            raise ValueError(f"a block holds at most {self._largest_block()} rows, got {count}")
         rows = slice(first_row, first_row + count)
         for row in range(first_row, first_row + count):
             self._forget_row(row)  # the windows released below start in newer rows than these

@@ -67,6 +67,16 @@ class _Recorder:
         flags = [{"TimeLimit.truncated": bool(info.get("TimeLimit.truncated", False))} for info in infos]
         self.steps.append((*(np.array(x) for x in (obs, next_obs, action, reward, done)), flags))
 
+    def end_open_episodes(self) -> None:
+        """End the recorded episodes still running at the last step as time-limit truncations, as
+        ``truncate_open_episodes`` ends them in the replay: a later recording then starts episodes of its own."""
+        if not self.steps:
+            return
+        *_, done, flags = self.steps[-1]
+        for env in np.flatnonzero(~done.astype(bool)):
+            done[env] = True
+            flags[env]["TimeLimit.truncated"] = True
+
 
 def add_demonstrations(
     model: OffPolicyAlgorithm,
@@ -111,6 +121,9 @@ def add_demonstrations(
     rng = np.random.default_rng(seed)
     if seed is not None:
         env.seed(seed)
+    truncate = getattr(model.replay_buffer, "truncate_open_episodes", None)
+    if callable(truncate):
+        truncate()  # the episodes a learn() left running end here: the envs restart below
     _restart_episodes(model)
     vec_normalize = model._vec_normalize_env
     for demonstrator in demonstrators:
@@ -142,9 +155,9 @@ def add_demonstrations(
             running[i] = 0.0
             demonstrators[int(i)].reset()
 
-    truncate = getattr(model.replay_buffer, "truncate_open_episodes", None)
     if callable(truncate):
         truncate()  # the recurrent buffer releases the windows of the episodes still running
+    recorder.end_open_episodes()
     keep = getattr(model, "set_demonstrations", None)
     if callable(keep):  # RD2 keeps them for its cloning term; earlier calls' episodes stay
         keep([*earlier, *recorder.steps])
