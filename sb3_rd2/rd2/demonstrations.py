@@ -121,9 +121,7 @@ def add_demonstrations(
     rng = np.random.default_rng(seed)
     if seed is not None:
         env.seed(seed)
-    truncate = getattr(model.replay_buffer, "truncate_open_episodes", None)
-    if callable(truncate):
-        truncate()  # the episodes a learn() left running end here: the envs restart below
+    _end_running_episodes(model)  # the ones a learn() left running: the envs restart below
     _restart_episodes(model)
     vec_normalize = model._vec_normalize_env
     for demonstrator in demonstrators:
@@ -155,14 +153,20 @@ def add_demonstrations(
             running[i] = 0.0
             demonstrators[int(i)].reset()
 
-    if callable(truncate):
-        truncate()  # the recurrent buffer releases the windows of the episodes still running
+    _end_running_episodes(model)  # the recurrent buffer releases the windows of the episodes still running
     recorder.end_open_episodes()
     keep = getattr(model, "set_demonstrations", None)
     if callable(keep):  # RD2 keeps them for its cloning term; earlier calls' episodes stay
         keep([*earlier, *recorder.steps])
     _restart_episodes(model)
     return DemonstrationSummary(tuple(returns[:episodes]), tuple(successes[:episodes]), steps)
+
+
+def _end_running_episodes(model: OffPolicyAlgorithm) -> None:
+    """End the replay's running episodes as time-limit truncations, where the replay segments episodes (RD2's)."""
+    truncate = getattr(model.replay_buffer, "truncate_open_episodes", None)
+    if callable(truncate):
+        truncate()
 
 
 def _restart_episodes(model: OffPolicyAlgorithm) -> None:
