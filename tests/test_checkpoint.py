@@ -150,3 +150,84 @@ def test_callback_saves_and_training_resumes(tmp_path: pathlib.Path) -> None:
 def test_callback_rejects_bad_frequency(tmp_path: pathlib.Path) -> None:
     with pytest.raises(ValueError, match="save_freq"):
         AtomicCheckpointCallback(0, tmp_path)
+
+
+def test_a_killed_writers_leftover_goes_with_the_next_write_and_files_get_the_umask_mode(tmp_path: pathlib.Path) -> None:
+    path = tmp_path / "blob.bin"
+    leftover = tmp_path / f"{TEMP_PREFIX}blob.bin.abc123"  # what a SIGKILLed atomic_write of the same file leaves
+    leftover.write_bytes(b"partial")
+    other = tmp_path / f"{TEMP_PREFIX}other.bin.abc123"  # another file's: not ours to remove
+    other.write_bytes(b"partial")
+    atomic_write(path, lambda f: f.write(b"new"))
+    assert path.read_bytes() == b"new" and not leftover.exists() and other.exists()
+    umask = os.umask(0)
+    os.umask(umask)
+    assert path.stat().st_mode & 0o777 == 0o666 & ~umask  # not mkstemp's 0600
+
+
+def test_a_checkpoint_folder_holds_one_step_when_its_write_is_interrupted(model: DDPG, tmp_path, monkeypatch) -> None:
+    from sb3_rd2.training.run_dir import checkpoint_files, save_checkpoint
+
+    folder = tmp_path / "checkpoint"
+    model.learn(40)
+    save_checkpoint(model, folder)
+    model.learn(40, reset_num_timesteps=False)
+
+    def interrupted(file) -> None:  # the model is the last file written: the replay is already new by then
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(model, "save", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        save_checkpoint(model, folder)
+    model_file, buffer = checkpoint_files(folder)
+    other = load_checkpoint(DDPG, model_file)
+    assert buffer is not None
+    load_replay_buffer_checkpoint(other, buffer)
+    assert other.num_timesteps == 40 and other.replay_buffer.size() == 40  # both from the first checkpoint
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["checkpoint"]
+
+
+def test_a_folder_swap_cut_between_its_renames_is_finished_on_the_next_read(tmp_path: pathlib.Path) -> None:
+    from sb3_rd2.common.checkpoint import SET_ASIDE_SUFFIX, atomic_directory, recover_directory
+
+    folder = tmp_path / "best"
+    with atomic_directory(folder) as new:
+        (new / "a").write_text("1")
+    folder.rename(tmp_path / f"best{SET_ASIDE_SUFFIX}")  # killed after setting the old folder aside
+    assert (recover_directory(folder) / "a").read_text() == "1"
+    (tmp_path / f"best{SET_ASIDE_SUFFIX}").mkdir()  # killed after the new folder arrived
+    recover_directory(folder)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["best"]
+    with pytest.raises(RuntimeError), atomic_directory(folder) as new:
+        (new / "a").write_text("2")
+        raise RuntimeError("failed half-way")
+    assert (folder / "a").read_text() == "1" and sorted(p.name for p in tmp_path.iterdir()) == ["best"]
+
+
+def test_corrupt_normalisation_statistics_are_a_clear_error(tmp_path: pathlib.Path) -> None:
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from sb3_rd2.training.run_dir import load_model_checkpoint, save_checkpoint
+
+    env = VecNormalize(make_vec_env("Pendulum-v1", n_envs=1, seed=0))
+    model = DDPG("MlpPolicy", env, **TINY)
+    model_file = save_checkpoint(model, tmp_path / "checkpoint")
+    statistics = tmp_path / "checkpoint" / "vecnormalize.pkl"
+    statistics.write_bytes(statistics.read_bytes()[:20])
+    with pytest.raises(ValueError, match=r"normalisation statistics .*vecnormalize.pkl.* cannot be loaded"):
+        load_model_checkpoint(model_file, DDPG, env, device="cpu")
+
+
+def test_a_replay_filled_by_another_number_of_envs_is_not_loaded(tmp_path: pathlib.Path) -> None:
+    from stable_baselines3.common.env_util import make_vec_env
+
+    from sb3_rd2.common.checkpoint import load_matching_replay_buffer
+
+    one = DDPG("MlpPolicy", make_vec_env("Pendulum-v1", n_envs=1, seed=0), **TINY)
+    one.learn(30)
+    path = atomic_save_replay_buffer(one, tmp_path / "buffer.pkl")
+    two = DDPG("MlpPolicy", make_vec_env("Pendulum-v1", n_envs=2, seed=0), **TINY)
+    fresh = two.replay_buffer
+    assert load_matching_replay_buffer(two, path, {"gamma": two.gamma}) == ["n_envs"]
+    assert two.replay_buffer is fresh  # the run keeps the buffer built for its envs

@@ -241,6 +241,8 @@ def test_an_env_with_critic_state_needs_an_actor_that_does_not_read_it(tmp_path)
     env = gym.make("rd2_envs/PegInHole-L1-v0", critic_state=True, max_episode_steps=30)
     with pytest.raises(ValueError, match=r"critic_state=True.*actor_observation_dims=6"):
         small_rd2(env)
+    with pytest.raises(ValueError, match=r"critic_state=True.*actor_observation_dims=6"):  # an actor reading the pose
+        small_rd2(env, policy_kwargs={**SMALL, "actor_observation_dims": 9})
     model = small_rd2(env, policy_kwargs={**SMALL, "actor_observation_dims": 6})
     model.learn(80)
     model.save(tmp_path / "asymmetric.zip")

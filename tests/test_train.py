@@ -377,3 +377,44 @@ def test_the_recorded_entry_holds_the_budget_the_run_trains_for(tmp_path, ddpg_c
     spec = prepare_run("ddpg", "Pendulum-v1", tmp_path / "run", config=config, total_timesteps=400)
     assert spec.total_timesteps == 400 and spec.hyperparams["n_timesteps"] == 400, "not the entry's 100 000"
     assert prepare_run("ddpg", "Pendulum-v1", tmp_path / "run2", config=config).hyperparams["n_timesteps"] == 100000
+
+
+def test_the_last_steps_are_checkpointed_and_a_resumed_run_starts_new_episodes(tmp_path, ddpg_config, capsys):
+    from sb3_rd2.training.build import build_vec_env
+    from sb3_rd2.training.runner import _load_or_create
+
+    run_dir = tmp_path / "run"
+    spec = prepare_run(
+        "ddpg", "Pendulum-v1", run_dir, config=ddpg_config, total_timesteps=150, eval_freq=100, n_eval_episodes=1,
+        tensorboard=False,
+    )  # fmt: skip
+    train(spec)
+    run = RunDir(run_dir)
+    assert run.checkpoint_step() == 150  # not only the evaluated step 100: -i checkpoint/ keeps every step
+    assert [row["timesteps"] for row in read_evaluations(run.evaluations)] == [100, 150]
+
+    run.done.unlink()  # as if it had been interrupted after its last checkpoint
+    env = build_vec_env(spec, spec.n_envs, spec.seed, monitor_dir=None)
+    model, resumed = _load_or_create(spec, run, env)
+    fresh = build_vec_env(spec, spec.n_envs, spec.seed, monitor_dir=None)
+    fresh.seed(spec.seed)
+    assert resumed and model.num_timesteps == 150
+    assert not (model.get_env().reset() == fresh.reset()).all()  # not the run's first episode again
+
+
+def test_ctrl_c_after_a_checkpoint_names_the_checkpoints_step(tmp_path, capsys, ddpg_config, monkeypatch):
+    import sb3_rd2.training
+
+    real_train = sb3_rd2.training.train
+
+    def interrupted_after_a_checkpoint(spec):
+        real_train(spec)
+        RunDir(spec.run_dir).done.unlink()
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(sb3_rd2.training, "train", interrupted_after_a_checkpoint)
+    run_dir = tmp_path / "run"
+    argv = ["train", "--algo", "ddpg", "--env", "Pendulum-v1", "--config", str(ddpg_config), "--run-dir", str(run_dir)]
+    assert main([*argv, "--timesteps", "120", "--eval-freq", "100", "--eval-episodes", "1", "--no-tensorboard"]) == 130
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"rd2 train: interrupted; the same command resumes {run_dir} from step 120"]

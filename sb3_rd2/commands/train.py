@@ -76,8 +76,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"rd2 train: error: {error}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        rows = run.read_evaluations()
-        step = f"step {int(rows[-1]['timesteps'])}" if run.has_checkpoint() and rows else "the start"
+        step = f"step {run.checkpoint_step()}" if run.has_checkpoint() else "the start"
         print(f"rd2 train: interrupted; the same command resumes {run.path} from {step}", file=sys.stderr)
         return 130
     rows = run.read_evaluations()

@@ -64,19 +64,21 @@ class AsymmetricObservationMixin:
 
 def check_critic_state(env: Any, actor_observation_dims: int | None) -> None:
     """Refuse an env that appends simulator state for the critics (``critic_state=True``) when the actor would read
-    it: a policy that read it could not be deployed.
+    it (``actor_observation_dims`` unset or beyond the F/T components): a policy that read it could not be deployed.
 
     :raises ValueError: naming the ``policy_kwargs`` that fix it
     """
-    if env is None or actor_observation_dims is not None:
+    if env is None:
         return
     # has_attr first: a SubprocVecEnv worker asked for a missing attribute dies instead of raising
     has_attr = getattr(env, "has_attr", None)
     if has_attr is None or not has_attr("critic_state"):  # not an assembly env
         return
-    if any(env.get_attr("critic_state")):
-        from rd2_envs.assembly_env import SENSOR_DIMS
+    from rd2_envs.assembly_env import SENSOR_DIMS
 
+    if actor_observation_dims is not None and actor_observation_dims <= SENSOR_DIMS:
+        return
+    if any(env.get_attr("critic_state")):
         raise ValueError(
             "the env appends simulator state for the critics to its observations (critic_state=True): set "
             f"policy_kwargs=dict(actor_observation_dims={SENSOR_DIMS}) so that the actor reads the F/T reading alone"

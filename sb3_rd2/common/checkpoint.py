@@ -2,7 +2,9 @@
 
 A checkpoint is written to a temporary file in the destination's directory, flushed to disk and then moved over
 the destination with :func:`os.replace`, which is atomic on POSIX and Windows. A process killed at any moment
-therefore leaves either the previous checkpoint or the new one, never a partial file.
+therefore leaves either the previous checkpoint or the new one, never a partial file. Files that belong together
+(a model, its replay buffer and its normalisation statistics) are written into a fresh folder that then takes the
+old folder's place (:func:`atomic_directory`), so that they are never from two different steps.
 """
 
 from __future__ import annotations
@@ -12,9 +14,10 @@ import io
 import os
 import pathlib
 import pickle
+import shutil
 import tempfile
 import zipfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from typing import Any, TypeVar
 
 from stable_baselines3.common.base_class import BaseAlgorithm
@@ -40,12 +43,17 @@ def atomic_write(path: str | os.PathLike, write: Callable[[io.BufferedIOBase], A
     """
     path = pathlib.Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    # what a killed writer of the same file left (one writer per file: a run folder belongs to one process)
+    for stale in path.parent.glob(f"{TEMP_PREFIX}{path.name}.*"):
+        with contextlib.suppress(FileNotFoundError):
+            stale.unlink()
     fd, temp_name = tempfile.mkstemp(prefix=f"{TEMP_PREFIX}{path.name}.", dir=path.parent)
     try:
         with os.fdopen(fd, "wb") as file:
             write(file)
             file.flush()
             os.fsync(file.fileno())
+        os.chmod(temp_name, _FILE_MODE)  # mkstemp's 0600, widened to what open() would have given
         os.replace(temp_name, path)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):
@@ -53,6 +61,61 @@ def atomic_write(path: str | os.PathLike, write: Callable[[io.BufferedIOBase], A
         raise
     _fsync_directory(path.parent)
     return path
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+_FILE_MODE = 0o666 & ~_umask()
+
+#: Suffixes of the folders :func:`atomic_directory` writes into and sets aside.
+STAGING_SUFFIX, SET_ASIDE_SUFFIX = ".new", ".old"
+
+
+@contextlib.contextmanager
+def atomic_directory(directory: str | os.PathLike) -> Iterator[pathlib.Path]:
+    """Write a folder's files together: yields a fresh sibling folder to write them into; when the block completes,
+    that folder takes ``directory``'s place (the old folder is set aside, the new one renamed in, the old one
+    removed). A process killed at any moment leaves the previous folder or the new one whole
+    (:func:`recover_directory` puts a set-aside folder back); an exception in the block leaves the previous one.
+
+    :param directory: the folder to replace (created when missing)
+    """
+    directory = pathlib.Path(directory)
+    recover_directory(directory)
+    staging = directory.with_name(directory.name + STAGING_SUFFIX)
+    shutil.rmtree(staging, ignore_errors=True)  # an interrupted write's
+    staging.mkdir(parents=True)
+    try:
+        yield staging
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+    set_aside = directory.with_name(directory.name + SET_ASIDE_SUFFIX)
+    if directory.exists():
+        os.replace(directory, set_aside)
+    os.replace(staging, directory)
+    _fsync_directory(directory.parent)
+    shutil.rmtree(set_aside, ignore_errors=True)
+
+
+def recover_directory(directory: str | os.PathLike) -> pathlib.Path:
+    """Finish what an :func:`atomic_directory` write killed between its renames left: the set-aside previous folder
+    goes back where the new one did not arrive, and is removed where it did.
+
+    :return: ``directory``
+    """
+    directory = pathlib.Path(directory)
+    set_aside = directory.with_name(directory.name + SET_ASIDE_SUFFIX)
+    if set_aside.exists():
+        if directory.exists():
+            shutil.rmtree(set_aside, ignore_errors=True)
+        else:
+            os.replace(set_aside, directory)
+    return directory
 
 
 def _fsync_directory(directory: pathlib.Path) -> None:
@@ -167,7 +230,8 @@ def load_matching_replay_buffer(model: OffPolicyAlgorithm, path: str | os.PathLi
     A sequence replay is cut into windows of ``sequence_length`` with an ``n_step`` look-ahead, and its n-step
     returns and priorities are computed with ``gamma`` and ``priority_alpha``, when it is filled; a buffer loaded
     under other values would silently keep the old ones, so the model then keeps the fresh, empty buffer built for
-    the new ones. ``buffer_size`` is not compared (the buffer stores it per env).
+    the new ones; so does a buffer filled by another number of envs (its columns) or with other observation or action
+    shapes. ``buffer_size`` is not compared (the buffer stores it per env).
 
     :param model: an off-policy model, its buffer built for ``settings``
     :param path: the pickle file
@@ -182,6 +246,10 @@ def load_matching_replay_buffer(model: OffPolicyAlgorithm, path: str | os.PathLi
         for name, value in settings.items()
         if name != "buffer_size" and hasattr(loaded, name) and getattr(loaded, name) != value
     )
+    # its columns are the envs it was filled by, its rows their observations and actions
+    for name in ("n_envs", "obs_shape", "action_dim"):
+        if getattr(loaded, name, None) != getattr(fresh, name, None):
+            mismatched.append(name)
     if mismatched:
         model.replay_buffer = fresh
     return mismatched

@@ -138,7 +138,9 @@ class RunDir:
 
     def mark_done(self, **record: Any) -> None:
         """Write the ``done`` record (algorithm, env, seed, timesteps ...): the run is finished."""
-        self.done.write_text(json.dumps(record))
+        from sb3_rd2.common.checkpoint import atomic_write
+
+        atomic_write(self.done, lambda file: file.write(json.dumps(record).encode()))
 
     def done_record(self) -> dict[str, Any]:
         """What :meth:`mark_done` wrote (``{}`` for an unfinished run)."""
@@ -146,7 +148,10 @@ class RunDir:
 
     def write_hyperparams(self, hyperparams: dict[str, Any]) -> None:
         """Record the entry the run uses."""
-        self.hyperparams.write_text(yaml.safe_dump(hyperparams, sort_keys=True))
+        from sb3_rd2.common.checkpoint import atomic_write
+
+        text = yaml.safe_dump(hyperparams, sort_keys=True)
+        atomic_write(self.hyperparams, lambda file: file.write(text.encode()))
 
     # --- the evaluation log ---
 
@@ -172,6 +177,13 @@ class RunDir:
         """Whether a complete checkpoint exists."""
         return checkpoint_files(self.checkpoint)[0].exists()
 
+    def checkpoint_step(self) -> int:
+        """The step the checkpoint was taken at (its model's ``num_timesteps``, read without loading the model)."""
+        import zipfile
+
+        with zipfile.ZipFile(checkpoint_files(self.checkpoint)[0]) as archive:
+            return int(json.loads(archive.read("data"))["num_timesteps"])
+
     def load_checkpoint(self, algo_class: type[BaseAlgorithm], env: VecEnv, device: str) -> BaseAlgorithm | None:
         """The checkpointed model attached to ``env`` (replay buffer and normalisation included), or ``None``."""
         from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
@@ -188,7 +200,9 @@ class RunDir:
 
     def best_row(self) -> dict[str, float] | None:
         """The evaluation row of the best model so far, or ``None`` before the first."""
-        record = self.best / "best.json"
+        from sb3_rd2.common.checkpoint import recover_directory
+
+        record = recover_directory(self.best) / "best.json"
         return json.loads(record.read_text()) if record.exists() and self.best_model.exists() else None
 
     def save_if_best(self, model: BaseAlgorithm, row: dict[str, float]) -> bool:
@@ -200,16 +214,15 @@ class RunDir:
 
         :return: whether ``model`` was kept
         """
-        from sb3_rd2.common.checkpoint import atomic_save, atomic_write
+        from sb3_rd2.common.checkpoint import MODEL_FILE, atomic_directory, atomic_save, atomic_write
 
         best = self.best_row()
         if best is not None and not _rank(row) > _rank(best):
             return False
-        self.best.mkdir(parents=True, exist_ok=True)
-        _save_vec_normalize(model, self.best / VEC_NORMALIZE_FILE)
-        atomic_save(model, self.best_model)
-        # the record last: a record names a model that is complete
-        atomic_write(self.best / "best.json", lambda file: file.write(json.dumps(row).encode()))
+        with atomic_directory(self.best) as folder:  # the model, its statistics and its row, together
+            _save_vec_normalize(model, folder / VEC_NORMALIZE_FILE)
+            atomic_save(model, folder / MODEL_FILE)
+            atomic_write(folder / "best.json", lambda file: file.write(json.dumps(row).encode()))
         return True
 
     def save_final(self, model: BaseAlgorithm) -> Path:
@@ -247,28 +260,36 @@ def write_evaluations(path: str | Path, rows: list[dict[str, float]]) -> None:
 
 
 def save_checkpoint(model: BaseAlgorithm, directory: str | Path) -> Path:
-    """Write a checkpoint folder atomically: replay buffer first, then normalisation statistics, then the model.
-
-    The model file is written last so that a checkpoint whose model exists is complete.
+    """Write a checkpoint folder atomically as a whole (:func:`~sb3_rd2.common.checkpoint.atomic_directory`): the
+    replay buffer, the normalisation statistics and the model are always from the same step.
 
     :return: the model file
     """
     from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
-    from sb3_rd2.common.checkpoint import MODEL_FILE, REPLAY_BUFFER_FILE, atomic_save, atomic_save_replay_buffer
+    from sb3_rd2.common.checkpoint import (
+        MODEL_FILE,
+        REPLAY_BUFFER_FILE,
+        atomic_directory,
+        atomic_save,
+        atomic_save_replay_buffer,
+    )
 
     directory = Path(directory)
-    if isinstance(model, OffPolicyAlgorithm) and model.replay_buffer is not None:
-        atomic_save_replay_buffer(model, directory / REPLAY_BUFFER_FILE)
-    _save_vec_normalize(model, directory / VEC_NORMALIZE_FILE)
-    return atomic_save(model, directory / MODEL_FILE)
+    with atomic_directory(directory) as folder:
+        if isinstance(model, OffPolicyAlgorithm) and model.replay_buffer is not None:
+            atomic_save_replay_buffer(model, folder / REPLAY_BUFFER_FILE)
+        _save_vec_normalize(model, folder / VEC_NORMALIZE_FILE)
+        atomic_save(model, folder / MODEL_FILE)
+    return directory / MODEL_FILE
 
 
 def checkpoint_files(directory: str | Path) -> tuple[Path, Path | None]:
-    """The model file of a checkpoint folder and its replay buffer file (``None`` when there is none)."""
-    from sb3_rd2.common.checkpoint import MODEL_FILE, REPLAY_BUFFER_FILE
+    """The model file of a checkpoint folder and its replay buffer file (``None`` when there is none), after
+    finishing a folder swap that an interruption cut short (:func:`~sb3_rd2.common.checkpoint.recover_directory`)."""
+    from sb3_rd2.common.checkpoint import MODEL_FILE, REPLAY_BUFFER_FILE, recover_directory
 
-    directory = Path(directory)
+    directory = recover_directory(directory)
     buffer = directory / REPLAY_BUFFER_FILE
     return directory / MODEL_FILE, buffer if buffer.exists() else None
 
@@ -291,7 +312,13 @@ def load_model_checkpoint(
 
     statistics = vec_normalize_file(model_file)
     if isinstance(env, VecNormalize) and statistics is not None:
-        saved = VecNormalize.load(str(statistics), env.venv)
+        try:
+            saved = VecNormalize.load(str(statistics), env.venv)
+        except Exception as error:  # a truncated or foreign pickle: unpickling raises many kinds
+            raise ValueError(
+                f"the normalisation statistics {str(statistics)!r} beside {str(model_file)!r} cannot be loaded "
+                f"({type(error).__name__}: {error}); remove the checkpoint folder to start again"
+            ) from error
         env.obs_rms, env.ret_rms = saved.obs_rms, saved.ret_rms
     return load_checkpoint(algo_class, model_file, env=env, device=device, **kwargs)
 

@@ -152,6 +152,7 @@ def train(spec: RunSpec) -> Path:
             row = evaluate(model, eval_env, spec.n_eval_episodes)
             run.append_evaluation(row)
             run.save_if_best(model, row)
+            run.save_checkpoint(model)  # the steps since the last evaluation, and their replay, are kept too
         run.save_final(model)
     finally:
         env.close()
@@ -166,6 +167,8 @@ def _load_or_create(spec: RunSpec, run: RunDir, env: VecEnv) -> tuple[BaseAlgori
     tensorboard_log = str(run.tensorboard) if spec.tensorboard and tensorboard_available() else None
     model = run.load_checkpoint(get_algorithm(spec.algo), env, device=spec.device)
     if model is not None:
+        # loading seeded everything with the run's seed, whose first episodes the run has had: go on from new ones
+        model.set_random_seed(spec.seed + model.num_timesteps)
         model.tensorboard_log = tensorboard_log
         run.write_evaluations([row for row in run.read_evaluations() if row["timesteps"] <= model.num_timesteps])
         return model, True
