@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import subprocess
@@ -307,6 +308,51 @@ def test_ctrl_c_leaves_no_process_behind(tmp_path):
     while session_processes(learner.pid) and time.time() < deadline:
         time.sleep(0.1)
     assert session_processes(learner.pid) == []
+
+
+@pytest.mark.slow
+def test_actors_waiting_at_a_full_queue_stop_when_their_learner_is_killed(tmp_path):
+    # a learner that trains far more than it reads (replay ratio floor 50): the actors wait at a full queue
+    script = tmp_path / "run.py"
+    script.write_text(SCRIPT.replace("batch_size=8,", "batch_size=8, replay_ratio_cap=50.0, replay_ratio_floor=50.0,"))
+    learner = subprocess.Popen(
+        [sys.executable, str(script)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True
+    )
+    try:
+        pids = [int(pid) for pid in learner.stdout.readline().split()]
+        assert len(pids) == 2 and all(alive(pid) for pid in pids)
+        time.sleep(1.0)  # the queue fills
+        os.kill(learner.pid, signal.SIGKILL)  # the learner alone: nothing can set the actors' stop flag
+        learner.wait(timeout=10)
+        deadline = time.time() + 15
+        while any(alive(pid) for pid in pids) and time.time() < deadline:
+            time.sleep(0.1)
+        assert not any(alive(pid) for pid in pids)
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(learner.pid, signal.SIGKILL)
+
+
+def test_a_second_learn_from_step_zero_gives_the_actors_other_episodes():
+    model = async_rd2(learning_starts=10**6, n_actors=1)  # warm-up actions only: what the actors draw
+    model.learn(400)
+    assert model.replay_buffer.pos == 400  # one actor, one env: a row a step
+    model.learn(400, reset_num_timesteps=True)
+    first, second = model.replay_buffer.observations[:400], model.replay_buffer.observations[400:800]
+    assert not np.allclose(first, second)
+
+
+def test_async_refuses_wrappers_its_actors_could_not_rebuild():
+    from stable_baselines3.common.vec_env import VecFrameStack
+
+    class Scaled(gym.RewardWrapper):  # records no constructor arguments
+        def reward(self, reward):
+            return 100.0 * reward
+
+    with pytest.raises(ValueError, match=r"cannot rebuild the wrapper\(s\) Scaled"):
+        env_spec_of(make_vec_env("Pendulum-v1", n_envs=1, wrapper_class=Scaled))
+    with pytest.raises(ValueError, match="cannot rebuild the VecFrameStack"):
+        env_spec_of(VecFrameStack(make_vec_env("Pendulum-v1", n_envs=1), n_stack=2))
 
 
 @pytest.mark.parametrize("algorithm", ["rd2", "apex"])

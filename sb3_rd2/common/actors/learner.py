@@ -267,9 +267,9 @@ class AsyncActorsMixin(_Algorithm):
         module, recurrent = self._acting_module()
         env_factory = EnvFactory(env_spec_of(self.env), self.n_envs, self._actor_env_calls)
         scales = actor_noise_scales(self.n_actors, self.exploration_sigma, self.exploration_alpha)
-        entropy = int(np.random.SeedSequence().entropy)  # type: ignore[arg-type]
-        base_seed = self.seed if self.seed is not None else entropy % (2**31)
-        base_seed += self.num_timesteps  # a second learn() sees other episodes
+        # from numpy's global generator, which the model's seed seeded (set_random_seed) and training advances: a
+        # second learn(), with reset_num_timesteps=True too, sees other episodes, and a seeded run stays reproducible
+        base_seed = int(np.random.randint(0, 2**31 - 2**20))  # noqa: NPY002 (the generator SB3 seeds)
         remaining_warmup = max(0, self.learning_starts - self.num_timesteps)
         random_steps = -(-remaining_warmup // self.replay_columns)
         space = self.action_space

@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from sb3_rd2.common.actors.protocol import ActorSpec, run_actor
+from sb3_rd2.common.actors.protocol import ActorSpec, process_exists, run_actor
 
 #: chunks each actor may have in flight before a put blocks
 QUEUE_CHUNKS_PER_ACTOR = 8
@@ -34,17 +34,22 @@ class LocalChannel:
 
     def __init__(self, data: Any, errors: Any, weights: Any, version: Any, stop: Any) -> None:
         self.data, self.errors, self.weights, self.version, self.stop = data, errors, weights, version, stop
+        self.learner_pid: int | None = None  # set in the actor's process: a learner killed can set no stop flag
 
     def put(self, message: dict[str, Any]) -> None:
         if message["kind"] == "error":
             self.errors.put(message)  # synchronous: it is in the pipe before the process exits
             return
-        while not self.stop.is_set():
+        while not self.stopped():
             try:
                 self.data.put(message, timeout=_PUT_POLL_S)
                 return
             except queue.Full:
                 continue
+
+    def stopped(self) -> bool:
+        """Whether the learner asked the actors to stop, or is gone."""
+        return self.stop.is_set() or (self.learner_pid is not None and not process_exists(self.learner_pid))
 
     def newer_weights(self, version: int) -> tuple[int, np.ndarray] | None:
         if self.version.value == version:  # no lock: a stale read only delays the update by one chunk
@@ -52,13 +57,12 @@ class LocalChannel:
         with self.weights.get_lock():
             return int(self.version.value), np.frombuffer(self.weights.get_obj(), dtype=np.float32).copy()
 
-    def stopped(self) -> bool:
-        return self.stop.is_set()
 
 
 def _process_main(spec: ActorSpec, channel: LocalChannel) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the learner handles Ctrl-C and stops the actors
     channel.data.cancel_join_thread()  # exit without waiting for the learner to read what is left
+    channel.learner_pid = spec.parent_pid
     run_actor(spec, channel)
 
 

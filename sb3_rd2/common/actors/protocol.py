@@ -35,7 +35,7 @@ import numpy as np
 import torch as th
 from gymnasium.envs.registration import EnvSpec
 from stable_baselines3.common.monitor import Monitor
-from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecNormalize
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecEnvWrapper, VecNormalize
 from torch import nn
 
 from sb3_rd2.common.exploration import DEFAULT_NOISE_LENGTH, make_exploration_noise
@@ -73,16 +73,35 @@ def env_spec_of(env: Any) -> EnvSpec:
                 "statistics of every actor's episodes; use norm_reward=False"
             )
         env = env.venv  # the actors build the raw envs; the learner's statistics reach them with the weights
+    if isinstance(env, VecEnvWrapper):
+        raise ValueError(
+            f'actors="async" rebuilds the envs in each actor and cannot rebuild the {type(env).__name__} around them: '
+            "pass the VecEnv without it (VecNormalize, as the outermost wrapper, is supported)"
+        )
     spec = env.get_attr("spec", indices=[0])[0] if isinstance(env, VecEnv) else getattr(env, "spec", None)
     if spec is None:
         raise ValueError(
             'actors="async" rebuilds the env in each actor from its gymnasium spec, but this env has none: '
             "register it (gymnasium.register) and pass its id, gymnasium.make(id), or a VecEnv of such envs"
         )
-    # Wrappers without recorded arguments (SB3's Monitor among them, which the actors add themselves) cannot be
-    # rebuilt by gymnasium.make.
+    # gymnasium.make rebuilds a wrapper from its recorded arguments; SB3's Monitor, which records none, the actors
+    # add themselves. Any other wrapper without them would be dropped: the actors would run another env.
+    # (an entry point that is itself a wrapper class shows up among them, and gymnasium.make builds it again)
+    entry = spec.entry_point if isinstance(spec.entry_point, str) else _qualified_name(spec.entry_point)
+    lost = [w.name for w in spec.additional_wrappers if w.kwargs is None and w.name != "Monitor" and w.entry_point != entry]
+    if lost:
+        raise ValueError(
+            f'actors="async" rebuilds the env in each actor from its gymnasium spec, which cannot rebuild the '
+            f"wrapper(s) {', '.join(lost)} (they record no constructor arguments): register an env id whose entry "
+            "point applies them, or derive them from gymnasium.utils.RecordConstructorArgs"
+        )
     kept = tuple(w for w in spec.additional_wrappers if w.kwargs is not None and w.name != "Monitor")
     return dataclasses.replace(spec, additional_wrappers=kept)
+
+
+def _qualified_name(entry_point: Any) -> str:
+    """``module:name`` of a class or function, as gymnasium writes a wrapper's entry point."""
+    return f"{getattr(entry_point, '__module__', '')}:{getattr(entry_point, '__name__', '')}"
 
 
 @dataclass
@@ -501,13 +520,14 @@ def _actor_loop(spec: ActorSpec, channel: ActorChannel) -> None:
                         normalization.load(flat[flat.size - normalization.size :])
                         flat = flat[: flat.size - normalization.size]
                     network.load_flat(flat)
-                if spec.parent_pid is not None and not _process_exists(spec.parent_pid):
+                if spec.parent_pid is not None and not process_exists(spec.parent_pid):
                     return  # the learner is gone
     finally:
         envs.close()
 
 
-def _process_exists(pid: int) -> bool:
+def process_exists(pid: int) -> bool:
+    """Whether a process ``pid`` exists (signal 0 probes it without signalling)."""
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
