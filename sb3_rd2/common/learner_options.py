@@ -2,9 +2,10 @@
 differs in memory and replay only.
 
 DDPG's update is the default (one critic, the actor updated with every critic step, no target smoothing: the
-paper's learner); TD3's (Fujimoto et al., 2018) is three options away: ``policy_kwargs=dict(n_critics=2)`` (the
-targets take the smallest critic), ``policy_delay=2`` and ``target_policy_noise=0.2``. ``actor_learning_rate``
-gives the actor its own Adam rate.
+paper's learner); TD3's (Fujimoto et al., 2018) is four options away: ``policy_kwargs=dict(n_critics=2)`` (the
+targets take the smallest critic), ``policy_delay=2``, ``target_policy_noise=0.2`` and
+``target_update_interval=2``: the targets move every ``target_update_interval`` updates whatever ``policy_delay``
+is, where TD3 moves them with each actor update. ``actor_learning_rate`` gives the actor its own Adam rate.
 """
 
 from __future__ import annotations
