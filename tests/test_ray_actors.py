@@ -93,3 +93,13 @@ def test_closing_kills_a_store_too_busy_to_answer_instead_of_raising(monkeypatch
     monkeypatch.setattr(ray, "kill", killed.append)
     pool.close()
     assert killed == ["actor 0", "actor 1", pool._store, "queue"]
+
+
+def test_more_actors_than_the_cluster_has_cpus_is_a_clear_error(local_ray, monkeypatch):
+    import sb3_rd2.common.actors.ray_backend as ray_backend
+
+    monkeypatch.setattr(ray_backend, "ACTOR_START_TIMEOUT_S", 10.0)
+    model = RD2("LSTMPolicy", "Pendulum-v1", actors="async", actor_backend="ray", n_actors=3, **SMALL)  # 2 CPUs
+    with pytest.raises(ValueError, match=r"[1-3] of n_actors=3 Ray actors did not start within 10 s .*the cluster has 2"):
+        model.learn(500)
+    assert model.actor_pool is None

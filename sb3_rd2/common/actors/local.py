@@ -58,7 +58,6 @@ class LocalChannel:
             return int(self.version.value), np.frombuffer(self.weights.get_obj(), dtype=np.float32).copy()
 
 
-
 def _process_main(spec: ActorSpec, channel: LocalChannel) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the learner handles Ctrl-C and stops the actors
     channel.data.cancel_join_thread()  # exit without waiting for the learner to read what is left

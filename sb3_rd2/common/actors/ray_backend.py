@@ -71,6 +71,10 @@ class RayChannel:
         return self._stopped
 
 
+#: seconds the actors may take to be placed on the cluster (an autoscaler may be adding a machine)
+ACTOR_START_TIMEOUT_S = 120.0
+
+
 @ray.remote(num_cpus=1)
 class RayActor:
     """One actor: runs the actor loop until the learner stops it."""
@@ -98,11 +102,21 @@ class RayActorPool:
         self._runs: list[Any] = []
 
     def start(self) -> None:
+        """Place the actors and start them; an actor the cluster cannot place within
+        :data:`ACTOR_START_TIMEOUT_S` is an error (the run would wait for it forever: rows need every actor)."""
         channel = RayChannel(self._data, self._store)
-        for spec in self.specs:
-            actor = RayActor.remote()  # type: ignore[attr-defined]
-            self.actors.append(actor)
-            self._runs.append(actor.run.remote(spec, channel))
+        self.actors = [RayActor.remote() for _ in self.specs]  # type: ignore[attr-defined]
+        _, waiting = ray.wait(
+            [actor.__ray_ready__.remote() for actor in self.actors], num_returns=len(self.actors),
+            timeout=ACTOR_START_TIMEOUT_S,
+        )  # fmt: skip
+        if waiting:
+            cpus = ray.cluster_resources().get("CPU", 0)
+            raise ValueError(
+                f"{len(waiting)} of n_actors={len(self.specs)} Ray actors did not start within {ACTOR_START_TIMEOUT_S:g} s "
+                f"(each takes one CPU; the cluster has {cpus:g}): use fewer actors or add machines to the cluster"
+            )
+        self._runs = [actor.run.remote(spec, channel) for actor, spec in zip(self.actors, self.specs, strict=True)]
 
     def publish(self, version: int, flat: np.ndarray) -> None:
         self._store.publish.remote(version, flat)
@@ -136,7 +150,8 @@ class RayActorPool:
         """
         try:
             ray.get(self._store.stop.remote(), timeout=5)
-            ray.wait(self._runs, num_returns=len(self._runs), timeout=5.0)
+            if self._runs:  # none when the actors could not all be placed
+                ray.wait(self._runs, num_returns=len(self._runs), timeout=5.0)
         except ray.exceptions.GetTimeoutError:
             pass
         finally:
