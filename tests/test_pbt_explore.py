@@ -49,6 +49,14 @@ def test_perturbation_factors_and_rounding() -> None:
     assert seen_n == {4, 6}  # round(5 * 0.8) = 4, round(5 * 1.2) = 6
 
 
+def test_small_integers_move_by_one_where_the_factors_round_back() -> None:
+    rng = np.random.default_rng(0)
+    space = {"gradient_steps": IntRange(1, 8)}
+    moved = {explore({"gradient_steps": v}, space, rng, resample_probability=0.0)["gradient_steps"] for v in (1, 2)
+             for _ in range(50)}  # fmt: skip
+    assert moved == {1, 2, 3}  # 1 -> 2 (x0.8 clips at the bound), 2 -> 1 or 3: round() alone kept both
+
+
 def test_bounds_are_kept() -> None:
     rng = np.random.default_rng(1)
     at_top = {"lr": 1e-2, "n_step": 8, "sequence_length": 128}
@@ -182,6 +190,12 @@ def test_other_members_continue(member: int) -> None:
     decision = decide(_config(), trials, trials[member], np.random.default_rng(0))
     assert decision.exploited_from is None and decision.parent.number == member
     assert decision.params == trials[member].params
+
+
+def test_a_tie_is_not_a_reason_to_copy() -> None:
+    trials = [_trial(number, number, 0, -100.0) for number in range(4)]  # all equal
+    for finished in trials:
+        assert decide(_config(), trials, finished, np.random.default_rng(0)).exploited_from is None
 
 
 def test_no_exploit_before_every_member_is_scored() -> None:

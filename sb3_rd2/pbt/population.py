@@ -220,7 +220,9 @@ def decide(config: PBTConfig, trials: Sequence[FrozenTrial], finished: FrozenTri
     candidates = [
         trial
         for trial in ranked[rank + 1 :]
-        if trial.user_attrs["member_steps_end"] >= steps and not is_member_done(config, trial)
+        if score(trial) > score(finished)  # a tie ranks by member number, which is no reason to copy
+        and trial.user_attrs["member_steps_end"] >= steps
+        and not is_member_done(config, trial)
     ]
     top = candidates[len(candidates) - size :]
     if not top:

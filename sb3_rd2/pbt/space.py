@@ -77,7 +77,11 @@ class IntRange:
         return int(rng.integers(self.low, self.high + 1))
 
     def perturb(self, value: int, rng: np.random.Generator) -> int:
-        return int(np.clip(round(value * rng.choice(PERTURB_FACTORS)), self.low, self.high))
+        factor = rng.choice(PERTURB_FACTORS)
+        moved = round(value * factor)
+        if moved == value:  # 1 and 2 round back to themselves: a step of one in the factor's direction
+            moved = value + (1 if factor > 1 else -1)
+        return int(np.clip(moved, self.low, self.high))
 
     def suggest(self, trial: Any, name: str) -> int:
         """Declare the value to an Optuna trial (an enqueued trial returns its fixed value)."""

@@ -105,7 +105,7 @@ def claim(storage: RDBStorage, trial_id: int) -> bool:
     from sqlalchemy import insert, update
 
     trials = models.TrialModel.__table__
-    now = datetime.datetime.now(datetime.timezone.utc).replace(tzinfo=None)
+    now = datetime.datetime.now()  # Optuna's local naive time, as its datetime_complete
     lease = (
         update(trials)
         .where(trials.c.trial_id == trial_id, trials.c.state == TrialState.WAITING)
