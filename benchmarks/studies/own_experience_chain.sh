@@ -94,7 +94,7 @@ for stage in $STAGES; do
     "$PYTHON" benchmarks/studies/rd2_ablation.py --env "rd2_envs/$ENV-$stage-v0" --seeds 3 --jobs 3 --timesteps "$steps" \
       --eval-freq 25000 --eval-episodes 20 --arms "$ARM" --set "$set_json" \
       ${from:+--trained-agent "$from"} --out "$RUNS/$stage"
-  else  # the RD2 chain's stage has the baselines' curves on the same evaluation episodes
+  else  # the RD2 chain's stage has the baselines' curves (the same start distributions)
     "$PYTHON" -m sb3_rd2.cli compare --env "rd2_envs/$ENV-$stage-v0" --config-dir zoo_configs/own_experience \
       --algos "$LEARNER" --seeds 3 --jobs 3 --timesteps "$steps" --eval-freq 25000 --eval-episodes 20 \
       --hyperparams "$set_json" ${from:+--trained-agent "$from"} --no-baselines --out "$RUNS/$stage"

@@ -86,7 +86,9 @@ def pool_table(task: str, pools: dict[str, list[pathlib.Path]], baseline_dirs: l
             cell, seeds = pooled[label][level]
             per_seed = ", ".join(f"{seed.success_rate:.2f}" for seed in seeds)
             row += [f"{rate(cell)} ({per_seed})", format_insertion_time(cell)]
-            row.append("" if open_loop is None else "yes" if cell.success_rate >= open_loop.success_rate + 0.5 else "no")
+            # a margin of exactly 0.5 passes (0.57 - 0.07 is 0.49999... in floating point)
+            ahead = open_loop is not None and cell.success_rate - open_loop.success_rate >= 0.5 - 1e-9
+            row.append("" if open_loop is None else "yes" if ahead else "no")
             row.append("" if scripted is None else against(cell, scripted))
         row += [rate(scripted) if scripted else "", rate(open_loop) if open_loop else ""]
         lines.append("| " + " | ".join(row) + " |")
