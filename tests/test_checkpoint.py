@@ -231,3 +231,21 @@ def test_a_replay_filled_by_another_number_of_envs_is_not_loaded(tmp_path: pathl
     fresh = two.replay_buffer
     assert load_matching_replay_buffer(two, path, {"gamma": two.gamma}) == ["n_envs"]
     assert two.replay_buffer is fresh  # the run keeps the buffer built for its envs
+
+
+def test_a_sequence_replay_of_another_layout_is_cut_anew_not_dropped(tmp_path: pathlib.Path) -> None:
+    from sb3_rd2 import RD2
+    from sb3_rd2.common.checkpoint import load_matching_replay_buffer
+
+    def rd2(m: int, n: int) -> RD2:
+        return RD2("LSTMPolicy", "Pendulum-v1", sequence_length=m, n_step=n, buffer_size=2000, learning_starts=10**6,
+                   policy_kwargs=dict(net_arch=[8], lstm_hidden_size=8), seed=0)  # fmt: skip
+
+    first = rd2(8, 3)
+    first.learn(300)
+    path = atomic_save_replay_buffer(first, tmp_path / "buffer.pkl")
+    other = rd2(4, 2)  # what a PBT exploit or -i with explored settings builds
+    assert load_matching_replay_buffer(other, path, {"sequence_length": 4, "n_step": 2, "gamma": other.gamma}) == []
+    buffer = other.replay_buffer
+    assert (buffer.sequence_length, buffer.n_step) == (4, 2)
+    assert buffer.stored_transitions() == first.replay_buffer.stored_transitions() and buffer.n_windows > 0

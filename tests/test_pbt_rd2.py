@@ -55,6 +55,7 @@ def test_rd2_population(tmp_path: pathlib.Path, monkeypatch) -> None:
     exploited = [trial for trial in trials if trial.user_attrs["exploited_from"] is not None]
     # With two members and quantile 0.5 the worse one copies the better one, when that one is at least as far.
     assert len(exploited) >= 1
+    layout_changed = []
     for trial in trials:
         if trial.user_attrs["generation"] == 0:
             continue
@@ -64,14 +65,13 @@ def test_rd2_population(tmp_path: pathlib.Path, monkeypatch) -> None:
             if t.user_attrs["member"] == trial.user_attrs["member"]
             and t.user_attrs["generation"] == trial.user_attrs["generation"] - 1
         )
-        layout_changed = any(trial.params[key] != previous.params[key] for key in ("sequence_length", "n_step"))
-        assert trial.user_attrs["replay_buffer_kept"] is (not layout_changed)
+        layout_changed.append(any(trial.params[key] != previous.params[key] for key in ("sequence_length", "n_step")))
+        assert trial.user_attrs["replay_buffer_kept"] is True  # cut anew into the new windows where they changed
         parent = by_number[trial.user_attrs["parent_trial"]]
         assert trial.user_attrs["num_timesteps_start"] == parent.user_attrs["num_timesteps"]
         assert parent.user_attrs["member_steps_end"] >= previous.user_attrs["member_steps_end"]  # never an older model
 
-    kept = [trial.user_attrs["replay_buffer_kept"] for trial in trials if trial.user_attrs["generation"] > 0]
-    assert set(kept) == {True, False}  # this seed exercises both: a kept buffer and a changed window layout
+    assert set(layout_changed) == {True, False}  # this seed exercises both: the same and a changed window layout
     paths = write_outputs(config, trials)
     model = load_checkpoint(RD2, paths["best_model"])
     best = max(trials, key=lambda trial: (trial.user_attrs["generation"], trial.user_attrs["mean_return"]))

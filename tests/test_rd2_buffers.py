@@ -384,3 +384,35 @@ def test_add_rows_leaves_the_buffer_as_add_does(buffer_size, rows_per_call):
     for key, value in one.terminal_observations.items():
         np.testing.assert_array_equal(value, many.terminal_observations[key])
     assert [(s.length, s.next_start) for s in one.segmenters] == [(s.length, s.next_start) for s in many.segmenters]
+
+
+def test_a_buffer_relaid_out_is_the_buffer_filled_with_the_new_layout():
+    old, direct = make_buffer(buffer_size=4000, m=8, n=3), make_buffer(buffer_size=4000, m=4, n=2, priority_alpha=0.5)
+    fill(old, 700, seed=3)
+    fill(direct, 700, seed=3)  # the same transitions, stored with the other layout from the start
+    new = old.relaid_out(sequence_length=4, n_step=2, priority_alpha=0.5)
+    assert (new.sequence_length, new.n_step, new.priority_alpha, new.pos) == (4, 2, 0.5, direct.pos)
+    for name in ("observations", "actions", "rewards", "dones", "timeouts", "episode_start_rows", "last_next_observations"):
+        np.testing.assert_array_equal(getattr(new, name), getattr(direct, name), err_msg=name)
+    np.testing.assert_array_equal(new.windows.first, direct.windows.first)
+    np.testing.assert_array_equal(new.windows.tree.leaves(), direct.windows.tree.leaves())
+    assert new.terminal_observations.keys() == direct.terminal_observations.keys()
+    batch = new.sample(8)
+    assert tuple(batch.mask.shape) == (8, 4)  # windows of the new length
+    with pytest.raises(ValueError, match="relaid_out changes only"):
+        old.relaid_out(buffer_size=10)
+
+
+def test_a_full_ring_relaid_out_keeps_its_transitions_in_windows_of_the_new_length():
+    old = make_buffer(buffer_size=2 * 300, m=8, n=3)
+    fill(old, 900, seed=4)  # wrapped: the oldest stored episode started before the oldest row
+    new = old.relaid_out(sequence_length=16, n_step=5)
+    assert new.full and new.pos == old.pos and new.n_windows > 0
+    np.testing.assert_array_equal(new.observations[: old.pos], old.observations[: old.pos])
+    batch = windows_of(new, live_windows(new))
+    mask = batch.mask.numpy() > 0
+    obs = batch.observations.numpy()[:, : mask.shape[1]]  # the window's own steps, before its look-ahead
+    assert mask.shape[1] == 16
+    for window, valid in zip(obs, mask, strict=True):  # one episode per window, its steps in order
+        episode, t = window[valid][:, 0], window[valid][:, 1]
+        assert len(set(episode)) == 1 and (np.diff(t) == 1).all()

@@ -225,7 +225,8 @@ def load_replay_buffer_checkpoint(model: OffPolicyAlgorithm, path: str | os.Path
 
 
 def load_matching_replay_buffer(model: OffPolicyAlgorithm, path: str | os.PathLike, settings: dict[str, Any]) -> list[str]:
-    """Load the replay buffer at ``path`` into ``model`` unless its layout contradicts ``settings``.
+    """Load the replay buffer at ``path`` into ``model``: as it is, cut anew into windows where only its layout
+    contradicts ``settings`` and it can be (RD2's ``relaid_out``), else not at all.
 
     A sequence replay is cut into windows of ``sequence_length`` with an ``n_step`` look-ahead, and its n-step
     returns and priorities are computed with ``gamma`` and ``priority_alpha``, when it is filled; a buffer loaded
@@ -250,6 +251,10 @@ def load_matching_replay_buffer(model: OffPolicyAlgorithm, path: str | os.PathLi
     for name in ("n_envs", "obs_shape", "action_dim"):
         if getattr(loaded, name, None) != getattr(fresh, name, None):
             mismatched.append(name)
+    relaid_out = getattr(loaded, "relaid_out", None)
+    if mismatched and relaid_out is not None and set(mismatched) <= set(loaded.LAYOUT_SETTINGS):  # type: ignore[union-attr]
+        model.replay_buffer = relaid_out(**{name: settings[name] for name in mismatched})  # the same transitions, cut anew
+        return []
     if mismatched:
         model.replay_buffer = fresh
     return mismatched

@@ -278,6 +278,39 @@ class RecurrentPrioritizedReplayBuffer(ReplayBuffer):
                     released += self._end_episode(env)
         self._add_windows(released)
 
+    #: the settings :meth:`relaid_out` can change: how the stored transitions are cut into windows and scored
+    LAYOUT_SETTINGS = ("sequence_length", "n_step", "gamma", "priority_alpha", "priority_eta", "priority_epsilon", "burn_in")
+
+    def relaid_out(self, **settings: Any) -> RecurrentPrioritizedReplayBuffer:
+        """A buffer of the same capacity holding the same transitions, cut into windows with other ``settings``
+        (any of :attr:`LAYOUT_SETTINGS`; the others are this buffer's). The transitions are stored again oldest
+        first, so the windows, n-step returns and priorities are those of the new settings (every priority starts
+        at the maximum); an episode whose start was overwritten begins at the oldest stored row.
+
+        :raises ValueError: for a setting outside :attr:`LAYOUT_SETTINGS`
+        """
+        unknown = sorted(set(settings) - set(self.LAYOUT_SETTINGS))
+        if unknown:
+            raise ValueError(f"relaid_out changes only {', '.join(self.LAYOUT_SETTINGS)}, got {', '.join(unknown)}")
+        values = {name: settings.get(name, getattr(self, name)) for name in self.LAYOUT_SETTINGS}
+        new = type(self)(
+            self.buffer_size * self.n_envs, self.observation_space, self.action_space, device=self.device,
+            n_envs=self.n_envs, handle_timeout_termination=self.handle_timeout_termination, **values,
+        )  # fmt: skip
+        rows = np.arange(self.pos, self.pos + self.buffer_size) % self.buffer_size if self.full else np.arange(self.pos)
+        if len(rows) == 0:
+            return new
+        next_obs = self.observations[(rows + 1) % self.buffer_size].copy()
+        next_obs[-1] = self.last_next_observations
+        for flat, terminal in self.terminal_observations.items():  # a done row's next row is another episode's
+            row, env = divmod(flat, self.n_envs)
+            if self.dones[row, env]:
+                next_obs[np.flatnonzero(rows == row)[0], env] = terminal
+        new.add_rows(
+            self.observations[rows], next_obs, self.actions[rows], self.rewards[rows], self.dones[rows], self.timeouts[rows]
+        )
+        return new
+
     def truncate_open_episodes(self) -> None:
         """End every running episode here as a time-limit truncation (the env is about to be reset).
 
