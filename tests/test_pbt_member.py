@@ -6,6 +6,7 @@ import pathlib
 
 import numpy as np
 import optuna
+import pytest
 import torch
 import yaml
 from sb3_contrib import RecurrentPPO
@@ -106,3 +107,17 @@ def test_the_soft_target_space_keeps_the_entrys_target_updates(tmp_path: pathlib
     assert soft.hyperparams.get("target_update_interval") == entry.get("target_update_interval")
     hard = member_spec(PBTConfig(**options), params)
     assert hard.hyperparams["tau"] == 1.0  # the rd2 space copies the targets
+
+
+def test_a_segments_schedules_run_over_the_members_whole_budget():
+    from stable_baselines3 import DDPG
+
+    from sb3_rd2.pbt.worker import member_progress_callback
+
+    model = DDPG("MlpPolicy", "Pendulum-v1", learning_starts=10, batch_size=8, policy_kwargs=dict(net_arch=[8]))
+    model.learn(50, callback=member_progress_callback(200), reset_num_timesteps=False)  # the first segment
+    assert model._current_progress_remaining == pytest.approx(1 - 50 / 200, abs=0.02)
+    model.learn(50, callback=member_progress_callback(200), reset_num_timesteps=False)  # the next one
+    assert model._current_progress_remaining == pytest.approx(1 - 100 / 200, abs=0.02)
+    model.learn(50, reset_num_timesteps=False)  # SB3 alone: the segment's end is the end of training
+    assert model._current_progress_remaining == pytest.approx(0.0, abs=0.02)

@@ -232,6 +232,21 @@ def member_spec(config: PBTConfig, params: Mapping[str, Any]) -> RunSpec:
     )  # fmt: skip
 
 
+def member_progress_callback(budget: int) -> Any:
+    """A callback that makes a segment's schedules (learning rates, ``is_beta_final``) run over the member's whole
+    ``budget``: ``learn(steps, reset_num_timesteps=False)`` would take the segment's end as the end of training."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class MemberProgress(BaseCallback):
+        def _on_training_start(self) -> None:
+            self.model._total_timesteps = budget
+
+        def _on_step(self) -> bool:
+            return True
+
+    return MemberProgress()
+
+
 def train_segment(config: PBTConfig, trial_number: int, attrs: Mapping[str, Any], params: Mapping[str, Any]) -> dict[str, Any]:
     """Build or load the member's model, train it for the segment, checkpoint it atomically and evaluate it.
 
@@ -269,7 +284,8 @@ def train_segment(config: PBTConfig, trial_number: int, attrs: Mapping[str, Any]
             model = build_model(spec, env, seed=seed)
         start = model.num_timesteps
         learn_started = time.perf_counter()
-        model.learn(steps, callback=build_callbacks(spec), reset_num_timesteps=False)
+        callbacks = [member_progress_callback(config.budget), *build_callbacks(spec)]
+        model.learn(steps, callback=callbacks, reset_num_timesteps=False)
         learn_seconds = time.perf_counter() - learn_started
         model_path = save_checkpoint(model, segment_checkpoint_dir(config.checkpoint_dir, member, trial_number))
         _, buffer_path = checkpoint_files(model_path.parent)
