@@ -3,8 +3,9 @@
 Reads the CSVs that ``rd2 evaluate MODEL --task T --robots robotless --level L --no-baselines --out DIR`` wrote
 (one ``DIR`` per seed, e.g. the ``STAGE_seed_N`` folders of ``own_experience_chain.sh``) and the baselines'
 CSVs of the same levels (``--baselines``: folders of ``rd2 evaluate scripted`` / ``open-loop`` runs on the same
-episode seeds). Per level: each pool's success over all its seeds' episodes with the Wilson 95 % interval, the
-seeds' own rates and the mean time to insertion, then the baselines, and whether the pool is at least 0.5 above
+episode seeds). Per level: each pool's success over all its seeds' episodes with the Wilson 95 % interval (which
+counts every episode as independent), the seeds' own rates with the 95 % t interval of their mean (the spread
+between seeds), and the mean time to insertion, then the baselines, and whether the pool is at least 0.5 above
 the open-loop baseline and whether it is above, level with or below the scripted controller (the intervals part or
 overlap).
 
@@ -19,6 +20,7 @@ import argparse
 import pathlib
 import sys
 
+from sb3_rd2.common.stats import t_interval
 from sb3_rd2.evaluation import BASELINES, OPEN_LOOP, SCRIPTED, Cell, format_insertion_time, pool_cells, read_results
 
 
@@ -85,7 +87,10 @@ def pool_table(task: str, pools: dict[str, list[pathlib.Path]], baseline_dirs: l
                 continue
             cell, seeds = pooled[label][level]
             per_seed = ", ".join(f"{seed.success_rate:.2f}" for seed in seeds)
-            row += [f"{rate(cell)} ({per_seed})", format_insertion_time(cell)]
+            # the pooled interval counts every episode as independent; this one is the spread between the seeds
+            _, low, high = t_interval([seed.success_rate for seed in seeds])
+            spread = f"seeds' t {max(low, 0.0):.2f}-{min(high, 1.0):.2f}"
+            row += [f"{rate(cell)} ({per_seed}; {spread})", format_insertion_time(cell)]
             # a margin of exactly 0.5 passes (0.57 - 0.07 is 0.49999... in floating point)
             ahead = open_loop is not None and cell.success_rate - open_loop.success_rate >= 0.5 - 1e-9
             row.append("" if open_loop is None else "yes" if ahead else "no")
