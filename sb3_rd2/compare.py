@@ -34,6 +34,7 @@ from sb3_rd2.training import (
     check_env_id,
     env_folder_name,
     evaluate,
+    evaluation_seed,
     make_env_factory,
     prepare_run,
     train,
@@ -171,9 +172,9 @@ def run_baseline(spec: BaselineSpec) -> None:
 
     run = RunDir(spec.run_dir)
     run.path.mkdir(parents=True, exist_ok=True)
-    env = make_vec_env(make_env_factory(spec.env_id, spec.env_kwargs, None), n_envs=1, seed=spec.seed + 10_000)
-    try:
-        row = evaluate(load_policy(spec.policy, env), env, spec.n_episodes, timesteps=0)
+    env = make_vec_env(make_env_factory(spec.env_id, spec.env_kwargs, None), n_envs=1, seed=evaluation_seed(spec.seed))
+    try:  # the episodes the learners of the same seed are evaluated on
+        row = evaluate(load_policy(spec.policy, env), env, spec.n_episodes, timesteps=0, seed=evaluation_seed(spec.seed))
     finally:
         env.close()
     run.write_evaluations([row, {**row, "timesteps": spec.timesteps}])

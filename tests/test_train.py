@@ -418,3 +418,24 @@ def test_ctrl_c_after_a_checkpoint_names_the_checkpoints_step(tmp_path, capsys, 
     assert main([*argv, "--timesteps", "120", "--eval-freq", "100", "--eval-episodes", "1", "--no-tensorboard"]) == 130
     err = capsys.readouterr().err.strip().splitlines()
     assert err == [f"rd2 train: interrupted; the same command resumes {run_dir} from step 120"]
+
+
+def test_seeded_evaluations_play_the_same_episodes_for_every_policy_and_call():
+    from stable_baselines3.common.env_util import make_vec_env
+
+    import rd2_envs  # noqa: F401  (registers the ids)
+    from sb3_rd2.evaluation import load_policy
+    from sb3_rd2.training import evaluate
+
+    def scripted_returns(env_seed: int, seed: int | None) -> list[float]:
+        env = make_vec_env("rd2_envs/LapJoint-L2-v0", n_envs=1, seed=env_seed)
+        try:
+            policy = load_policy("scripted", env)
+            return [evaluate(policy, env, 2, timesteps=0, seed=seed)["mean_return"] for _ in range(2)]
+        finally:
+            env.close()
+
+    first, second = scripted_returns(env_seed=1, seed=7), scripted_returns(env_seed=2, seed=7)
+    assert first[0] == first[1] == second[0] == second[1]  # the same two episodes each time
+    unseeded = scripted_returns(env_seed=1, seed=None)
+    assert unseeded[0] != unseeded[1]  # SB3's evaluate_policy goes on with the env's episodes

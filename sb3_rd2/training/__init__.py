@@ -34,7 +34,7 @@ from sb3_rd2.training.entry import (
     read_zoo_config,
 )
 from sb3_rd2.training.run_dir import RunDir, env_folder_name, read_evaluations, write_evaluations
-from sb3_rd2.training.runner import evaluate, tensorboard_available, train
+from sb3_rd2.training.runner import evaluate, evaluation_seed, tensorboard_available, train
 
 __all__ = [
     "RUN_KEYS",
@@ -53,6 +53,7 @@ __all__ = [
     "env_folder_name",
     "eval_expression",
     "evaluate",
+    "evaluation_seed",
     "import_env_modules",
     "make_env_factory",
     "model_kwargs",

@@ -16,6 +16,12 @@ if TYPE_CHECKING:
     from stable_baselines3.common.vec_env import VecEnv
 
 
+def evaluation_seed(run_seed: int) -> int:
+    """The seed of a run's evaluation episodes (episode ``i``: this + ``i``), shared by the learners and baselines
+    of a comparison with the same run seed."""
+    return run_seed + 10_000
+
+
 def evaluation_row(timesteps: int, returns: list[float], successes: list[bool], n_episodes: int) -> dict[str, float]:
     """One row of a run's evaluation log from the episodes of one evaluation."""
     import numpy as np
@@ -30,15 +36,23 @@ def evaluation_row(timesteps: int, returns: list[float], successes: list[bool], 
 
 
 def evaluate(
-    model: Any, eval_env: VecEnv, n_episodes: int, deterministic: bool = True, timesteps: int | None = None
+    model: Any,
+    eval_env: VecEnv,
+    n_episodes: int,
+    deterministic: bool = True,
+    timesteps: int | None = None,
+    seed: int | None = None,
 ) -> dict[str, float]:
-    """Evaluate ``model`` for ``n_episodes``; recurrent models get their state threaded by SB3's ``evaluate_policy``.
+    """Evaluate ``model`` for ``n_episodes``; recurrent models get their state threaded.
 
     :param model: an SB3 model, or anything with ``predict(obs, state, episode_start, deterministic)``
     :param eval_env: the evaluation VecEnv (its VecNormalize statistics are synchronised from the model's env)
     :param n_episodes: number of episodes
     :param deterministic: deterministic actions
     :param timesteps: the row's ``timesteps``; default the model's ``num_timesteps``
+    :param seed: episode ``i`` starts from a reset seeded ``seed + i`` (``eval_env`` must have one env), so that
+        every evaluation with the same seed plays the same episodes: a learner's evaluations and its baselines' are
+        paired. ``None``: SB3's ``evaluate_policy`` on the env as it is
     :return: an evaluation log row
     """
     from stable_baselines3.common.evaluation import evaluate_policy
@@ -46,18 +60,44 @@ def evaluate(
 
     if hasattr(model, "get_vec_normalize_env") and model.get_vec_normalize_env() is not None:
         sync_envs_normalization(model.get_env(), eval_env)
+    steps = model.num_timesteps if timesteps is None else timesteps
+    if seed is not None:
+        return evaluation_row(steps, *_seeded_episodes(model, eval_env, n_episodes, deterministic, seed), n_episodes)
     successes: list[bool] = []
 
     def record_success(locals_: dict[str, Any], _globals: dict[str, Any]) -> None:
         if locals_["done"] and locals_["info"].get("is_success") is not None:
             successes.append(bool(locals_["info"]["is_success"]))
 
-    returns, _ = evaluate_policy(
+    episode_returns, _ = evaluate_policy(
         model, eval_env, n_eval_episodes=n_episodes, deterministic=deterministic, return_episode_rewards=True,
         callback=record_success, warn=False,
     )  # fmt: skip
-    steps = model.num_timesteps if timesteps is None else timesteps
-    return evaluation_row(steps, list(returns), successes, n_episodes)  # type: ignore[arg-type]
+    return evaluation_row(steps, list(episode_returns), successes, n_episodes)  # type: ignore[arg-type]
+
+
+def _seeded_episodes(
+    model: Any, eval_env: VecEnv, n_episodes: int, deterministic: bool, seed: int
+) -> tuple[list[float], list[bool]]:
+    """Returns and success flags of ``n_episodes`` episodes, episode ``i`` reset with seed ``seed + i``."""
+    import numpy as np
+
+    if eval_env.num_envs != 1:
+        raise ValueError(f"a seeded evaluation plays one episode at a time: eval_env needs 1 env, has {eval_env.num_envs}")
+    returns: list[float] = []
+    successes: list[bool] = []
+    for episode in range(n_episodes):
+        eval_env.seed(seed + episode)
+        obs = eval_env.reset()
+        state, start, done, info = None, np.ones(1, dtype=bool), False, {}
+        while not done:
+            action, state = model.predict(obs, state=state, episode_start=start, deterministic=deterministic)
+            obs, _rewards, dones, infos = eval_env.step(action)
+            start, done, info = dones, bool(dones[0]), infos[0]
+        returns.append(float(info["episode"]["r"]))  # Monitor's: the env's own reward, whatever normalises it
+        if info.get("is_success") is not None:
+            successes.append(bool(info["is_success"]))
+    return returns, successes
 
 
 def _evaluation_callback_class() -> type:
@@ -85,7 +125,7 @@ def _evaluation_callback_class() -> type:
         def _on_step(self) -> bool:
             if self.num_timesteps >= self.next_eval:
                 self.next_eval += self.spec.eval_freq
-                row = evaluate(self.model, self.eval_env, self.spec.n_eval_episodes)
+                row = evaluate(self.model, self.eval_env, self.spec.n_eval_episodes, seed=evaluation_seed(self.spec.seed))
                 self.run.append_evaluation(row)
                 self.run.save_if_best(self.model, row)
                 self.logger.record("eval/mean_reward", row["mean_return"])
@@ -122,7 +162,7 @@ def train(spec: RunSpec) -> Path:
     env = eval_env = None
     try:
         env = build_vec_env(spec, spec.n_envs, spec.seed, monitor_dir=run.monitor, append_monitor=resuming)
-        eval_env = build_vec_env(spec, 1, spec.seed + 10_000, monitor_dir=None, eval_env=True)
+        eval_env = build_vec_env(spec, 1, evaluation_seed(spec.seed), monitor_dir=None, eval_env=True)
         model, resumed = _load_or_create(spec, run, env)
     except BaseException:
         for vec_env in (env, eval_env):
@@ -149,7 +189,7 @@ def train(spec: RunSpec) -> Path:
             )  # fmt: skip
         rows = run.read_evaluations()
         if not rows or rows[-1]["timesteps"] < model.num_timesteps:
-            row = evaluate(model, eval_env, spec.n_eval_episodes)
+            row = evaluate(model, eval_env, spec.n_eval_episodes, seed=evaluation_seed(spec.seed))
             run.append_evaluation(row)
             run.save_if_best(model, row)
             run.save_checkpoint(model)  # the steps since the last evaluation, and their replay, are kept too
