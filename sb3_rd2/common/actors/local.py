@@ -40,7 +40,8 @@ class LocalChannel:
         if message["kind"] == "error":
             self.errors.put(message)  # synchronous: it is in the pipe before the process exits
             return
-        while not self.stopped():
+        # the actor loop looks for its learner after each chunk; one waiting here must look while it waits
+        while not self.stop.is_set() and (self.learner_pid is None or process_exists(self.learner_pid)):
             try:
                 self.data.put(message, timeout=_PUT_POLL_S)
                 return
@@ -48,8 +49,7 @@ class LocalChannel:
                 continue
 
     def stopped(self) -> bool:
-        """Whether the learner asked the actors to stop, or is gone."""
-        return self.stop.is_set() or (self.learner_pid is not None and not process_exists(self.learner_pid))
+        return self.stop.is_set()
 
     def newer_weights(self, version: int) -> tuple[int, np.ndarray] | None:
         if self.version.value == version:  # no lock: a stale read only delays the update by one chunk
