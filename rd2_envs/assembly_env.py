@@ -100,9 +100,9 @@ TARE_READINGS = 5
 WRENCH_LIMIT = 1e4
 #: the search region about the goal: leaving it ends the attempt (``workspace``): lateral distance from the
 #: goal's axis (m), 40 mm (the peg's plate ends 50 mm from the hole, the peg is 10 mm wide: beyond it the peg slides
-#: off the plate), and height above the goal (m), 70 mm. Every level's start lies within 14 mm laterally and 35 mm
-#: of the goal; the scripted controller's excursions stay within it (RESULTS.md, "The curriculum without the
-#: easiest starts")
+#: off the plate), and height above the goal (m), 70 mm. Every level's start lies within 17 mm laterally (lap-joint
+#: level 5: 12 mm in x and in y) and 35 mm of the goal; the scripted controller's excursions stay within it
+#: (RESULTS.md, "The curriculum without the easiest starts")
 WORKSPACE = (0.04, 0.07)
 #: reward given on a simulation error (the distance is meaningless then); a bad outcome, not an extreme one
 SIM_ERROR_REWARD = -10.0
@@ -161,6 +161,8 @@ class AssemblyEnv(gym.Env):
         ``False`` leaves the raw offset in every reading (the ``ft-bias`` evaluation condition).
     :param ft_noise: the paper's multiplicative F/T noise on top: standard deviation as a fraction of each
         reading's magnitude (its "0 mean and 20 % variance" condition read as a standard deviation of 0.2).
+    :param friction_scale: the contacts' Coulomb coefficient is the task's ``task.friction`` times this (the
+        ``friction-x2`` / ``friction-x3`` evaluation conditions: dry timber, dry steel).
     :param friction_noise: per-episode friction coefficient ``mu * (1 + N(0, friction_noise))`` (the paper: 0.2).
     :param target_position: world position of the task frame (m).
     :param target_orientation: world orientation of the task frame, quaternion ``(x, y, z, w)``.
@@ -198,6 +200,7 @@ class AssemblyEnv(gym.Env):
         sensor_bias: tuple[float, float] = SENSOR_BIAS,
         sensor_tare: bool = True,
         ft_noise: float = 0.0,
+        friction_scale: float = 1.0,
         friction_noise: float = 0.0,
         target_position: tuple[float, float, float] = (0.0, 0.0, 0.0),
         target_orientation: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0),
@@ -235,6 +238,9 @@ class AssemblyEnv(gym.Env):
         if not isinstance(sensor_tare, (bool, np.bool_)):
             raise ValueError(f"sensor_tare must be True or False, got {sensor_tare!r}")
         self.sensor_tare = bool(sensor_tare)
+        if not np.isfinite(friction_scale) or friction_scale <= 0:
+            raise ValueError(f"friction_scale must be a finite number > 0, got {friction_scale!r}")
+        self.friction_scale = float(friction_scale)
         self.friction_noise = _non_negative(friction_noise, "friction_noise")
         self.workspace: tuple[float, float] | None = None
         if workspace is not None:
@@ -281,14 +287,14 @@ class AssemblyEnv(gym.Env):
             self.client, self.task.gripper, self.task.piece, self._world_pose(*self.task.start_pose(np.zeros(3), np.zeros(3)))
         )
         self.mount.build(self.client, self.tool, self._world_pose(*self.task.start_pose(np.zeros(3), np.zeros(3))))
-        self._friction_bodies = [(self.fixture, -1)] + [
-            (self.tool.body, link) for link in range(1, self.client.getNumJoints(self.tool.body))
-        ]
+        # the piece's links: the fixture's coefficient is 1 (parts.FIXTURE_FRICTION), so a contact's is the piece's,
+        # and noise on the piece alone scales it once
+        self._friction_bodies = [(self.tool.body, link) for link in range(1, self.client.getNumJoints(self.tool.body))]
         self._bias = np.zeros(6)
         #: the reading subtracted from every later one (N, Nm): this episode's tare
         self.tare = np.zeros(6)
         #: the friction coefficient of this episode (randomised at reset when ``friction_noise > 0``)
-        self.friction = self.task.friction
+        self.friction = self.task.friction * self.friction_scale
         self._steps = 0
         self._needs_reset = True
 
@@ -433,9 +439,9 @@ class AssemblyEnv(gym.Env):
 
     def _randomise_friction(self, rng: np.random.Generator) -> None:
         scale = max(0.05, 1.0 + rng.normal(0.0, self.friction_noise)) if self.friction_noise > 0 else 1.0
+        self.friction = self.task.friction * self.friction_scale * scale
         for body, link in self._friction_bodies:
-            self.client.changeDynamics(body, link, lateralFriction=self.task.friction * scale)
-        self.friction = self.task.friction * scale
+            self.client.changeDynamics(body, link, lateralFriction=self.friction)
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         """Hold the commanded twist for one control step; see the module docstring for reward and termination."""

@@ -62,6 +62,11 @@ def square_loft(rings: tuple[tuple[float, float], ...], inset: float = 0.0) -> H
     return Hull(tuple(vertices), tuple(k for face in faces for k in face))
 
 
+#: a fixture's friction coefficient: Bullet's contact friction is the product of the two bodies' coefficients, so
+#: with 1 on the fixture every contact with the piece has the piece's coefficient, the task's
+FIXTURE_FRICTION = 1.0
+
+
 @dataclass(frozen=True)
 class PartSpec:
     """A rigid part: boxes (one compound shape), optional convex hulls, mass (kg), COM in the part frame, colour.

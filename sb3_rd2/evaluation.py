@@ -164,6 +164,8 @@ CONDITIONS: dict[str, Condition] = {
         Condition("ft-noise-40", "40 % F/T noise", {"ft_noise": 0.4}),
         Condition("ft-noise-20-variance", "F/T noise, variance 0.2", {"ft_noise": math.sqrt(0.2)}),
         Condition("friction-noise-20", "20 % friction noise", {"friction_noise": 0.2}),
+        Condition("friction-x2", "friction x2", {"friction_scale": 2.0}),
+        Condition("friction-x3", "friction x3", {"friction_scale": 3.0}),
         Condition("ft-bias", "F/T bias (untared)", {"sensor_tare": False}),
         Condition(
             "moved-assembly",

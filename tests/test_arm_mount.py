@@ -277,10 +277,20 @@ def press(env, hold_steps=25):
     half speed it peaks near 300 N.)"""
     env.reset(seed=0, options={"linear_offset": [0.006, 0.0, 0.003], "angular_offset": [0.0, 0.0, 0.0]})
     hold(env, [0.0, 0.0, -0.5, 0.0, 0.0, 0.0], 60)
-    readings = [hold(env, HOLD, 1)["wrench"] for _ in range(hold_steps)]
-    # the vertical part of the contact normals (the legs may also rub the fixed member's sides)
-    normal = sum(c[9] * abs(c[7][2]) for c in env.client.getContactPoints(env.tool.body, env.fixture))
-    return np.mean(readings[-5:], axis=0), normal
+    readings = [hold(env, HOLD, 1)["wrench"] for _ in range(hold_steps - 5)]
+    normals: list[float] = []
+    # the vertical part of the contact normals (the legs may also rub the fixed member's sides), at every physics
+    # step of the control steps the reading averages: the bolted KR60's contact swings within a control step
+    step = env._step_physics
+
+    def step_and_record():
+        step()
+        normals.append(sum(c[9] * abs(c[7][2]) for c in env.client.getContactPoints(env.tool.body, env.fixture)))
+
+    env._step_physics = step_and_record
+    readings += [hold(env, HOLD, 1)["wrench"] for _ in range(5)]
+    env._step_physics = step
+    return np.mean(readings[-5:], axis=0), float(np.mean(normals))
 
 
 @pytest.fixture(scope="module")
@@ -334,17 +344,21 @@ def test_the_interface_updates_at_the_robots_rate_with_its_latency(robot):
         mount, spec = e.mount, CONTROLLERS[robot]
         e.reset(seed=0, options={"linear_offset": [0.0, 0.0, 0.02], "angular_offset": [0.0, 0.0, 0.0]})
         mount.command(np.array([0.01, 0.0, 0.0]), np.zeros(3))
-        changes, last = [], mount.setpoints.qdot_d.copy()
+        changes, last, largest = [], mount.setpoints.qdot_d.copy(), 0.0
         for step in range(round(spec.physics_hz * 0.04)):  # one control step
             mount.substep(mount.physics_dt)
             e._step_physics()
             mount.sense()
             if not np.array_equal(mount.setpoints.qdot_d, last):
                 changes.append(step)
+                largest = max(largest, float(np.abs(mount.setpoints.qdot_d - last).max()))
                 last = mount.setpoints.qdot_d.copy()
         per_tick = round(spec.physics_hz / spec.rate_hz)
         assert changes and all(step % per_tick == 0 for step in changes)
         assert changes[0] == spec.latency_cycles * per_tick, "the first command arrives after the latency"
+        assert mount.setpoints.acceleration == spec.acceleration
+        if spec.acceleration is not None:  # the UR10's speedj ramps the leading joint at its acceleration
+            assert largest == pytest.approx(spec.acceleration / spec.rate_hz)
     finally:
         e.close()
 

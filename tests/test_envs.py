@@ -8,6 +8,7 @@ import pytest
 
 import rd2_envs
 from rd2_envs.assembly_env import FORCE_SCALE, SUCCESS_REWARD, TORQUE_SCALE, AssemblyEnv
+from rd2_envs.parts import FIXTURE_FRICTION
 from rd2_envs.spatial import rotvec_to_matrix
 from rd2_envs.tasks import make_task
 
@@ -147,6 +148,8 @@ def test_bad_actions_raise(env, action, error):
         ({"sensor_noise": (0.5,)}, "sensor_noise"),
         ({"sensor_bias": (-1.0, 0.1)}, "sensor_bias"),
         ({"sensor_tare": "yes"}, "sensor_tare must be True or False"),
+        ({"friction_scale": 0.0}, "friction_scale must be a finite number > 0"),
+        ({"friction_scale": float("nan")}, "friction_scale must be a finite number > 0"),
         ({"critic_state": 1}, "critic_state must be True or False"),
         ({"target_orientation": (0, 0, 0, 0)}, "target_orientation"),
         ({"workspace": (0.04, 0.0)}, r"workspace must be None or \(lateral, height\) > 0"),
@@ -449,6 +452,7 @@ def test_randomisation_options_change_what_they_should():
             frictions.add(round(noisy.friction, 6))
             link_friction = noisy.client.getDynamicsInfo(noisy.tool.body, 1)[1]
             assert link_friction == pytest.approx(noisy.friction)
+            assert noisy.client.getDynamicsInfo(noisy.fixture, -1)[1] == FIXTURE_FRICTION  # noise on the piece only
         assert len(frictions) == 4 and clean.friction == clean.task.friction
     finally:
         clean.close()

@@ -63,6 +63,39 @@ def test_pressing_down_on_a_surface_reads_the_contact_force():
         env.close()
 
 
+@pytest.mark.parametrize(
+    ("task", "offset", "slide", "friction"),
+    [
+        ("lap_joint", [0.006, 0, 0], [0.5, 0, 0], {}),  # on the fixed member's end block, sliding outwards
+        ("lap_joint", [0.006, 0, 0], [0.5, 0, 0], {"friction_noise": 0.2}),
+        ("peg_in_hole", [0.015, 0, 0], [0, 1.0, 0], {}),  # on the plate beside the hole
+        ("peg_in_hole", [0.015, 0, 0], [0, 1.0, 0], {"friction_scale": 3.0}),
+    ],
+)
+def test_a_sliding_piece_meets_the_tasks_friction_coefficient(task, offset, slide, friction):
+    """Coulomb: while the piece slides on the fixture, the contacts' friction force is ``env.friction`` times their
+    normal force. Bullet multiplies the two bodies' coefficients, so the fixture's must be 1 (not the task's)."""
+    env = AssemblyEnv(task=task, sensor_noise=(0.0, 0.0), sensor_bias=(0.0, 0.0), **friction)
+    try:
+        _, info = env.reset(seed=3, options={"linear_offset": offset, "angular_offset": [0, 0, 0]})
+        while info["wrench"][2] < 8.0:  # a light press: the drive's 10 N lateral bound must overcome friction
+            _, _, _, _, info = env.step(np.array([0, 0, -0.5, 0, 0, 0]))
+        start = env.piece_pose_task()[0]
+        ratios = []
+        for _ in range(12):
+            env.step(np.array([*slide, 0, 0, 0]))
+            contacts = env.client.getContactPoints(env.tool.body, env.fixture)
+            normal = sum(c[9] for c in contacts)
+            tangential = sum(c[10] * np.array(c[11]) + c[12] * np.array(c[13]) for c in contacts)
+            ratios.append(np.linalg.norm(tangential) / normal)
+        assert np.linalg.norm(env.piece_pose_task()[0] - start) > 0.001, "the piece slid"
+        assert np.mean(ratios[-8:]) == pytest.approx(env.friction, rel=0.03)
+        scale = friction.get("friction_scale", 1.0)
+        assert (env.friction == env.task.friction * scale) != ("friction_noise" in friction)
+    finally:
+        env.close()
+
+
 @pytest.mark.parametrize("offset_mm", [(1.5, 0.0), (0.0, -2.0), (1.8, 1.8), (-2.5, 0.5)])
 def test_the_taper_guides_an_offset_peg_in_under_pure_downward_motion(offset_mm):
     env = AssemblyEnv(task="peg_in_hole")

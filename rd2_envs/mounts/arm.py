@@ -316,7 +316,9 @@ class ArmMount(Mount):
         self._rest = rest_array(self.spec)
         self._q_start = self._rest.copy()  # the episode's start configuration: the Panda's elbow is held there
         self._solver: RateSolver | None = None
-        self.setpoints = JointSetpoints(self.spec.dof, self.latency_cycles, 1.0 / self.controller.rate_hz)
+        self.setpoints = JointSetpoints(
+            self.spec.dof, self.latency_cycles, 1.0 / self.controller.rate_hz, self.controller.acceleration
+        )
         self.servo: JointServo | None = None
         self.admittance: Admittance | None = None
         self.piece_stiffness = np.zeros(6)

@@ -86,8 +86,9 @@ class Mount(abc.ABC):
 
         Called by the env at every episode start, after the task has reset the fixture. Must not step the
         simulation with contacts pending unless it settles them (the env does not step before the first action).
-        Implementations call :meth:`clear_samples`. There is nothing to tare: the sensor model compensates the
-        payload's weight from the known tool mass and centre of mass in every orientation.
+        Implementations call :meth:`clear_samples`. The sensor model compensates the payload's weight from the
+        known tool mass and centre of mass in every orientation; the sensor's offset is the env's to tare
+        (``AssemblyEnv(sensor_tare=True)``).
         """
 
     @abc.abstractmethod

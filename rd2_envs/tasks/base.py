@@ -141,7 +141,7 @@ class Task(abc.ABC):
     eps: float
     #: level number -> initial offset ranges
     levels: dict[int, Level]
-    #: nominal Coulomb friction coefficient of piece and fixture
+    #: the Coulomb friction coefficient of the piece on the fixture (the contact's; the fixture's own is 1)
     friction: float
 
     def build(self, client: Any, position: FloatArray, orientation: FloatArray) -> int:

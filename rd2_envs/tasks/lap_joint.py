@@ -9,15 +9,15 @@ collision shape is a box (exact box-box contacts in Bullet), never one convex hu
 
 The moving member's legs reach half a thickness below its notch, so the first possible contact (a leg on the
 fixed member's top when the y offset exceeds the clearance) is a full thickness (30 mm) above the goal; episodes
-start 6 mm above that, 36 mm above the goal, so that no start pose of any level touches the fixed member (a
-level-5 tilt lowers the member's edges by up to 4.3 mm; ``tests/test_envs.py`` checks every corner of every level).
+start 3 mm above that, 33 mm above the goal, and no start pose of any level touches the fixed member
+(``tests/test_envs.py`` checks every corner of every level).
 """
 
 from __future__ import annotations
 
 import math
 
-from rd2_envs.parts import Box, GripperSpec, PartSpec
+from rd2_envs.parts import FIXTURE_FRICTION, Box, GripperSpec, PartSpec
 from rd2_envs.tasks.base import Level, SeatTolerance, Task
 
 WIDTH = 0.06
@@ -25,8 +25,9 @@ THICKNESS = 0.03
 LENGTH = 0.30
 #: total clearance of each notch (the paper's 2 mm tolerance)
 CLEARANCE = 0.002
-#: timber on timber (dry wood: 0.25-0.5)
-FRICTION = 0.4
+#: the contact's Coulomb coefficient, the moving member's (the fixture's is 1: Bullet multiplies the two): smooth
+#: timber, below dry timber's 0.25-0.5, which ``friction_scale`` 2-3 reaches (the ``friction-x2``/``-x3`` conditions)
+FRICTION = 0.16
 
 
 def _notched(axis: int, notch_on_top: bool, rgba: tuple[float, float, float, float], mass: float) -> PartSpec:
@@ -60,7 +61,7 @@ def _fixed_member() -> PartSpec:
     member = _notched(0, notch_on_top=True, rgba=(0.76, 0.6, 0.42, 1.0), mass=0.0)
     # task frame at the member's bottom face: shift the boxes up by half the thickness
     boxes = tuple(Box(b.half_extents, (b.pos[0], b.pos[1], b.pos[2] + THICKNESS / 2)) for b in member.boxes)
-    return PartSpec(boxes=boxes, mass=0.0, rgba=member.rgba, lateral_friction=FRICTION)
+    return PartSpec(boxes=boxes, mass=0.0, rgba=member.rgba, lateral_friction=FIXTURE_FRICTION)
 
 
 def _gripper() -> GripperSpec:

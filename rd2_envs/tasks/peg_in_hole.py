@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 
-from rd2_envs.parts import Box, GripperSpec, PartSpec, square_loft
+from rd2_envs.parts import FIXTURE_FRICTION, Box, GripperSpec, PartSpec, square_loft
 from rd2_envs.tasks.base import Level, SeatTolerance, Task
 
 PEG_HALF = 0.01
@@ -30,8 +30,9 @@ HOLE_DEPTH = 0.02
 WALL_HALF = 0.05
 #: PyBullet's collision margin around convex hulls (measured in PyBullet 3.2.7)
 HULL_MARGIN = 0.001
-#: steel on steel, lubricated-to-dry range 0.15-0.5
-FRICTION = 0.3
+#: the contact's Coulomb coefficient, the peg's (the hole's is 1: Bullet multiplies the two): lubricated steel
+#: (0.05-0.15); dry steel's 0.3-0.5 is ``friction_scale`` 3 and more (the ``friction-x3`` condition)
+FRICTION = 0.09
 
 
 def _peg() -> PartSpec:
@@ -51,7 +52,7 @@ def _hole() -> PartSpec:
         Box((side, h, z), (-h - side, 0.0, z)),
         Box((W, W, 0.005), (0.0, 0.0, -0.005)),
     )
-    return PartSpec(boxes=walls, mass=0.0, rgba=(0.45, 0.5, 0.55, 1.0), lateral_friction=FRICTION)
+    return PartSpec(boxes=walls, mass=0.0, rgba=(0.45, 0.5, 0.55, 1.0), lateral_friction=FIXTURE_FRICTION)
 
 
 def _panda_hand() -> GripperSpec:
