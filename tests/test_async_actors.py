@@ -170,6 +170,59 @@ def test_rows_interleave_actors_whatever_their_chunks():
     np.testing.assert_array_equal(rows["obs"][:, 2, 0], [103, 104])
 
 
+def test_a_faster_actor_waits_for_the_rows_instead_of_piling_up_in_the_learner():
+    import ctypes
+    import multiprocessing as mp
+    import queue
+    import threading
+
+    from sb3_rd2.common.actors.local import LocalChannel
+    from sb3_rd2.common.actors.protocol import MAX_CHUNKS_AHEAD
+
+    ctx = mp.get_context("spawn")
+    data, rows, stop = queue.Queue(), ctx.Value(ctypes.c_long, 0, lock=False), threading.Event()
+    channel = LocalChannel(data, None, None, None, stop, rows)
+    chunk = {"kind": "steps", "versions": np.zeros(32, dtype=np.int64)}
+    for _ in range(MAX_CHUNKS_AHEAD):  # as far ahead as it may be: nothing waits
+        channel.put(chunk)
+    assert data.qsize() == MAX_CHUNKS_AHEAD
+    threading.Timer(0.3, lambda: setattr(rows, "value", 32)).start()  # the slowest actor's first chunk becomes rows
+    start = time.monotonic()
+    channel.put(chunk)
+    assert time.monotonic() - start >= 0.25 and data.qsize() == MAX_CHUNKS_AHEAD + 1
+    threading.Timer(0.1, stop.set).start()
+    channel.put(chunk)  # ahead again: it waits until the run stops, and sends nothing
+    assert stop.is_set() and data.qsize() == MAX_CHUNKS_AHEAD + 1
+
+
+def test_the_learner_tells_the_actors_every_row_it_takes():
+    assembler = RowAssembler(2)
+    writer = ChunkWriter(0, 4, 1, (1,), 1)
+    for t in range(4):
+        writer.add(np.zeros((1, 1)), np.zeros((1, 1)), np.zeros((1, 1)), np.zeros(1), np.zeros(1, bool), np.zeros(1, bool), t)
+    assembler.push(writer.message())
+    assert assembler.pop_rows() is None and assembler.rows_taken == 0
+    writer = ChunkWriter(1, 4, 1, (1,), 1)
+    for t in range(3):
+        writer.add(np.zeros((1, 1)), np.zeros((1, 1)), np.zeros((1, 1)), np.zeros(1), np.zeros(1, bool), np.zeros(1, bool), t)
+    message = writer.message()
+    assembler.push(message)
+    assert len(assembler.pop_rows()["versions"]) == 3 and assembler.rows_taken == 3
+    model = async_rd2(n_actors=2)
+    acknowledged = []
+
+    class Rows(BaseCallback):
+        def _on_step(self) -> bool:
+            acknowledged.append((self.model.actor_pool._rows.value, self.model.num_timesteps))
+            return True
+
+    model.learn(600, callback=Rows())
+    columns = model.replay_columns
+    # every stored row was acknowledged before its callback: the actors' back-pressure counts it
+    assert acknowledged and all(rows * columns >= steps for rows, steps in acknowledged)
+    assert acknowledged[-1][0] * columns >= 600
+
+
 @pytest.mark.parametrize(
     ("kwargs", "message"),
     [

@@ -8,8 +8,12 @@
    one column per env, so the adder, the segmenter that cuts windows, runs unchanged in the buffer);
 2. train while the replay ratio, learner updates per env transition since ``learning_starts``, is below
    ``replay_ratio_cap``. When it falls below ``replay_ratio_floor`` the learner stops reading until it has
-   caught up, and the actors wait at the full queue (the only time they wait);
+   caught up, and the actors wait at the full queue;
 3. publish the actor's weights every ``actor_update_interval`` updates.
+
+A row needs a step of every actor, so rows advance at the slowest actor's rate. The learner tells the actors how
+many rows it has taken, and an actor more than ``MAX_CHUNKS_AHEAD`` chunks ahead of them waits: a faster actor's
+steps cannot pile up in the learner's memory.
 
 Callbacks run on the learner: ``on_step`` once per ``env.num_envs`` transitions ingested, as SB3's loop calls it
 once per step of its VecEnv, so ``EvalCallback(eval_freq=...)``, checkpoints and the progress bar mean the same
@@ -27,7 +31,7 @@ import os
 import sys
 import time
 from collections import deque
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from typing import TYPE_CHECKING, Any
 
@@ -101,6 +105,8 @@ class RowAssembler:
     def __init__(self, n_actors: int) -> None:
         self.pending: list[deque[dict[str, Any]]] = [deque() for _ in range(n_actors)]
         self.offsets = [0] * n_actors  # steps of each actor's first pending chunk already taken
+        #: rows handed out so far: the steps of each actor that have left its pending chunks
+        self.rows_taken = 0
 
     def push(self, message: dict[str, Any]) -> None:
         self.pending[message["actor"]].append(message)
@@ -113,6 +119,7 @@ class RowAssembler:
         count = min(available)
         if count == 0:
             return None
+        self.rows_taken += count
         parts: dict[str, list[np.ndarray]] = {
             key: [] for key in ("obs", "next_obs", "actions", "rewards", "dones", "timeouts")
         }
@@ -322,7 +329,7 @@ class AsyncActorsMixin(_Algorithm):
         specs = self._actor_specs()
         module, _ = self._acting_module()
         pool = self._make_actor_pool(specs, published_vector(module, self._observation_normalization()).size)
-        state = _LoopState(self, callback, log_interval, total_timesteps)
+        state = _LoopState(self, callback, log_interval, total_timesteps, pool.acknowledge)
         self.actor_pool = pool
         try:
             pool.start()
@@ -370,8 +377,16 @@ def raise_if_an_actor_is_gone(pool: Any, state: _LoopState) -> None:
 class _LoopState:
     """Bookkeeping of one asynchronous learn(): rows into the replay, callbacks, episodes, ratio, lag."""
 
-    def __init__(self, model: Any, callback: BaseCallback, log_interval: int, total_timesteps: int) -> None:
+    def __init__(
+        self,
+        model: Any,
+        callback: BaseCallback,
+        log_interval: int,
+        total_timesteps: int,
+        acknowledge: Callable[[int], None] = lambda rows: None,
+    ) -> None:
         self.model, self.callback, self.log_interval = model, callback, log_interval
+        self.acknowledge = acknowledge  # tells the actors how many rows the learner has taken (their back-pressure)
         self.total_timesteps = total_timesteps
         self.assembler = RowAssembler(model.n_actors)
         self.running = True
@@ -409,6 +424,7 @@ class _LoopState:
         rows = self.assembler.pop_rows() if self.running else None
         if rows is None:
             return
+        self.acknowledge(self.assembler.rows_taken)
         lags = model._n_updates - rows["versions"]
         self.lag_sum += float(lags.sum())
         self.lag_count += lags.size

@@ -8,7 +8,8 @@ new version of the weights once into a shared float32 array that every actor rea
 moved. An actor's traceback goes through a separate ``SimpleQueue``, written synchronously: the step queue's
 feeder thread is not waited for at exit, so a message put on it just before the process dies can be lost.
 Actors ignore SIGINT: Ctrl-C reaches the learner, which stops them; an actor whose learner is gone
-(killed) stops on its own at its next chunk.
+(killed) stops on its own at its next chunk. The learner shares the number of rows it has taken; an actor more
+than ``MAX_CHUNKS_AHEAD`` chunks ahead of it waits, so a faster actor's steps cannot pile up in the learner.
 """
 
 from __future__ import annotations
@@ -17,31 +18,44 @@ import ctypes
 import multiprocessing as mp
 import queue
 import signal
+import time
 from typing import Any
 
 import numpy as np
 
-from sb3_rd2.common.actors.protocol import ActorSpec, process_exists, run_actor
+from sb3_rd2.common.actors.protocol import ActorSpec, process_exists, run_actor, too_far_ahead
 
 #: chunks each actor may have in flight before a put blocks
 QUEUE_CHUNKS_PER_ACTOR = 8
 #: seconds an actor waits at a full queue before it looks at the stop flag again
 _PUT_POLL_S = 0.1
+#: seconds between an actor's looks at the learner's rows while it is too far ahead of the slowest actor
+_AHEAD_POLL_S = 0.005
 
 
 class LocalChannel:
-    """The actor's end: the step queue, the error queue, the shared weights and their version, the stop flag."""
+    """The actor's end: the step queue, the error queue, the shared weights and their version, the stop flag, and
+    the rows the learner has taken (the actor's back-pressure)."""
 
-    def __init__(self, data: Any, errors: Any, weights: Any, version: Any, stop: Any) -> None:
+    def __init__(self, data: Any, errors: Any, weights: Any, version: Any, stop: Any, rows: Any) -> None:
         self.data, self.errors, self.weights, self.version, self.stop = data, errors, weights, version, stop
+        self.rows = rows
         self.learner_pid: int | None = None  # set in the actor's process: a learner killed can set no stop flag
+        self.sent_steps = 0  # in the actor's process: the steps it has sent
+
+    def _learner_waits(self) -> bool:
+        # the actor loop looks for its learner after each chunk; one waiting here must look while it waits
+        return not self.stop.is_set() and (self.learner_pid is None or process_exists(self.learner_pid))
 
     def put(self, message: dict[str, Any]) -> None:
         if message["kind"] == "error":
             self.errors.put(message)  # synchronous: it is in the pipe before the process exits
             return
-        # the actor loop looks for its learner after each chunk; one waiting here must look while it waits
-        while not self.stop.is_set() and (self.learner_pid is None or process_exists(self.learner_pid)):
+        steps = len(message["versions"])
+        self.sent_steps += steps
+        while too_far_ahead(self.sent_steps, self.rows.value, steps) and self._learner_waits():
+            time.sleep(_AHEAD_POLL_S)
+        while self._learner_waits():
             try:
                 self.data.put(message, timeout=_PUT_POLL_S)
                 return
@@ -85,7 +99,8 @@ class ProcessActorPool:
         self._version = self._ctx.Value(ctypes.c_long, specs[0].version if specs else 0, lock=False)
         self._errors = self._ctx.SimpleQueue()
         self._stop = self._ctx.Event()
-        self._channel = LocalChannel(self._data, self._errors, self._weights, self._version, self._stop)
+        self._rows = self._ctx.Value(ctypes.c_long, 0, lock=False)
+        self._channel = LocalChannel(self._data, self._errors, self._weights, self._version, self._stop, self._rows)
         self.processes: list[Any] = []
 
     def start(self) -> None:
@@ -101,6 +116,10 @@ class ProcessActorPool:
         with self._weights.get_lock():
             np.frombuffer(self._weights.get_obj(), dtype=np.float32)[:] = flat  # type: ignore[call-overload]
             self._version.value = version  # type: ignore[assignment]
+
+    def acknowledge(self, rows: int) -> None:
+        """Tell the actors that the learner has taken ``rows`` rows (one step of each actor per row)."""
+        self._rows.value = rows  # type: ignore[assignment]
 
     def receive(self, timeout: float, max_messages: int = 64) -> list[dict[str, Any]]:
         """Messages waiting now, or the first to arrive within ``timeout`` seconds (possibly none).

@@ -43,13 +43,23 @@ from sb3_rd2.common.exploration import DEFAULT_NOISE_LENGTH, make_exploration_no
 #: steps of each actor per message: few enough messages that pickling costs nothing per step, small enough
 #: that the learner sees fresh data within milliseconds
 DEFAULT_CHUNK_STEPS = 32
+#: how many chunks an actor may have sent beyond the replay rows the learner has taken. A row holds one step of
+#: every actor, so a faster actor's extra steps wait in the learner's memory until the slowest catches up; past
+#: this the faster actor waits instead (as many chunks as the queue holds per actor)
+MAX_CHUNKS_AHEAD = 8
+
+
+def too_far_ahead(sent_steps: int, rows_taken: int, chunk_steps: int) -> bool:
+    """Whether an actor that has sent ``sent_steps`` steps must wait for the learner to take more rows."""
+    return sent_steps - rows_taken > MAX_CHUNKS_AHEAD * chunk_steps
 
 
 class ActorChannel(Protocol):
     """What an actor needs from its backend."""
 
     def put(self, message: dict[str, Any]) -> None:
-        """Send a message to the learner (may block while the learner applies back-pressure)."""
+        """Send a message to the learner (may block while the learner applies back-pressure: a full queue, or this
+        actor more than :data:`MAX_CHUNKS_AHEAD` chunks ahead of the rows the learner has taken)."""
 
     def newer_weights(self, version: int) -> tuple[int, np.ndarray] | None:
         """The latest published ``(version, flat parameters)`` if newer than ``version``, else ``None``."""

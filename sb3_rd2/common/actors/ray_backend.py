@@ -13,27 +13,36 @@ installed on every machine (the actors import it to rebuild the envs).
 
 from __future__ import annotations
 
+import time
 from typing import Any
 
 import numpy as np
 import ray
 from ray.util.queue import Empty, Full, Queue
 
-from sb3_rd2.common.actors.protocol import ActorSpec, run_actor
+from sb3_rd2.common.actors.protocol import ActorSpec, run_actor, too_far_ahead
 
 #: chunks each actor may have in the queue before a put blocks
 QUEUE_CHUNKS_PER_ACTOR = 8
 #: seconds an actor waits at a full queue before it asks whether to stop
 _PUT_POLL_S = 0.5
+#: seconds between an actor's questions for the learner's rows while it is too far ahead of the slowest actor
+_AHEAD_POLL_S = 0.02
 
 
 @ray.remote(num_cpus=0)
 class WeightStore:
-    """The latest published weights and whether the actors must stop."""
+    """The latest published weights, the rows the learner has taken, and whether the actors must stop."""
 
     def __init__(self, version: int) -> None:
-        self.version, self.stop_requested = version, False
+        self.version, self.stop_requested, self.rows = version, False, 0
         self.flat: np.ndarray | None = None
+
+    def acknowledge(self, rows: int) -> None:
+        self.rows = rows
+
+    def progress(self) -> tuple[bool, int]:
+        return self.stop_requested, self.rows
 
     def publish(self, version: int, flat: np.ndarray) -> None:
         self.version, self.flat = version, flat
@@ -54,8 +63,16 @@ class RayChannel:
 
     def __init__(self, data: Queue, store: Any) -> None:
         self.data, self.store, self._stopped = data, store, False
+        self.sent_steps, self._rows = 0, 0  # in the actor: the steps it has sent, the learner's rows last heard
 
     def put(self, message: dict[str, Any]) -> None:
+        if message["kind"] != "error":
+            steps = len(message["versions"])
+            self.sent_steps += steps
+            while not self._stopped and too_far_ahead(self.sent_steps, self._rows, steps):
+                self._stopped, self._rows = ray.get(self.store.progress.remote())
+                if too_far_ahead(self.sent_steps, self._rows, steps):
+                    time.sleep(_AHEAD_POLL_S)
         while not self._stopped:
             try:
                 self.data.put(message, timeout=_PUT_POLL_S)
@@ -120,6 +137,10 @@ class RayActorPool:
 
     def publish(self, version: int, flat: np.ndarray) -> None:
         self._store.publish.remote(version, flat)
+
+    def acknowledge(self, rows: int) -> None:
+        """Tell the actors that the learner has taken ``rows`` rows (one step of each actor per row)."""
+        self._store.acknowledge.remote(rows)
 
     def receive(self, timeout: float, max_messages: int = 64) -> list[dict[str, Any]]:
         try:
