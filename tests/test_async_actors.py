@@ -195,6 +195,30 @@ def test_a_faster_actor_waits_for_the_rows_instead_of_piling_up_in_the_learner()
     assert stop.is_set() and data.qsize() == MAX_CHUNKS_AHEAD + 1
 
 
+def test_rollout_callbacks_bracket_the_steps_the_learner_stores():
+    events = []
+
+    class Events(BaseCallback):
+        def _on_rollout_start(self) -> None:
+            events.append("start")
+
+        def _on_step(self) -> bool:
+            events.append("step")
+            return True
+
+        def _on_rollout_end(self) -> None:
+            events.append("end")
+
+    async_rd2(n_actors=2).learn(600, callback=Events())
+    assert events.count("start") == events.count("end") > 0 and events.count("step") >= 300
+    inside = False
+    for event in events:  # every step inside a start/end pair, the pairs not nested
+        assert (event == "start") != inside or event == "step"
+        assert event != "step" or inside
+        inside = {"start": True, "end": False}.get(event, inside)
+    assert not inside
+
+
 def test_the_learner_tells_the_actors_every_row_it_takes():
     assembler = RowAssembler(2)
     writer = ChunkWriter(0, 4, 1, (1,), 1)

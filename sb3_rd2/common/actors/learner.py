@@ -17,7 +17,8 @@ steps cannot pile up in the learner's memory.
 
 Callbacks run on the learner: ``on_step`` once per ``env.num_envs`` transitions ingested, as SB3's loop calls it
 once per step of its VecEnv, so ``EvalCallback(eval_freq=...)``, checkpoints and the progress bar mean the same
-as in the synchronous loop.
+as in the synchronous loop. ``on_rollout_start`` and ``on_rollout_end`` bracket each batch of rows the learner
+stores, what SB3's loop collects between two trainings.
 
 Faults. Ctrl-C (SIGINT) or an exception in the learner stops every actor before it propagates. An exception in
 an actor ends the run with an ``ActorFailedError`` that names the actor and carries its traceback. An actor
@@ -437,6 +438,8 @@ class _LoopState:
             # observations; they follow the statistics through the published weights)
             obs = rows["obs"][:count]
             vec_normalize.obs_rms.update(obs.reshape(-1, *obs.shape[2:]))
+        if count > 0:
+            self.callback.on_rollout_start()
         for start in range(0, count, _STORE_BLOCK):
             block = {key: value[start : min(start + _STORE_BLOCK, count)] for key, value in rows.items()}
             infos_by_row = self._store(block)
@@ -452,6 +455,8 @@ class _LoopState:
                     break
             if not self.running:
                 break
+        if count > 0:
+            self.callback.on_rollout_end()
         if model.num_timesteps >= self.total_timesteps:
             self.running = False
         model._update_current_progress_remaining(model.num_timesteps, model._total_timesteps)
