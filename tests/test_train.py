@@ -117,15 +117,19 @@ def test_train_writes_outputs_and_resumes(tmp_path, ddpg_config, capsys):
     assert len(monitor.read_text().splitlines()) == 3  # a comment, the header, one 200-step episode
 
     # An interrupted longer run: no done.json, no final model; the rerun continues from the 200-step checkpoint.
+    # It had finished an episode after its checkpoint, which the resumed run plays again: that one goes.
     run.done.unlink()
     run.model.unlink()
+    with monitor.open("a") as file:
+        file.write("-1234.5,200,9.9\n")
     assert main([*argv, "--timesteps", "400", "-v", "1"]) == 0
     assert f"resuming {run_dir} from its checkpoint at step 200" in capsys.readouterr().out
     rows = read_evaluations(run.evaluations)
     assert [row["timesteps"] for row in rows] == [100, 200, 300, 400]
     # the curve goes on; a restart from zero would have appended 100, 200, 300, 400
     assert [row["mean_return"] for row in rows[:2]] == [row["mean_return"] for row in first]
-    assert len(monitor.read_text().splitlines()) == 4  # the resumed episode appended, nothing overwritten
+    lines = monitor.read_text().splitlines()
+    assert len(lines) == 4 and "-1234.5,200,9.9" not in lines  # the resumed episode appended, the first kept
     from stable_baselines3 import DDPG
 
     assert DDPG.load(run.model).num_timesteps == 400

@@ -10,7 +10,8 @@ Run folder layout (:class:`RunDir`)::
         vecnormalize.pkl   the final normalisation statistics (when ``normalize`` is set)
         best/              the best evaluated model so far: its model file, its normalisation statistics and
                            best.json (the evaluation row that selected it)
-        monitor/           SB3's Monitor files, one per training env (appended to on resume)
+        monitor/           SB3's Monitor files, one per training env (cut back to the checkpoint and appended to
+                           on resume)
         tb/                TensorBoard logs
         done.json          written last: the run is finished
 
@@ -23,6 +24,7 @@ the model is written last, so a folder whose model exists is complete. A PBT seg
 from __future__ import annotations
 
 import csv
+import functools
 import io
 import json
 import pickle
@@ -177,6 +179,30 @@ class RunDir:
         """Whether a complete checkpoint exists."""
         return checkpoint_files(self.checkpoint)[0].exists()
 
+    def cut_monitor_back(self, steps_per_env: int) -> None:
+        """Keep, in each Monitor file, the episodes that ended within the first ``steps_per_env`` steps of its env.
+
+        A run resumed from its checkpoint steps again from there, so the episodes an interrupted run recorded after
+        its checkpoint would be counted twice. Each file is rewritten atomically.
+        """
+        from sb3_rd2.common.checkpoint import atomic_write
+
+        for path in sorted(self.monitor.glob("*.monitor.csv")):
+            lines = path.read_text().splitlines(keepends=True)
+            header, rows = lines[:2], lines[2:]
+            length_column = header[1].strip().split(",").index("l") if len(header) == 2 else None
+            if length_column is None:
+                continue
+            kept, steps = [], 0
+            for row in rows:
+                steps += int(row.split(",")[length_column])
+                if steps > steps_per_env:
+                    break
+                kept.append(row)
+            if len(kept) < len(rows):
+                text = "".join(header + kept).encode()
+                atomic_write(path, functools.partial(_write_bytes, text))
+
     def checkpoint_step(self) -> int:
         """The step the checkpoint was taken at (its model's ``num_timesteps``, read without loading the model)."""
         import zipfile
@@ -231,6 +257,10 @@ class RunDir:
 
         _save_vec_normalize(model, self.vec_normalize)
         return atomic_save(model, self.model)
+
+
+def _write_bytes(data: bytes, file: io.BufferedIOBase) -> None:
+    file.write(data)
 
 
 def _rank(row: dict[str, float]) -> tuple[float, float]:
