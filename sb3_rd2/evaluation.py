@@ -19,7 +19,8 @@ Conditions (:data:`CONDITIONS`) map onto the environment's randomisation keyword
   the paper's "0 mean and 20 % variance" read as a standard deviation of 0.2 of each reading.
 - ``ft-noise-20-variance``: the literal reading of the paper's condition, a variance of 0.2 (a standard deviation
   of ``sqrt(0.2)``, about 0.45, of each reading).
-- ``friction-noise-20``: friction coefficients perturbed by Gaussian noise of 20 % per episode (the paper's).
+- ``friction-noise-20``: friction coefficients perturbed by Gaussian noise of 20 % per episode (the paper's);
+  ``friction-x2``, ``friction-x3``: the task's coefficient doubled and tripled (towards dry timber and steel).
 - ``ft-bias``: the paper's constant F/T bias: the sensor's per-episode offset (standard deviation 2 N, 0.2 Nm) is
   not tared, so it stays in every reading of the episode.
 - ``moved-assembly``: the whole assembly placed at another pose than in training (the paper's figure 7), up to

@@ -112,7 +112,7 @@ def test_train_writes_outputs_and_resumes(tmp_path, ddpg_config, capsys):
     assert [row["timesteps"] for row in first] == [100, 200]
     assert json.loads(run.done.read_text())["timesteps"] == 200
     assert yaml.safe_load(run.hyperparams.read_text())["learning_starts"] == 50
-    assert {path.name for path in run.checkpoint.iterdir()} == {"model.zip", "replay_buffer.pkl"}
+    assert {path.name for path in run.checkpoint.iterdir()} == {"model.zip", "replay_buffer.pkl", "monitor_rows.json"}
     (monitor,) = run.monitor.iterdir()
     assert len(monitor.read_text().splitlines()) == 3  # a comment, the header, one 200-step episode
 
@@ -120,8 +120,9 @@ def test_train_writes_outputs_and_resumes(tmp_path, ddpg_config, capsys):
     # It had finished an episode after its checkpoint, which the resumed run plays again: that one goes.
     run.done.unlink()
     run.model.unlink()
+    assert json.loads((run.checkpoint / "monitor_rows.json").read_text()) == {monitor.name: 1}
     with monitor.open("a") as file:
-        file.write("-1234.5,200,9.9\n")
+        file.write("-1234.5,200,9.9\n-99")  # and the kill cut its next line short
     assert main([*argv, "--timesteps", "400", "-v", "1"]) == 0
     assert f"resuming {run_dir} from its checkpoint at step 200" in capsys.readouterr().out
     rows = read_evaluations(run.evaluations)
@@ -130,6 +131,7 @@ def test_train_writes_outputs_and_resumes(tmp_path, ddpg_config, capsys):
     assert [row["mean_return"] for row in rows[:2]] == [row["mean_return"] for row in first]
     lines = monitor.read_text().splitlines()
     assert len(lines) == 4 and "-1234.5,200,9.9" not in lines  # the resumed episode appended, the first kept
+    assert all(len(line.split(",")) == 3 for line in lines[1:])
     from stable_baselines3 import DDPG
 
     assert DDPG.load(run.model).num_timesteps == 400

@@ -1,7 +1,8 @@
 """Training successes per chunk of env steps, read from a run's monitor files (the counts RESULTS.md quotes).
 
-Each actor writes its own ``monitor/<i>.monitor.csv``; the episodes of all actors are merged in the order they
-ended (the monitor's wall-clock column) and counted in chunks of ``--chunk`` env steps. A resumed run appends to
+Each training env of a lock-step run writes its own ``monitor/<i>.monitor.csv`` (asynchronous actors write none);
+the episodes of all envs are merged in the order they ended (the monitor's wall-clock column) and counted in
+chunks of ``--chunk`` env steps. A resumed run appends to
 the same files with its clock restarted, so the clock is read per session: a row whose time is below the one
 before it starts the next session.
 

@@ -71,7 +71,7 @@ class ApeXDDPG(AsyncActorsMixin, ApeXExplorationMixin, LearnerOptionsMixin, TD3)
         becomes ``-Q / mean|Q| + c * mean ||pi(s)||^2`` (:func:`~sb3_rd2.common.learner_options.policy_gradient_loss`);
         0 (default): none
     :param action_noise: explicit action noise; replaces the per-actor schedule when given
-    :param actors: ``"sync"`` (SB3's loop) or ``"async"`` (Ape-X actors that never wait for the learner), as in
+    :param actors: ``"sync"`` (SB3's loop) or ``"async"`` (Ape-X actors that step while the learner trains), as in
         :class:`~sb3_rd2.rd2.RD2`
     :param n_actors: actors in the asynchronous mode
     :param actor_backend: ``"process"`` or ``"ray"``

@@ -150,7 +150,8 @@ class RD2(AsyncActorsMixin, ApeXExplorationMixin, LearnerOptionsMixin, OffPolicy
     :param actors: ``"sync"``: SB3's loop, the envs of ``env`` step in lock-step with the learner; ``"async"``:
         ``n_actors`` Ape-X actors, each with its own copies of ``env`` (rebuilt from its gymnasium spec, as many
         as ``env`` has envs, with their own seeds), a CPU copy of the actor and its own exploration scale, step
-        without waiting for the learner (:mod:`sb3_rd2.common.actors`)
+        while the learner trains (:mod:`sb3_rd2.common.actors`; an actor waits only at a full queue, or when it
+        is 8 chunks ahead of the slowest actor)
     :param n_actors: actors in the asynchronous mode (actor i explores with ``exploration_sigma ** (1 + alpha i /
         (N - 1))``)
     :param actor_backend: how asynchronous actors are started: ``"process"`` (local processes) or ``"ray"`` (Ray
@@ -159,7 +160,7 @@ class RD2(AsyncActorsMixin, ApeXExplorationMixin, LearnerOptionsMixin, OffPolicy
     :param replay_ratio_cap: asynchronous mode: learner updates per env transition at most; ``None``: the ratio of
         the synchronous loop, ``gradient_steps / (train_freq * n_envs)``
     :param replay_ratio_floor: asynchronous mode: when the learner falls below this many updates per transition
-        it stops reading the actors' steps until it has caught up (0: the actors never wait)
+        it stops reading the actors' steps until it has caught up (0: never)
     :param policy_kwargs: ``net_arch`` (FC sizes before the LSTM, default ``[256]``), ``lstm_hidden_size`` (256),
         ``head_net_arch``, ``critic_action_input``, ``n_critics`` (2 with the two settings above: TD3's learner),
         ``critic_layer_norm``, ``actor_previous_action`` (the actor reads the action executed before each step),

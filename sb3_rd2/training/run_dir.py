@@ -16,8 +16,9 @@ Run folder layout (:class:`RunDir`)::
         done.json          written last: the run is finished
 
 A checkpoint folder holds the model (:data:`~sb3_rd2.common.checkpoint.MODEL_FILE`), the replay buffer
-(:data:`~sb3_rd2.common.checkpoint.REPLAY_BUFFER_FILE`) of an off-policy model and the VecNormalize statistics;
-the model is written last, so a folder whose model exists is complete. A PBT segment's checkpoint is such a folder,
+(:data:`~sb3_rd2.common.checkpoint.REPLAY_BUFFER_FILE`) of an off-policy model, the VecNormalize statistics and, in
+a run folder, the episodes each Monitor file held (:data:`MONITOR_ROWS_FILE`); the model is written last, so a
+folder whose model exists is complete. A PBT segment's checkpoint is such a folder,
 ``<checkpoint dir>/member_<member>/trial_<trial>/`` (:func:`segment_checkpoint_dir`).
 """
 
@@ -44,6 +45,10 @@ if TYPE_CHECKING:
 #: Columns of the evaluation log.
 EVAL_COLUMNS = ("timesteps", "mean_return", "std_return", "success_rate", "n_episodes")
 VEC_NORMALIZE_FILE = "vecnormalize.pkl"
+#: a checkpoint's record of the episodes each Monitor file held at its step
+MONITOR_ROWS_FILE = "monitor_rows.json"
+#: SB3's Monitor files start with a JSON comment line and the CSV header
+_MONITOR_HEADER_LINES = 2
 
 
 def vec_normalize_file(model_file: str | Path) -> Path | None:
@@ -172,35 +177,35 @@ class RunDir:
     # --- models ---
 
     def save_checkpoint(self, model: BaseAlgorithm) -> Path:
-        """Write the run's checkpoint folder (see :func:`save_checkpoint`)."""
-        return save_checkpoint(model, self.checkpoint)
+        """Write the run's checkpoint folder (see :func:`save_checkpoint`), with the episodes each Monitor file
+        holds at this step (:meth:`cut_monitor_back`)."""
+        return save_checkpoint(model, self.checkpoint, records={MONITOR_ROWS_FILE: monitor_rows(self.monitor)})
 
     def has_checkpoint(self) -> bool:
         """Whether a complete checkpoint exists."""
         return checkpoint_files(self.checkpoint)[0].exists()
 
-    def cut_monitor_back(self, steps_per_env: int) -> None:
-        """Keep, in each Monitor file, the episodes that ended within the first ``steps_per_env`` steps of its env.
+    def cut_monitor_back(self) -> None:
+        """Cut each Monitor file back to the episodes it held when the checkpoint was written.
 
         A run resumed from its checkpoint steps again from there, so the episodes an interrupted run recorded after
-        its checkpoint would be counted twice. Each file is rewritten atomically.
+        its checkpoint would be counted twice. The checkpoint records each file's episodes
+        (:data:`MONITOR_ROWS_FILE`); a checkpoint without the record leaves the files as they are. Each file is
+        rewritten atomically; a last line cut short by a kill goes too.
         """
-        from sb3_rd2.common.checkpoint import atomic_write
+        from sb3_rd2.common.checkpoint import atomic_write, recover_directory
 
-        for path in sorted(self.monitor.glob("*.monitor.csv")):
-            lines = path.read_text().splitlines(keepends=True)
-            header, rows = lines[:2], lines[2:]
-            length_column = header[1].strip().split(",").index("l") if len(header) == 2 else None
-            if length_column is None:
+        record = recover_directory(self.checkpoint) / MONITOR_ROWS_FILE
+        if not record.exists():
+            return
+        for name, rows in json.loads(record.read_text()).items():
+            path = self.monitor / name
+            if not path.exists():
                 continue
-            kept, steps = [], 0
-            for row in rows:
-                steps += int(row.split(",")[length_column])
-                if steps > steps_per_env:
-                    break
-                kept.append(row)
-            if len(kept) < len(rows):
-                text = "".join(header + kept).encode()
+            lines = path.read_text().splitlines(keepends=True)
+            kept = lines[: _MONITOR_HEADER_LINES + int(rows)]
+            if kept != lines or (kept and not kept[-1].endswith("\n")):
+                text = "".join(line for line in kept if line.endswith("\n")).encode()
                 atomic_write(path, functools.partial(_write_bytes, text))
 
     def checkpoint_step(self) -> int:
@@ -289,10 +294,21 @@ def write_evaluations(path: str | Path, rows: list[dict[str, float]]) -> None:
     atomic_write(path, lambda file: file.write(text.getvalue().encode()))
 
 
-def save_checkpoint(model: BaseAlgorithm, directory: str | Path) -> Path:
+def monitor_rows(folder: Path) -> dict[str, int]:
+    """The complete episode rows of each SB3 Monitor file in ``folder`` (a line the writer has not finished is
+    not one)."""
+    counts = {}
+    for path in sorted(folder.glob("*.monitor.csv")):
+        lines = path.read_text().splitlines(keepends=True)[_MONITOR_HEADER_LINES:]
+        counts[path.name] = sum(line.endswith("\n") for line in lines)
+    return counts
+
+
+def save_checkpoint(model: BaseAlgorithm, directory: str | Path, records: dict[str, Any] | None = None) -> Path:
     """Write a checkpoint folder atomically as a whole (:func:`~sb3_rd2.common.checkpoint.atomic_directory`): the
     replay buffer, the normalisation statistics and the model are always from the same step.
 
+    :param records: JSON files to write beside the model, by file name
     :return: the model file
     """
     from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
@@ -310,6 +326,8 @@ def save_checkpoint(model: BaseAlgorithm, directory: str | Path) -> Path:
         if isinstance(model, OffPolicyAlgorithm) and model.replay_buffer is not None:
             atomic_save_replay_buffer(model, folder / REPLAY_BUFFER_FILE)
         _save_vec_normalize(model, folder / VEC_NORMALIZE_FILE)
+        for name, record in (records or {}).items():
+            (folder / name).write_text(json.dumps(record))
         atomic_save(model, folder / MODEL_FILE)
     return directory / MODEL_FILE
 

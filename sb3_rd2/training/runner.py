@@ -162,7 +162,7 @@ def train(spec: RunSpec) -> Path:
     env = eval_env = None
     try:
         if resuming:  # before the Monitor files are opened for appending
-            run.cut_monitor_back(run.checkpoint_step() // spec.n_envs)
+            run.cut_monitor_back()
         env = build_vec_env(spec, spec.n_envs, spec.seed, monitor_dir=run.monitor, append_monitor=resuming)
         eval_env = build_vec_env(spec, 1, evaluation_seed(spec.seed), monitor_dir=None, eval_env=True)
         model, resumed = _load_or_create(spec, run, env)

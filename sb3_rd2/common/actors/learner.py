@@ -157,7 +157,7 @@ else:
 
 
 class AsyncActorsMixin(_Algorithm):
-    """``actors="async"``: Ape-X actors that never wait for the learner. For OffPolicyAlgorithm subclasses.
+    """``actors="async"``: Ape-X actors that step while the learner trains. For OffPolicyAlgorithm subclasses.
 
     The algorithm provides :meth:`_acting_module` (the network its actors copy) and
     :meth:`_end_open_episodes` (what its replay does with the episodes running when actors restart).
@@ -455,7 +455,7 @@ class _LoopState:
                     break
             if not self.running:
                 break
-        if count > 0:
+        if count > 0 and self.running:  # SB3's collection returns without it when a callback stopped training
             self.callback.on_rollout_end()
         if model.num_timesteps >= self.total_timesteps:
             self.running = False

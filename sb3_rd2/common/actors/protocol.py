@@ -1,7 +1,8 @@
 """The actor side of asynchronous Ape-X collection, whatever starts the actors (local processes or Ray).
 
 An actor holds its own envs (rebuilt from the env's spec, with its own seeds), a CPU copy of the acting network
-(with its LSTM state when recurrent) and its own exploration scale, and steps without waiting for the learner.
+(with its LSTM state when recurrent) and its own exploration scale, and steps while the learner trains: it waits
+only at a full queue, or when it is more than :data:`MAX_CHUNKS_AHEAD` chunks ahead of the slowest actor.
 It writes its steps into a :class:`ChunkWriter` (preallocated numpy arrays) and sends each full chunk, one
 message of a few arrays, through its :class:`ActorChannel`; between chunks it asks the channel for newer weights.
 Each step carries the version of the weights that chose its action.
