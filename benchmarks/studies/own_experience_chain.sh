@@ -18,6 +18,9 @@
 # training starts and fresh episodes with a peer instead: apex_ddpg (its zoo_configs/own_experience entries, which
 # have RD2's learner options, critic state, action penalty and normalisation) or ppo_lstm (RecurrentPPO, its entries'
 # own learner values; the training starts are the chain's). Give each learner its own RUNS_DIR and RESULTS_DIR.
+# ACTORS=async (off-policy learners only) trains on the paper's architecture instead of the lock-step loop: N_ACTORS
+# (default 2) asynchronous actor processes of one env each, with the Ape-X exploration scales of the lock-step
+# recipe's two envs, and the learner held at its replay ratio (0.25 updates per transition, capped and floored).
 set -euo pipefail
 TASK=${1:?TASK (lap-joint or peg-in-hole)}
 RUNS=${2:?RUNS_DIR}
@@ -40,6 +43,13 @@ case $LEARNER in
   apex_ddpg) LABEL=apex_ddpg ;;
   ppo_lstm) LABEL=ppo_lstm; BASE='' ;;
   *) echo "LEARNER must be rd2, apex_ddpg or ppo_lstm, got '$LEARNER'" >&2; exit 2 ;;
+esac
+ACTORS=${ACTORS:-sync}
+case $ACTORS:$LEARNER in
+  sync:*) ;;
+  async:rd2 | async:apex_ddpg)
+    BASE+="\"actors\": \"async\", \"n_actors\": ${N_ACTORS:-2}, \"n_envs\": 1, \"replay_ratio_cap\": 0.25, \"replay_ratio_floor\": 0.25, " ;;
+  *) echo "ACTORS must be sync or async (async with rd2 or apex_ddpg), got '$ACTORS' with $LEARNER" >&2; exit 2 ;;
 esac
 STAGES=${*:-$CHAIN}
 mkdir -p "$RESULTS"
