@@ -127,6 +127,30 @@ def test_apex_ddpg_async_trains():
     assert np.isfinite(mean_return)
 
 
+def test_the_learner_writes_each_actors_episodes_to_a_monitor_file(tmp_path):
+    from stable_baselines3.common.monitor import load_results
+
+    model = async_rd2(n_actors=2, replay_ratio_cap=0.01)
+    model.record_actor_episodes(tmp_path / "monitor")
+    model.learn(1000)
+    files = sorted(path.name for path in (tmp_path / "monitor").iterdir())
+    assert files == ["actor_0.monitor.csv", "actor_1.monitor.csv"]
+    first = load_results(str(tmp_path / "monitor"))  # SB3's reader takes them
+    assert len(first) >= 4 and set(first["l"]) == {200}  # Pendulum's episodes end at their time limit
+    assert sum(first["l"]) <= model.num_timesteps
+    assert {"r", "l", "t", "is_success"} <= set(first.columns) and first["is_success"].isna().all()  # none reported
+    np.testing.assert_allclose(sorted(first["r"]), sorted(info["r"] for info in model.ep_info_buffer), atol=1e-5)
+
+    model.record_actor_episodes(tmp_path / "monitor", append=True)  # a resumed run goes on in the same files
+    model.learn(800, reset_num_timesteps=False)
+    lines = (tmp_path / "monitor" / "actor_0.monitor.csv").read_text().splitlines()
+    assert sum(line.startswith("#") for line in lines) == 1 and lines[1] == "r,l,t,is_success"
+    assert len(load_results(str(tmp_path / "monitor"))) >= len(first) + 2
+    model.record_actor_episodes(None)
+    model.learn(400)
+    assert len(load_results(str(tmp_path / "monitor"))) >= len(first) + 2  # nothing more written, nothing lost
+
+
 def test_replay_ratio_cap_bounds_the_updates():
     model = async_rd2(n_actors=1, replay_ratio_cap=0.01, learning_starts=100)
     model.learn(1200)

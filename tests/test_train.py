@@ -445,3 +445,32 @@ def test_seeded_evaluations_play_the_same_episodes_for_every_policy_and_call():
     assert first[0] == first[1] == second[0] == second[1]  # the same two episodes each time
     unseeded = scripted_returns(env_seed=1, seed=None)
     assert unseeded[0] != unseeded[1]  # SB3's evaluate_policy goes on with the env's episodes
+
+
+@pytest.mark.slow
+def test_an_async_run_records_its_actors_episodes_and_resumes_them(tmp_path):
+    """The actors' envs write no Monitor files; the learner writes one per actor, cut back with the others on a
+    resume."""
+    config = write_config(tmp_path / "apex.yml", {"Pendulum-v1": {
+        "policy": "MlpPolicy", "learning_starts": 50, "batch_size": 16, "buffer_size": 4000,
+        "policy_kwargs": "dict(net_arch=[16])", "actors": "async", "n_actors": 2, "replay_ratio_cap": 0.05,
+    }})  # fmt: skip
+    run_dir = tmp_path / "run"
+    run = RunDir(run_dir)
+    argv = ["train", "--algo", "apex_ddpg", "--env", "Pendulum-v1", "--config", str(config), "--run-dir", str(run_dir)]
+    argv += ["--eval-freq", "400", "--eval-episodes", "1", "--no-tensorboard", "-v", "0"]
+    assert main([*argv, "--timesteps", "800"]) == 0
+    actor_files = [run.monitor / f"actor_{i}.monitor.csv" for i in range(2)]
+    assert all(path.exists() for path in actor_files)
+    episodes = [len(path.read_text().splitlines()) - 2 for path in actor_files]  # a comment and the header
+    assert episodes == [2, 2]  # 400 steps of each actor: two 200-step episodes
+    assert json.loads((run.checkpoint / "monitor_rows.json").read_text())["actor_0.monitor.csv"] == 2
+
+    run.done.unlink()
+    run.model.unlink()
+    with actor_files[0].open("a") as file:
+        file.write("-1234.5,200,9.9,\n")  # an episode recorded after the checkpoint, which the resumed run plays again
+    assert main([*argv, "--timesteps", "1600"]) == 0
+    lines = actor_files[0].read_text().splitlines()
+    assert "-1234.5,200,9.9," not in lines and sum(line.startswith("#") for line in lines) == 1
+    assert len(lines) - 2 == 4

@@ -58,8 +58,9 @@ record_stage() {  # $1: stage name; what a commit keeps of the run folder (runs/
   mkdir -p "$RESULTS/$1"
   cp "$RUNS/$1"/curves.csv "$RUNS/$1"/curves.png "$RUNS/$1"/summary.md "$RESULTS/$1/" 2>/dev/null || true
   cp "$RUNS/$1/$LABEL/seed_0/hyperparams.yml" "$RESULTS/$1/${LEARNER}_hyperparams.yml" 2>/dev/null || true
+  # an asynchronous run started before its learner wrote the actors' Monitor files has no episodes to count
   "$PYTHON" benchmarks/studies/training_successes.py --chunk 50000 "$RUNS/$1/$LABEL"/seed_* \
-    > "$RESULTS/$1/training_successes.txt"
+    > "$RESULTS/$1/training_successes.txt" || echo "no training episodes recorded" > "$RESULTS/$1/training_successes.txt"
 }
 
 figure() {  # the chain's learning curves, one panel per stage, with the baselines of each where the stage ran them

@@ -1,8 +1,9 @@
 """Training successes per chunk of env steps, read from a run's monitor files (the counts RESULTS.md quotes).
 
-Each training env of a lock-step run writes its own ``monitor/<i>.monitor.csv`` (asynchronous actors write none);
-the episodes of all envs are merged in the order they ended (the monitor's wall-clock column) and counted in
-chunks of ``--chunk`` env steps. A resumed run appends to
+Each training env of a lock-step run writes its own ``monitor/<i>.monitor.csv``, and the learner of an
+asynchronous run one ``monitor/actor_<i>.monitor.csv`` per actor (``record_actor_episodes``; runs started before it
+existed have none); the episodes of all files are merged in the order they ended (the monitor's wall-clock
+column) and counted in chunks of ``--chunk`` env steps. A resumed run appends to
 the same files with its clock restarted, so the clock is read per session: a row whose time is below the one
 before it starts the next session.
 

@@ -166,6 +166,10 @@ def train(spec: RunSpec) -> Path:
         env = build_vec_env(spec, spec.n_envs, spec.seed, monitor_dir=run.monitor, append_monitor=resuming)
         eval_env = build_vec_env(spec, 1, evaluation_seed(spec.seed), monitor_dir=None, eval_env=True)
         model, resumed = _load_or_create(spec, run, env)
+        from sb3_rd2.common.actors.learner import AsyncActorsMixin
+
+        if isinstance(model, AsyncActorsMixin) and model.actors == "async":  # their envs write no Monitor files
+            model.record_actor_episodes(run.monitor, append=resumed)
     except BaseException:
         for vec_env in (env, eval_env):
             if vec_env is not None:

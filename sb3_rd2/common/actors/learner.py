@@ -20,6 +20,10 @@ once per step of its VecEnv, so ``EvalCallback(eval_freq=...)``, checkpoints and
 as in the synchronous loop. ``on_rollout_start`` and ``on_rollout_end`` bracket each batch of rows the learner
 stores, what SB3's loop collects between two trainings.
 
+Episodes. The actors' envs are rebuilt from the env's spec, so a Monitor file of the learner's env records none of
+them. :meth:`AsyncActorsMixin.record_actor_episodes` has the learner write them, one SB3 Monitor file per actor
+(``actor_<i>.monitor.csv``, columns ``r,l,t,is_success``), as it takes them from the queue.
+
 Faults. Ctrl-C (SIGINT) or an exception in the learner stops every actor before it propagates. An exception in
 an actor ends the run with an ``ActorFailedError`` that names the actor and carries its traceback. An actor
 process that disappears (SIGKILL, out of memory) also fails the run, naming it: it is not restarted, because its
@@ -28,13 +32,16 @@ open episodes cannot be completed and a replacement's steps would have to be spl
 
 from __future__ import annotations
 
+import csv
+import json
 import os
 import sys
 import time
 from collections import deque
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from typing import TYPE_CHECKING, Any
+from pathlib import Path
+from typing import IO, TYPE_CHECKING, Any
 
 import numpy as np
 from gymnasium import spaces
@@ -174,6 +181,8 @@ class AsyncActorsMixin(_Algorithm):
     actor_pool: Any = None
     #: what the callbacks of this learn() asked the actors to call on their envs (:meth:`call_on_actor_envs`)
     _actor_env_calls: tuple[tuple[str, tuple[Any, ...]], ...] = ()
+    #: where :meth:`record_actor_episodes` has the actors' episodes written, and whether to append; not saved
+    _actor_monitor: tuple[Path, bool] | None = None
     # the algorithm's Ape-X exploration settings
     exploration_sigma: float
     exploration_alpha: float
@@ -220,7 +229,21 @@ class AsyncActorsMixin(_Algorithm):
             self.n_envs = n_envs
 
     def _excluded_save_params(self) -> list[str]:
-        return [*super()._excluded_save_params(), "actor_pool", "_actor_env_calls"]
+        return [*super()._excluded_save_params(), "actor_pool", "_actor_env_calls", "_actor_monitor"]
+
+    def record_actor_episodes(self, folder: str | Path | None, append: bool = False) -> None:
+        """Have the asynchronous learner write each actor's training episodes to ``folder``.
+
+        One SB3 Monitor file per actor, ``actor_<i>.monitor.csv`` (``r,l,t,is_success``; ``t`` in seconds since
+        the ``learn`` call started), written as the learner takes the episodes from the queue and flushed with
+        each batch, so a checkpoint's count of their lines matches its step within one chunk. Without it the
+        actors' episodes reach only the logger's ``rollout/`` means.
+
+        :param folder: the folder of the files (created), or ``None`` to write none
+        :param append: append to existing files (a resumed run, whose files were cut back to its checkpoint)
+            instead of starting them again
+        """
+        self._actor_monitor = None if folder is None else (Path(folder), append)
 
     def call_on_actor_envs(self, method: str, *args: Any) -> None:
         """Have every asynchronous actor call ``method(*args)`` on each of its envs, once built.
@@ -340,6 +363,7 @@ class AsyncActorsMixin(_Algorithm):
             raise
         finally:
             pool.close()
+            state.close()
             self.actor_pool = None
         callback.on_training_end()
         return self
@@ -390,6 +414,8 @@ class _LoopState:
         self.acknowledge = acknowledge  # tells the actors how many rows the learner has taken (their back-pressure)
         self.total_timesteps = total_timesteps
         self.assembler = RowAssembler(model.n_actors)
+        #: per actor, its finished episodes ``(return, length, success)`` whose last step is not stored yet
+        self.ended: list[deque[tuple[float, int, float]]] = [deque() for _ in range(model.n_actors)]
         self.running = True
         self.columns = model.replay_columns
         self.calls_per_row, self.call_remainder = 0, 0
@@ -398,6 +424,15 @@ class _LoopState:
         self.ratio_start_updates = model._n_updates
         self.lag_sum, self.lag_count, self.lag_max = 0.0, 0, 0
         self.start_time, self.start_updates = time.time(), model._n_updates
+        self.monitor_files: list[IO[str]] = []
+        if model._actor_monitor is not None:
+            folder, append = model._actor_monitor
+            self.monitor_files = open_actor_monitors(folder, append, model.n_actors, self.start_time, model.env)
+
+    def close(self) -> None:
+        for file in self.monitor_files:
+            file.close()
+        self.monitor_files = []
 
     def transitions(self) -> int:
         return self.model.num_timesteps - self.ratio_start_steps
@@ -421,7 +456,9 @@ class _LoopState:
                     f"actor {message['actor']} failed; the run is stopped. Its traceback:\n{message['error']}"
                 )
             self.assembler.push(message)
-            self._episodes(message)
+            self.ended[message["actor"]].extend(
+                zip(message["episode_returns"], message["episode_lengths"], message["episode_successes"], strict=True)
+            )
         rows = self.assembler.pop_rows() if self.running else None
         if rows is None:
             return
@@ -445,6 +482,8 @@ class _LoopState:
             infos_by_row = self._store(block)
             for t, infos in enumerate(infos_by_row):
                 model.num_timesteps += self.columns
+                # before the callbacks, as a Monitor file holds the episode of the step its on_step sees
+                self._episodes(block["dones"][t])
                 self.call_remainder += self.columns
                 self.callback.update_locals({"dones": block["dones"][t], "infos": infos})
                 while self.call_remainder >= self.steps_per_call:
@@ -473,17 +512,27 @@ class _LoopState:
                 buffer.add(*(block[key][t] for key in keys), infos)
         return infos_by_row
 
-    def _episodes(self, message: dict[str, Any]) -> None:
-        model = self.model
-        count = len(message["episode_returns"])
-        if count == 0:
+    def _episodes(self, dones: np.ndarray) -> None:
+        """Count the episodes whose last step is in the stored row ``dones`` (a flag per replay column, the columns
+        of actor 0 first): an actor's episodes past ``total_timesteps``, never stored, are not counted."""
+        if not dones.any():
             return
-        for r, length, success in zip(
-            message["episode_returns"], message["episode_lengths"], message["episode_successes"], strict=True
-        ):
-            model.ep_info_buffer.extend([{"r": float(r), "l": int(length), "t": time.time() - self.start_time}])
-            if not np.isnan(success):
-                model.ep_success_buffer.append(bool(success))
+        model = self.model
+        per_actor = dones.reshape(model.n_actors, -1).sum(axis=1)
+        count = int(per_actor.sum())
+        now = time.time() - self.start_time
+        for actor, n in enumerate(per_actor):
+            monitor = self.monitor_files[actor] if self.monitor_files else None
+            for _ in range(int(n)):
+                r, length, success = self.ended[actor].popleft()
+                model.ep_info_buffer.extend([{"r": float(r), "l": int(length), "t": now}])
+                if not np.isnan(success):
+                    model.ep_success_buffer.append(bool(success))
+                if monitor is not None:
+                    flag = "" if np.isnan(success) else str(bool(success))
+                    monitor.write(f"{round(float(r), 6)},{int(length)},{round(now, 6)},{flag}\n")
+            if monitor is not None and n:
+                monitor.flush()
         before = model._episode_num
         model._episode_num += count
         if self.log_interval and before // self.log_interval != model._episode_num // self.log_interval:
@@ -499,3 +548,21 @@ class _LoopState:
         elapsed = max(time.time() - self.start_time, 1e-9)
         logger.record("async/updates_per_s", (self.model._n_updates - self.start_updates) / elapsed)
         self.lag_sum, self.lag_count, self.lag_max = 0.0, 0, 0
+
+
+def open_actor_monitors(folder: Path, append: bool, n_actors: int, start_time: float, env: Any) -> list[IO[str]]:
+    """One SB3 Monitor file per actor in ``folder``, opened for writing rows (the header written unless a file
+    is appended to)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    env_id = env_spec_of(env).id
+    files: list[IO[str]] = []
+    for index in range(n_actors):
+        path = folder / f"actor_{index}.monitor.csv"
+        keep = append and path.exists() and path.stat().st_size > 0
+        file = path.open("a" if keep else "w", newline="")
+        if not keep:
+            file.write("#" + json.dumps({"t_start": start_time, "env_id": env_id}) + "\n")
+            csv.writer(file).writerow(["r", "l", "t", "is_success"])
+            file.flush()
+        files.append(file)
+    return files
