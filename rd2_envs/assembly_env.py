@@ -377,6 +377,7 @@ class AssemblyEnv(gym.Env):
         if "angular_offset" in options:
             ang = _vector(options["angular_offset"], 3, "angular_offset")
         self.mount.reset(self._world_pose(*self.task.start_pose(lin, ang)))
+        self.mount.sensor_error = np.zeros(6)  # the cell holds the piece still while it tares
         self.tare = np.zeros(6)
         if self.sensor_tare:
             self.tare = self._tare_reading(rng)
@@ -404,8 +405,9 @@ class AssemblyEnv(gym.Env):
         """Lower the piece along task -z until it touches the fixture or reaches the entry; return the wrench.
 
         This is the scripted guarded move of a robot cell, outside the learning problem: it reads the true contact
-        force (a tared sensor) and stops at :data:`APPROACH_FORCE`, or at ``task.entry_height`` when nothing is in
-        the way (a start within the fit's clearance). The piece then starts the episode in the contact-rich phase.
+        force (an ideal tared sensor, so the ``ft-bias`` condition's untared offset does not stop it in free space)
+        and stops at :data:`APPROACH_FORCE`, or at ``task.entry_height`` when nothing is in the way (a start within
+        the fit's clearance). The piece then starts the episode in the contact-rich phase.
         """
         down = self._task_R @ np.array([0.0, 0.0, -APPROACH_SPEED])
         zero = np.zeros(3)
@@ -481,9 +483,16 @@ class AssemblyEnv(gym.Env):
             measured = measured + rng.normal(0.0, 1.0, 6) * np.repeat(self.sensor_noise, 3)
         return measured
 
+    def _tared_reading(self, wrench: FloatArray, rng: np.random.Generator) -> FloatArray:
+        """The tared sensor's reading of ``wrench`` (N, Nm); its error is handed to the mount, whose force loop
+        reads the same sensor until the next reading (``Mount.sensor_error``)."""
+        reading = self._read(wrench, rng) - self.tare
+        self.mount.sensor_error = reading - wrench
+        return reading
+
     def _observe(self, wrench: FloatArray, rng: np.random.Generator) -> np.ndarray:
         """The observation of ``wrench``: the tared reading, scaled and clipped."""
-        measured = (self._read(wrench, rng) - self.tare) / self._obs_scale
+        measured = self._tared_reading(wrench, rng) / self._obs_scale
         if self.critic_state:
             measured = np.concatenate([measured, self.pose_error() / CRITIC_STATE_SCALE])
         return np.clip(measured, -OBS_LIMIT, OBS_LIMIT).astype(np.float32)

@@ -35,6 +35,10 @@ def make(robot: str, task: str = "LapJoint", **kwargs):
     kwargs.setdefault("guarded_approach", False)
     kwargs.setdefault("sensor_tare", False)
     kwargs.setdefault("workspace", None)  # some start tens of millimetres up in free space
+    # an ideal sensor: the cell's force loop reads the sensor's error as the policy does, and an untared offset
+    # would move the held piece
+    kwargs.setdefault("sensor_noise", (0.0, 0.0))
+    kwargs.setdefault("sensor_bias", (0.0, 0.0))
     return gym.make(f"rd2_envs/{task}-v0", robot=robot, **kwargs).unwrapped
 
 
@@ -554,3 +558,26 @@ def test_the_compliant_wrist_is_for_the_kr60_alone():
         make("ur10", mount_kwargs={"wrist_frequency": 120.0})
     with pytest.raises(ValueError, match=r"wrist_frequency must be None or > 0 \(rad/s\)"):
         make("kr60", mount_kwargs={"wrist_frequency": -1.0})
+
+
+@pytest.mark.parametrize("robot", ["robotless", *ARMS])
+def test_the_cells_force_loop_reads_the_sensor_its_offset_included(robot):
+    """An offset of 5 N along x that the sensor reads moves a held cell's piece as 5 N of contact would: by the
+    training drive's compliance, 0.5 mm at its 10 N/mm (the Panda's coupled loop also tilts the piece for the
+    offset's moment about it, and moves it less). The robotless drive has no force loop and holds it still."""
+    e = make(robot)
+    try:
+        e.reset(seed=0, options={"linear_offset": [0.0, 0.0, 0.02], "angular_offset": [0.0, 0.0, 0.0]})
+        e._bias = np.array([5.0, 0.0, 0.0, 0.0, 0.0, 0.0])  # an untared offset (``make`` does not tare)
+        p0, _ = e.piece_pose_task()
+        hold(e, HOLD, 50)
+        moved = e.piece_pose_task()[0] - p0
+        assert np.abs(moved[1:]).max() < 0.05e-3, moved
+        if robot == "robotless":
+            assert abs(moved[0]) < 1e-6
+        elif e.mount.admittance_coupling:
+            assert 0.1e-3 < moved[0] < 0.5e-3, moved
+        else:
+            assert moved[0] == pytest.approx(5.0 / e.mount.admittance.stiffness[0], abs=0.02e-3), moved
+    finally:
+        e.close()

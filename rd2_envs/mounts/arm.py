@@ -310,7 +310,7 @@ class ArmMount(Mount):
         self._base_T_flange: Transform = (np.eye(3), np.zeros(3))
         self._base_p_piece = np.zeros(3)
         self._X_ba = np.eye(6)
-        self._X_piece_a = np.eye(6)
+        self._X_piece_b = np.eye(6)
         self._tool_com_a = np.zeros(3)
         self._model_mass = 0.0
         self._rest = rest_array(self.spec)
@@ -409,8 +409,9 @@ class ArmMount(Mount):
         self._model_mass = tool.total_mass * (1.0 + self.payload_mass_error)
         # the paper's Eq. 2, constant for the mounting: flange frame a -> robotless sensor frame b
         self._X_ba = wrench_transform(*self._sensor_T_flange)
-        # flange frame a -> piece centre frame (tool axes, torque about the piece centre), for the admittance loop
-        self._X_piece_a = wrench_transform(*invert(*sensor_T_piece)) @ self._X_ba
+        # robotless sensor frame b -> piece centre frame (tool axes, torque about the piece centre), for the
+        # admittance loop
+        self._X_piece_b = wrench_transform(*invert(*sensor_T_piece))
 
     def _place_base(self, piece_position: FloatArray) -> None:
         """Put the base upright so that the rest configuration holds the piece centre at ``piece_position``."""
@@ -561,7 +562,9 @@ class ArmMount(Mount):
         p_f, R_f = self.arm.flange_pose()
         R_piece, p_piece = _compose((R_f, p_f), self.flange_T_piece)
         if self._tick_samples:
-            h_tool = self._X_piece_a @ self._flange_reading(self._tick_sum / self._tick_samples, R_f)
+            # the sensor's reading, its error included: the loop acts on what the policy reads
+            h_b = self._X_ba @ self._flange_reading(self._tick_sum / self._tick_samples, R_f) + self.sensor_error
+            h_tool = self._X_piece_b @ h_b
         else:
             h_tool = np.zeros(6)
         self._tick_sum = np.zeros(6)

@@ -70,6 +70,10 @@ class Mount(abc.ABC):
         self.tool: Tool | None = None
         self._wrench_sum = np.zeros(6)
         self._samples = 0
+        #: what the sensor reads beyond the true wrench (robotless sensor frame, N / Nm): the env sets it to the
+        #: error of its latest reading (the offset its tare left, the noise), so that a cell closing a force loop on
+        #: the sensor reads what the policy reads (:class:`~rd2_envs.mounts.arm.ArmMount`'s admittance)
+        self.sensor_error = np.zeros(6)
 
     @abc.abstractmethod
     def build(self, client: Any, tool: Tool, piece_pose: Pose) -> None:
