@@ -162,7 +162,8 @@ class AssemblyEnv(gym.Env):
     :param ft_noise: the paper's multiplicative F/T noise on top: standard deviation as a fraction of each
         reading's magnitude (its "0 mean and 20 % variance" condition read as a standard deviation of 0.2).
     :param friction_scale: the contacts' Coulomb coefficient is the task's ``task.friction`` times this (the
-        ``friction-x2`` / ``friction-x3`` evaluation conditions: dry timber, dry steel).
+        ``friction-x2`` / ``friction-x3`` evaluation conditions: the lap joint's 0.32 and 0.48 span dry timber,
+        the peg's 0.18 and 0.27 reach towards dry steel's 0.3-0.5).
     :param friction_noise: per-episode friction coefficient ``mu * (1 + N(0, friction_noise))`` (the paper: 0.2).
     :param target_position: world position of the task frame (m).
     :param target_orientation: world orientation of the task frame, quaternion ``(x, y, z, w)``.

@@ -31,7 +31,7 @@ WALL_HALF = 0.05
 #: PyBullet's collision margin around convex hulls (measured in PyBullet 3.2.7)
 HULL_MARGIN = 0.001
 #: the contact's Coulomb coefficient, the peg's (the hole's is 1: Bullet multiplies the two): lubricated steel
-#: (0.05-0.15); dry steel's 0.3-0.5 is ``friction_scale`` 3 and more (the ``friction-x3`` condition)
+#: (0.05-0.15); ``friction_scale`` 3 (the ``friction-x3`` condition) gives 0.27, towards dry steel's 0.3-0.5
 FRICTION = 0.09
 
 
