@@ -129,10 +129,11 @@ class RayActorPool:
         )  # fmt: skip
         if waiting:
             cpus = ray.cluster_resources().get("CPU", 0)
-            raise ValueError(
-                f"{len(waiting)} of n_actors={len(self.specs)} Ray actors did not start within {ACTOR_START_TIMEOUT_S:g} s "
-                f"(each takes one CPU; the cluster has {cpus:g}): use fewer actors or add machines to the cluster"
-            )
+            late = f"{len(waiting)} of n_actors={len(self.specs)} Ray actors did not start within {ACTOR_START_TIMEOUT_S:g} s"
+            if cpus < len(self.specs):
+                raise ValueError(f"{late} (each takes one CPU; the cluster has {cpus:g}): use fewer actors or add machines")
+            # the cluster has the CPUs: its workers were too slow to start (an overloaded machine)
+            raise ValueError(f"{late}, though the cluster has the {cpus:g} CPUs they need: its machines are overloaded")
         self._runs = [actor.run.remote(spec, channel) for actor, spec in zip(self.actors, self.specs, strict=True)]
 
     def publish(self, version: int, flat: np.ndarray) -> None:
