@@ -149,6 +149,8 @@ def test_the_learner_writes_each_actors_episodes_to_a_monitor_file(tmp_path):
     model.record_actor_episodes(None)
     model.learn(400)
     assert len(load_results(str(tmp_path / "monitor"))) >= len(first) + 2  # nothing more written, nothing lost
+    with pytest.raises(ValueError, match=r'record_actor_episodes is for actors="async"'):
+        RD2("LSTMPolicy", "Pendulum-v1", **SMALL_RD2).record_actor_episodes(tmp_path)
 
 
 def test_replay_ratio_cap_bounds_the_updates():

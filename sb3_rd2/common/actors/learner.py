@@ -242,7 +242,13 @@ class AsyncActorsMixin(_Algorithm):
         :param folder: the folder of the files (created), or ``None`` to write none
         :param append: append to existing files (a resumed run, whose files were cut back to its checkpoint)
             instead of starting them again
+        :raises ValueError: for ``actors="sync"``, whose envs are the learner's own (wrap them in SB3's Monitor)
         """
+        if folder is not None and self.actors != "async":
+            raise ValueError(
+                'record_actor_episodes is for actors="async"; with actors="sync" the envs are the learner\'s own: '
+                "wrap them in SB3's Monitor"
+            )
         self._actor_monitor = None if folder is None else (Path(folder), append)
 
     def call_on_actor_envs(self, method: str, *args: Any) -> None:
