@@ -529,7 +529,8 @@ class _LoopState:
         now = time.time() - self.start_time
         for actor, n in enumerate(per_actor):
             monitor = self.monitor_files[actor] if self.monitor_files else None
-            for _ in range(int(n)):
+            # every done has its Monitor record (the actors wrap each env); min() guards a run's bookkeeping anyway
+            for _ in range(min(int(n), len(self.ended[actor]))):
                 r, length, success = self.ended[actor].popleft()
                 model.ep_info_buffer.extend([{"r": float(r), "l": int(length), "t": now}])
                 if not np.isnan(success):
