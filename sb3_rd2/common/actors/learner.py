@@ -22,7 +22,7 @@ stores, what SB3's loop collects between two trainings.
 
 Episodes. The actors' envs are rebuilt from the env's spec, so a Monitor file of the learner's env records none of
 them. :meth:`AsyncActorsMixin.record_actor_episodes` has the learner write them, one SB3 Monitor file per actor
-(``actor_<i>.monitor.csv``, columns ``r,l,t,is_success``), as it takes them from the queue.
+(``actor_<i>.monitor.csv``, columns ``r,l,t,is_success``), each when its last step is stored.
 
 Faults. Ctrl-C (SIGINT) or an exception in the learner stops every actor before it propagates. An exception in
 an actor ends the run with an ``ActorFailedError`` that names the actor and carries its traceback. An actor
@@ -235,8 +235,8 @@ class AsyncActorsMixin(_Algorithm):
         """Have the asynchronous learner write each actor's training episodes to ``folder``.
 
         One SB3 Monitor file per actor, ``actor_<i>.monitor.csv`` (``r,l,t,is_success``; ``t`` in seconds since
-        the ``learn`` call started), written as the learner takes the episodes from the queue and flushed with
-        each batch, so a checkpoint's count of their lines matches its step within one chunk. Without it the
+        the ``learn`` call started). An episode is written and flushed when its last step is stored in the replay,
+        before that step's callbacks, so a checkpoint's count of the lines matches its step. Without it the
         actors' episodes reach only the logger's ``rollout/`` means.
 
         :param folder: the folder of the files (created), or ``None`` to write none
