@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# A task's own-experience chain, 3 seeds, with its replay carried from stage to stage (rd2_ablation.py's arms of
+# A task's own-experience chain, SEEDS seeds (default 3), with its replay carried from stage to stage (rd2_ablation.py's arms of
 # the zoo_configs/own_experience/rd2.yml entries):
 #   lap-joint:   400 000 steps at level 2, then 200 000 at level 4, then 100 000 at level 5
 #   peg-in-hole: 800 000 steps at level 3, then 100 000 at level 5
@@ -14,6 +14,8 @@
 #   OMP_NUM_THREADS=1 bash benchmarks/studies/own_experience_chain.sh TASK RUNS_DIR RESULTS_DIR [STAGES...]
 #
 # TASK is lap-joint or peg-in-hole; STAGES default to the task's whole chain; PYTHON defaults to .venv/bin/python;
+# SEEDS (default 3) seeds 0..SEEDS-1 train side by side, one process each (on 2 cores, 2 seeds finish a stage in
+# about two thirds of the time of 3);
 # EVAL_JOBS (default 2) evaluation cells run at a time. LEARNER (default rd2) runs the same chain, stages, budgets,
 # training starts and fresh episodes with a peer instead: apex_ddpg (its zoo_configs/own_experience entries, which
 # have RD2's learner options, critic state, action penalty and normalisation) or ppo_lstm (RecurrentPPO, its entries'
@@ -28,6 +30,7 @@ RESULTS=${3:?RESULTS_DIR}
 shift 3
 PYTHON=${PYTHON:-.venv/bin/python}
 LEARNER=${LEARNER:-rd2}
+SEEDS=${SEEDS:-3}
 # the values every off-policy stage sets (RD2's recipe; the replay holds the whole chain); PPO keeps its entry's
 BASE='"buffer_size": 1000000, "action_l2_weight": 0.1, "normalize": "dict(norm_obs=True, norm_reward=False)", '
 starts() {  # $1: lateral range, $2: yaw range or empty
@@ -80,8 +83,8 @@ evaluate_cell() {  # $1: stage, $2: level, $3: seed
 }
 evaluate_stage() {  # $1: stage name; EVAL_JOBS cells at a time (default 2)
   export -f evaluate_cell
-  export PYTHON RUNS RESULTS TASK LABEL LEARNER
-  for level in 2 3 4 5; do for seed in 0 1 2; do echo "$1 $level $seed"; done; done |
+  export PYTHON RUNS RESULTS TASK LABEL LEARNER SEEDS
+  for level in 2 3 4 5; do for seed in $(seq 0 $((SEEDS - 1))); do echo "$1 $level $seed"; done; done |
     xargs -P "${EVAL_JOBS:-2}" -n 3 bash -c 'evaluate_cell "$@"' _
 }
 
@@ -102,12 +105,12 @@ for stage in $STAGES; do
   done
   echo "== $(date -u +%FT%TZ) stage $stage: $ENV-$stage-v0, $steps steps${from:+, from $from}"
   if [[ $LEARNER == rd2 ]]; then  # with the baselines' curves beside it
-    "$PYTHON" benchmarks/studies/rd2_ablation.py --env "rd2_envs/$ENV-$stage-v0" --seeds 3 --jobs 3 --timesteps "$steps" \
+    "$PYTHON" benchmarks/studies/rd2_ablation.py --env "rd2_envs/$ENV-$stage-v0" --seeds "$SEEDS" --jobs "$SEEDS" --timesteps "$steps" \
       --eval-freq 25000 --eval-episodes 20 --arms "$ARM" --set "$set_json" \
       ${from:+--trained-agent "$from"} --out "$RUNS/$stage"
   else  # the RD2 chain's stage has the baselines' curves (the same start distributions)
     "$PYTHON" -m sb3_rd2.cli compare --env "rd2_envs/$ENV-$stage-v0" --config-dir zoo_configs/own_experience \
-      --algos "$LEARNER" --seeds 3 --jobs 3 --timesteps "$steps" --eval-freq 25000 --eval-episodes 20 \
+      --algos "$LEARNER" --seeds "$SEEDS" --jobs "$SEEDS" --timesteps "$steps" --eval-freq 25000 --eval-episodes 20 \
       --hyperparams "$set_json" ${from:+--trained-agent "$from"} --no-baselines --out "$RUNS/$stage"
   fi
   echo "== $(date -u +%FT%TZ) stage $stage trained; evaluating"
