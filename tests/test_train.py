@@ -449,8 +449,8 @@ def test_seeded_evaluations_play_the_same_episodes_for_every_policy_and_call():
 
 @pytest.mark.slow
 def test_an_async_run_records_its_actors_episodes_and_resumes_them(tmp_path):
-    """The actors' envs write no Monitor files; the learner writes one per actor, cut back with the others on a
-    resume."""
+    """The actors' envs write no Monitor files and the learner's env steps no episodes; the learner writes one file
+    per actor, cut back on a resume."""
     config = write_config(tmp_path / "apex.yml", {"Pendulum-v1": {
         "policy": "MlpPolicy", "learning_starts": 50, "batch_size": 16, "buffer_size": 4000,
         "policy_kwargs": "dict(net_arch=[16])", "actors": "async", "n_actors": 2, "replay_ratio_cap": 0.05,
@@ -461,7 +461,7 @@ def test_an_async_run_records_its_actors_episodes_and_resumes_them(tmp_path):
     argv += ["--eval-freq", "400", "--eval-episodes", "1", "--no-tensorboard", "-v", "0"]
     assert main([*argv, "--timesteps", "800"]) == 0
     actor_files = [run.monitor / f"actor_{i}.monitor.csv" for i in range(2)]
-    assert all(path.exists() for path in actor_files)
+    assert sorted(run.monitor.iterdir()) == actor_files  # and no empty file of the learner's own env
     episodes = [len(path.read_text().splitlines()) - 2 for path in actor_files]  # a comment and the header
     assert episodes == [2, 2]  # 400 steps of each actor: two 200-step episodes
     assert json.loads((run.checkpoint / "monitor_rows.json").read_text())["actor_0.monitor.csv"] == 2

@@ -163,7 +163,11 @@ def train(spec: RunSpec) -> Path:
     try:
         if resuming:  # before the Monitor files are opened for appending
             run.cut_monitor_back()
-        env = build_vec_env(spec, spec.n_envs, spec.seed, monitor_dir=run.monitor, append_monitor=resuming)
+        # with asynchronous actors the learner's env only gives the spaces: its Monitor file would stay empty beside
+        # the actors' files, so the learner writes those instead (record_actor_episodes below)
+        async_actors = spec.hyperparams.get("actors", "sync") == "async"
+        monitor_dir = None if async_actors else run.monitor
+        env = build_vec_env(spec, spec.n_envs, spec.seed, monitor_dir=monitor_dir, append_monitor=resuming)
         eval_env = build_vec_env(spec, 1, evaluation_seed(spec.seed), monitor_dir=None, eval_env=True)
         model, resumed = _load_or_create(spec, run, env)
         from sb3_rd2.common.actors.learner import AsyncActorsMixin
