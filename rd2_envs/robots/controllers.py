@@ -25,8 +25,12 @@ The numbers and their sources (:data:`CONTROLLERS` holds them):
   This joint impedance is the Panda's own compliance; the model adds none.
 - **UR10 (CB3)**, RTDE ``speedj``. Interface at **125 Hz** (CB3; 500 Hz on e-Series) [Universal Robots, "Real-Time
   Data Exchange (RTDE) Guide"]; a ``speedj(qd, a, t)`` command takes effect in the next controller cycle and the
-  controller ramps the joint speeds to ``qd`` with the leading joint's acceleration ``a``: **a = 0.5 rad/s^2**,
-  the value of the URScript manual's ``speedj`` example [URScript Programming Language manual, ``speedj``]. Joint
+  controller ramps the joint speeds to ``qd`` with the leading joint's acceleration ``a``: **a = 1.4 rad/s^2**,
+  URScript's default leading-axis joint acceleration (``movej``'s ``a``) [URScript Programming Language manual].
+  ``a`` is the cell's to choose: at the 0.5 rad/s^2 of the manual's ``speedj`` example the ramp held back 93-96 %
+  of the admittance loop's commands and the loop lagged (the scripted controller's lap-joint success fell from
+  100 % to 34 %); at 1.4 it holds back a third to a half of them and the scripted controller assembles as with no
+  ramp (benchmarks/RESULTS.md, "`rd2_envs` 0.9: the UR10's ramp at URScript's default acceleration"). Joint
   speed limits 2.09 (base, shoulder) / 3.14 rad/s and torques 330 / 330 / 150 / 56 / 56 / 56 Nm (URDF, datasheet).
 - **KUKA KR 60-3**, RSI. Corrections every **4 ms** (``IPO_FAST``; 12 ms in ``IPO`` mode) [KUKA.RobotSensorInterface
   manual, "Sensor cycle"]; an axis correction (``AXISCORR``) reaches the interpolator **two cycles** later (the
@@ -110,7 +114,7 @@ CONTROLLERS: dict[str, ControllerSpec] = {
         interface="RTDE speedj (CB3)",
         rate_hz=125.0,
         latency_cycles=1,
-        acceleration=0.5,
+        acceleration=1.4,
         physics_hz=500.0,
         bandwidth=150.0,
         admittance_time_constant=0.05,
