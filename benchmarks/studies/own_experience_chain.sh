@@ -23,6 +23,9 @@
 # ACTORS=async (off-policy learners only) trains on the paper's architecture instead of the lock-step loop: N_ACTORS
 # (default 2) asynchronous actor processes of one env each, with the Ape-X exploration scales of the lock-step
 # recipe's two envs, and the learner held at its replay ratio (0.25 updates per transition, capped and floored).
+# STEPS replaces the step budget of the stages given (a longer or shorter stage than the chain's); to run one stage
+# of another chain's models, link that chain's earlier stage folders into RUNS_DIR (the chain continues from
+# RUNS_DIR/STAGE/.../checkpoint/model.zip).
 set -euo pipefail
 TASK=${1:?TASK (lap-joint or peg-in-hole)}
 RUNS=${2:?RUNS_DIR}
@@ -97,6 +100,7 @@ for stage in $STAGES; do
     peg-in-hole:L5) steps=100000; set_json="{$BASE$(starts '[3.0, 14.0]')}" ;;
     *) echo "unknown stage $stage for $TASK (allowed: $CHAIN)" >&2; exit 2 ;;
   esac
+  steps=${STEPS:-$steps}
   # every stage after the first continues the one before it in the chain
   from=""
   for s in $CHAIN; do
