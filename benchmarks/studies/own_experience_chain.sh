@@ -2,7 +2,8 @@
 # A task's own-experience chain, SEEDS seeds (default 3), with its replay carried from stage to stage (rd2_ablation.py's arms of
 # the zoo_configs/own_experience/rd2.yml entries):
 #   lap-joint:   400 000 steps at level 2, then 200 000 at level 4, then 100 000 at level 5
-#   peg-in-hole: 800 000 steps at level 3, then 100 000 at level 5
+#   peg-in-hole: 800 000 steps at level 3, then 100 000 at level 5 (or, as stage L3wide, 200 000 more at level 3 with
+#                level 5's lateral reach, 3-14 mm, from the L3 stage's models)
 # After each stage its curves, summary and training successes are copied to RESULTS_DIR/STAGE/, and every seed's
 # final model is evaluated over the same 100 fresh robotless episodes (seeds 0-99) of levels 2-5 (the scripted and
 # open-loop figures on those episodes are in benchmarks/results/levels_contact_breaking_1mm/; seed_pools.py pools
@@ -40,8 +41,8 @@ starts() {  # $1: lateral range, $2: yaw range or empty
   echo "\"callback\": [{\"sb3_rd2.common.curriculum.StartRangeCallback\": {\"lateral_mm\": $1${2:+, \"yaw_deg\": $2}}}]"
 }
 case $TASK in
-  lap-joint) ENV=LapJoint; ARM=lap-edge-ln-critic-state; CHAIN="L2 L4 L5" ;;
-  peg-in-hole) ENV=PegInHole; ARM=edge-ln-critic-state; CHAIN="L3 L5" ;;
+  lap-joint) ENV=LapJoint; ARM=lap-edge-ln-critic-state; CHAIN="L2 L4 L5" EXTRA="" ;;
+  peg-in-hole) ENV=PegInHole; ARM=edge-ln-critic-state; CHAIN="L3 L5" EXTRA="L3wide" ;;
   *) echo "TASK must be lap-joint or peg-in-hole, got '$TASK'" >&2; exit 2 ;;
 esac
 case $LEARNER in
@@ -71,7 +72,7 @@ record_stage() {  # $1: stage name; what a commit keeps of the run folder (runs/
 
 figure() {  # the chain's learning curves, one panel per stage, with the baselines of each where the stage ran them
   local args=() stage c
-  for stage in $CHAIN; do
+  for stage in $CHAIN $EXTRA; do
     c="$RUNS/$stage/curves.csv"
     [[ -f $c ]] || continue
     args+=(--panel "$ENV-$stage" "$LEARNER=$LABEL@$c")
@@ -92,13 +93,16 @@ evaluate_stage() {  # $1: stage name; EVAL_JOBS cells at a time (default 2)
 }
 
 for stage in $STAGES; do
+  level=$stage parent=""  # the env's level, and the stage a stage outside the chain continues
   case $TASK:$stage in
     lap-joint:L2) steps=400000; set_json="{${BASE%, }}" ;;  # the arm's own starts: 1-4 mm
     lap-joint:L4) steps=200000; set_json="{$BASE$(starts '[1.0, 8.0]' '[0.0, 5.0]')}" ;;
     lap-joint:L5) steps=100000; set_json="{$BASE$(starts '[1.0, 12.0]' '[0.0, 8.0]')}" ;;
     peg-in-hole:L3) steps=800000; set_json="{$BASE$(starts '[3.0, 10.0]')}" ;;
     peg-in-hole:L5) steps=100000; set_json="{$BASE$(starts '[3.0, 14.0]')}" ;;
-    *) echo "unknown stage $stage for $TASK (allowed: $CHAIN)" >&2; exit 2 ;;
+    # outside the chain: level 3's tilt and yaw with level 5's lateral reach, continuing the L3 stage
+    peg-in-hole:L3wide) level=L3 parent=L3 steps=200000; set_json="{$BASE$(starts '[3.0, 14.0]')}" ;;
+    *) echo "unknown stage $stage for $TASK (allowed: $CHAIN${EXTRA:+ $EXTRA})" >&2; exit 2 ;;
   esac
   steps=${STEPS:-$steps}
   # every stage after the first continues the one before it in the chain
@@ -107,13 +111,14 @@ for stage in $STAGES; do
     [[ $s == "$stage" ]] && break
     from="$RUNS/$s/{label}/seed_{seed}/checkpoint/model.zip"
   done
-  echo "== $(date -u +%FT%TZ) stage $stage: $ENV-$stage-v0, $steps steps${from:+, from $from}"
+  [[ -n $parent ]] && from="$RUNS/$parent/{label}/seed_{seed}/checkpoint/model.zip"
+  echo "== $(date -u +%FT%TZ) stage $stage: $ENV-$level-v0, $steps steps${from:+, from $from}"
   if [[ $LEARNER == rd2 ]]; then  # with the baselines' curves beside it
-    "$PYTHON" benchmarks/studies/rd2_ablation.py --env "rd2_envs/$ENV-$stage-v0" --seeds "$SEEDS" --jobs "$SEEDS" --timesteps "$steps" \
+    "$PYTHON" benchmarks/studies/rd2_ablation.py --env "rd2_envs/$ENV-$level-v0" --seeds "$SEEDS" --jobs "$SEEDS" --timesteps "$steps" \
       --eval-freq 25000 --eval-episodes 20 --arms "$ARM" --set "$set_json" \
       ${from:+--trained-agent "$from"} --out "$RUNS/$stage"
   else  # the RD2 chain's stage has the baselines' curves (the same start distributions)
-    "$PYTHON" -m sb3_rd2.cli compare --env "rd2_envs/$ENV-$stage-v0" --config-dir zoo_configs/own_experience \
+    "$PYTHON" -m sb3_rd2.cli compare --env "rd2_envs/$ENV-$level-v0" --config-dir zoo_configs/own_experience \
       --algos "$LEARNER" --seeds "$SEEDS" --jobs "$SEEDS" --timesteps "$steps" --eval-freq 25000 --eval-episodes 20 \
       --hyperparams "$set_json" ${from:+--trained-agent "$from"} --no-baselines --out "$RUNS/$stage"
   fi
