@@ -2,8 +2,8 @@
 # A task's own-experience chain, SEEDS seeds (default 3), with its replay carried from stage to stage (rd2_ablation.py's arms of
 # the zoo_configs/own_experience/rd2.yml entries):
 #   lap-joint:   400 000 steps at level 2, then 200 000 at level 4, then 100 000 at level 5
-#   peg-in-hole: 800 000 steps at level 3, then 100 000 at level 5 (or, as stage L3wide, 200 000 more at level 3 with
-#                level 5's lateral reach, 3-14 mm, from the L3 stage's models)
+#   peg-in-hole: 800 000 steps at level 3, then 100 000 at level 5 (or, from the L3 stage's models, 200 000 more at
+#                level 3: stage L3wide with level 5's lateral reach, 3-14 mm, stage L3more with the L3 stage's 3-10 mm)
 # After each stage its curves, summary and training successes are copied to RESULTS_DIR/STAGE/, and every seed's
 # final model is evaluated over the same 100 fresh robotless episodes (seeds 0-99) of levels 2-5 (the scripted and
 # open-loop figures on those episodes are in benchmarks/results/levels_contact_breaking_1mm/; seed_pools.py pools
@@ -42,7 +42,7 @@ starts() {  # $1: lateral range, $2: yaw range or empty
 }
 case $TASK in
   lap-joint) ENV=LapJoint; ARM=lap-edge-ln-critic-state; CHAIN="L2 L4 L5" EXTRA="" ;;
-  peg-in-hole) ENV=PegInHole; ARM=edge-ln-critic-state; CHAIN="L3 L5" EXTRA="L3wide" ;;
+  peg-in-hole) ENV=PegInHole; ARM=edge-ln-critic-state; CHAIN="L3 L5" EXTRA="L3wide L3more" ;;
   *) echo "TASK must be lap-joint or peg-in-hole, got '$TASK'" >&2; exit 2 ;;
 esac
 case $LEARNER in
@@ -100,8 +100,10 @@ for stage in $STAGES; do
     lap-joint:L5) steps=100000; set_json="{$BASE$(starts '[1.0, 12.0]' '[0.0, 8.0]')}" ;;
     peg-in-hole:L3) steps=800000; set_json="{$BASE$(starts '[3.0, 10.0]')}" ;;
     peg-in-hole:L5) steps=100000; set_json="{$BASE$(starts '[3.0, 14.0]')}" ;;
-    # outside the chain: level 3's tilt and yaw with level 5's lateral reach, continuing the L3 stage
+    # outside the chain, continuing the L3 stage: level 3's tilt and yaw with level 5's lateral reach, and (the
+    # control) the L3 stage's own starts
     peg-in-hole:L3wide) level=L3 parent=L3 steps=200000; set_json="{$BASE$(starts '[3.0, 14.0]')}" ;;
+    peg-in-hole:L3more) level=L3 parent=L3 steps=200000; set_json="{$BASE$(starts '[3.0, 10.0]')}" ;;
     *) echo "unknown stage $stage for $TASK (allowed: $CHAIN${EXTRA:+ $EXTRA})" >&2; exit 2 ;;
   esac
   steps=${STEPS:-$steps}
