@@ -269,3 +269,34 @@ def test_importance_weights():
     weights = importance_weights(np.array([0.5, 0.25, 0.25]), n_stored=4, beta=1.0)
     np.testing.assert_allclose(weights, [0.5, 1.0, 1.0])
     np.testing.assert_allclose(importance_weights(np.array([0.1, 0.9]), 2, beta=0.0), [1.0, 1.0])
+
+
+def test_critic_layer_norm_normalises_the_critics_hidden_layers_only(tmp_path):
+    """RD2's critic option on Ape-X's critics: a LayerNorm after each hidden layer, the actor as before, saved."""
+    kwargs = {"net_arch": [16, 8], "n_critics": 2, "critic_layer_norm": True}
+    model = make_model(n_envs=2, policy_kwargs=kwargs)
+    for critics in (model.critic, model.critic_target):
+        for q_net in critics.q_networks:
+            norms = [module.normalized_shape for module in q_net if isinstance(module, th.nn.LayerNorm)]
+            assert norms == [(16,), (8,)]
+            assert q_net[0].in_features == 3 + 1 and q_net[-1].out_features == 1
+    assert not any(isinstance(module, th.nn.LayerNorm) for module in model.actor.modules())
+    plain = make_model(n_envs=2, policy_kwargs={"net_arch": [16, 8], "n_critics": 2})
+    assert not any(isinstance(module, th.nn.LayerNorm) for module in plain.critic.modules())
+    # the rebuilt networks are the ones the optimiser trains and the target copies
+    critic_parameters = {id(p) for p in model.critic.parameters()}
+    assert {id(p) for group in model.critic.optimizer.param_groups for p in group["params"]} == critic_parameters
+    model.learn(120)
+    for online, target in zip(model.critic.parameters(), model.critic_target.parameters(), strict=True):
+        assert online.shape == target.shape
+    obs = th.as_tensor(np.random.default_rng(0).uniform(-1, 1, (4, 3)), dtype=th.float32)
+    action = th.zeros(4, 1)
+    with th.no_grad():
+        q_values = model.critic(obs, action)[0]
+    model.save(tmp_path / "apex_ln.zip")
+    loaded = ApeXDDPG.load(tmp_path / "apex_ln.zip")
+    assert loaded.policy.critic_layer_norm
+    with th.no_grad():
+        np.testing.assert_allclose(loaded.critic(obs, action)[0].numpy(), q_values.numpy(), rtol=1e-6)
+    with pytest.raises(ValueError, match="critic_layer_norm must be True or False"):
+        make_model(policy_kwargs={"net_arch": [16], "critic_layer_norm": "yes"})

@@ -1,6 +1,8 @@
 # Ape-X DDPG from its own experience, on RD2's terms (zoo_configs/own_experience/rd2.yml): the same curriculum,
 # critic state, action penalty, normalisation and learner options, so that the comparison isolates memory and
 # sequence replay. The values of zoo_configs/apex_ddpg.yml's level-1 entry, without demonstrations.
+# RD2's critics have LayerNorm (critic_layer_norm); these critics have none, as in every measured Ape-X run of
+# RESULTS.md. policy_kwargs' critic_layer_norm=True gives them RD2's, for a comparison that isolates memory alone.
 rd2_envs/PegInHole-L2-v0: &peg_own_experience
   n_timesteps: !!float 2e5
   policy: MlpPolicy
