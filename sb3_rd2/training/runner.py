@@ -170,14 +170,9 @@ def train(spec: RunSpec) -> Path:
         env = build_vec_env(spec, spec.n_envs, spec.seed, monitor_dir=monitor_dir, append_monitor=resuming)
         eval_env = build_vec_env(spec, 1, evaluation_seed(spec.seed), monitor_dir=None, eval_env=True)
         model, resumed = _load_or_create(spec, run, env)
-        if async_actors:  # their envs write no Monitor files
-            from sb3_rd2.common.actors.learner import AsyncActorsMixin
+        from sb3_rd2.common.actors.learner import AsyncActorsMixin
 
-            if not (isinstance(model, AsyncActorsMixin) and model.actors == "async"):  # a checkpoint of another run
-                raise ValueError(
-                    f"actors='async' in the hyperparameters, but the model of {run.path} is a "
-                    f"{type(model).__name__} with actors={getattr(model, 'actors', None)!r}"
-                )
+        if isinstance(model, AsyncActorsMixin) and model.actors == "async":  # their envs write no Monitor files
             model.record_actor_episodes(run.monitor, append=resumed)
     except BaseException:
         for vec_env in (env, eval_env):
