@@ -107,13 +107,16 @@ for stage in $STAGES; do
     *) echo "unknown stage $stage for $TASK (allowed: $CHAIN${EXTRA:+ $EXTRA})" >&2; exit 2 ;;
   esac
   steps=${STEPS:-$steps}
-  # every stage after the first continues the one before it in the chain
+  # every stage after the first continues the one before it in the chain; a stage outside it, its parent
   from=""
-  for s in $CHAIN; do
-    [[ $s == "$stage" ]] && break
-    from="$RUNS/$s/{label}/seed_{seed}/checkpoint/model.zip"
-  done
-  [[ -n $parent ]] && from="$RUNS/$parent/{label}/seed_{seed}/checkpoint/model.zip"
+  if [[ -n $parent ]]; then
+    from="$RUNS/$parent/{label}/seed_{seed}/checkpoint/model.zip"
+  else
+    for s in $CHAIN; do
+      [[ $s == "$stage" ]] && break
+      from="$RUNS/$s/{label}/seed_{seed}/checkpoint/model.zip"
+    done
+  fi
   echo "== $(date -u +%FT%TZ) stage $stage: $ENV-$level-v0, $steps steps${from:+, from $from}"
   if [[ $LEARNER == rd2 ]]; then  # with the baselines' curves beside it
     "$PYTHON" benchmarks/studies/rd2_ablation.py --env "rd2_envs/$ENV-$level-v0" --seeds "$SEEDS" --jobs "$SEEDS" --timesteps "$steps" \
